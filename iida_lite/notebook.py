@@ -130,3 +130,52 @@ def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
             f"mode {cfg.mode} (IIDA_SMOKE={os.environ.get('IIDA_SMOKE', '0')}) | seed {seed}"
         )
     return cfg
+
+
+def environment_report(check_rendering: bool = True) -> dict[str, str]:
+    """Versions of the course's packages, the device, and whether offscreen rendering works.
+
+    Returns ``{item: status}`` and prints it as a small table. Never raises: a missing package or
+    a broken GL stack is reported with what to do about it.
+    """
+    report: dict[str, str] = {"python": platform.python_version()}
+    for name in ("torch", "mujoco", "gymnasium", "numpy", "matplotlib", "sklearn", "ipywidgets",
+                 "tqdm"):
+        try:
+            mod = __import__(name)
+            report[name] = getattr(mod, "__version__", "installed")
+        except ImportError:
+            report[name] = "MISSING: pip install -r requirements.txt"
+    try:
+        import torch
+
+        report["device"] = pick_device()
+        report["torch threads"] = str(torch.get_num_threads())
+    except ImportError:
+        report["device"] = "unknown (torch missing)"
+    report["MUJOCO_GL"] = os.environ.get("MUJOCO_GL", "unset")
+    if check_rendering:
+        report["offscreen rendering"] = _rendering_status()
+    width = max(len(k) for k in report)
+    for key, value in report.items():
+        print(f"{key:<{width}}  {value}")
+    return report
+
+
+def _rendering_status() -> str:
+    try:
+        import mujoco
+
+        model = mujoco.MjModel.from_xml_string(
+            "<mujoco><worldbody><light pos='0 0 1'/><geom type='sphere' size='.1'/>"
+            "</worldbody></mujoco>")
+        with mujoco.Renderer(model, 32, 32) as renderer:
+            data = mujoco.MjData(model)
+            mujoco.mj_forward(model, data)
+            renderer.update_scene(data)
+            renderer.render()
+        return "ok"
+    except Exception as err:  # noqa: BLE001 - any GL failure is reported, not raised
+        return (f"unavailable ({type(err).__name__}: {str(err)[:80]}); install Debian packages "
+                "libegl1 libegl-mesa0 libgl1-mesa-dri and set MUJOCO_GL=egl before importing "
+                "mujoco")

@@ -1,0 +1,67 @@
+"""The notebook setup helper, paths, style and exercise checks."""
+
+import subprocess
+import sys
+
+import pytest
+
+import iida_lite
+from iida_lite import exercises, paths, style
+from iida_lite.notebook import smoke_mode
+
+
+def test_version_and_import_from_anywhere(tmp_path):
+    out = subprocess.run([sys.executable, "-c", "import iida_lite; print(iida_lite.__version__)"],
+                         cwd=tmp_path, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == iida_lite.__version__
+
+
+@pytest.mark.parametrize("value,expected", [("1", True), ("0", False), ("", False),
+                                            ("true", True)])
+def test_smoke_flag(monkeypatch, value, expected):
+    monkeypatch.setenv("IIDA_SMOKE", value)
+    assert smoke_mode() is expected
+
+
+def test_unknown_smoke_value_is_a_clear_error(monkeypatch):
+    monkeypatch.setenv("IIDA_SMOKE", "maybe")
+    with pytest.raises(ValueError, match="IIDA_SMOKE=1"):
+        iida_lite.notebook_setup()
+
+
+def test_setup_seeds_and_picks_a_device(monkeypatch, capsys):
+    import torch
+
+    monkeypatch.setenv("IIDA_SMOKE", "1")
+    cfg = iida_lite.notebook_setup(seed=3)
+    assert cfg.smoke and cfg.device in ("cpu", "cuda") and cfg.pick(1, 2) == 1
+    first = torch.rand(3)
+    iida_lite.notebook_setup(seed=3, verbose=False)
+    assert torch.equal(first, torch.rand(3))
+    assert "mode smoke" in capsys.readouterr().out
+
+
+def test_paths_are_package_relative(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert paths.DATA_DIR.is_absolute() and paths.DATA_DIR.parent == paths.PACKAGE_DIR.parent
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "c"))
+    assert paths.cache_dir() == tmp_path / "c" and (tmp_path / "c").is_dir()
+    with pytest.raises(FileNotFoundError, match="shipped files"):
+        paths.data_file("no_such_file.json")
+
+
+def test_every_method_has_a_colour():
+    for name in ("iida-mean", "iida-lstm", "iida-transformer", "dr", "imaml", "explicit"):
+        assert style.method_color(name).startswith("#")
+    assert len(set(style.METHOD_COLORS.values())) == len(style.METHOD_COLORS)
+    with pytest.raises(KeyError, match="known"):
+        style.method_color("pearl")
+
+
+def test_exercise_checks_accept_the_reference_and_reject_wrong_answers(capsys):
+    assert exercises.check("slide-distance", lambda v, mu: v**2 / (2 * mu * 9.81))
+    assert not exercises.check("slide-distance", None)
+    with pytest.raises(exercises.ExerciseError):
+        exercises.check("slide-distance", lambda v, mu: v / (2 * mu * 9.81))
+    with pytest.raises(KeyError):
+        exercises.check("no-such-exercise", None)
