@@ -69,3 +69,123 @@ def _check_slide_distance(fn: Callable[[float, float], float]) -> str:
     for v, mu in [(0.3, 0.05), (0.2, 0.02), (0.4, 0.1)]:
         _close(fn(v, mu), v**2 / (2 * mu * g), f"slide_distance({v}, {mu})", rtol=1e-3)
     return "Coulomb friction stops a puck after v^2 / (2 mu g)."
+
+
+@register("ribbon-sample")
+def _check_ribbon_sample(fn: Callable[..., np.ndarray]) -> str:
+    rng = np.random.default_rng(123)
+    for n_ribbons, low, high in [(30, 0.15, 0.4), (10, -5.0, 5.0)]:
+        allowed = np.sort(rng.choice(n_ribbons, size=3, replace=False))
+        x = np.asarray(fn(allowed, n_ribbons, low, high, 600, np.random.default_rng(0)),
+                       dtype=float)
+        if x.shape != (600,):
+            raise ExerciseError(f"expected 600 values of shape (600,), got shape {x.shape}")
+        if np.any(x < low) or np.any(x > high):
+            raise ExerciseError(f"values must lie in [{low}, {high}]")
+        stripe = np.clip(((x - low) / (high - low) * n_ribbons).astype(int), 0, n_ribbons - 1)
+        outside = ~np.isin(stripe, allowed)
+        if outside.any():
+            raise ExerciseError(f"{outside.sum()} values fall outside the allowed stripes "
+                                f"{allowed.tolist()} (e.g. {x[outside][0]:.4g})")
+        if set(np.unique(stripe)) != set(allowed.tolist()):
+            raise ExerciseError("every allowed stripe should receive samples")
+        for r in allowed:  # uniform inside each stripe, not only at its edge
+            u = (x[stripe == r] - low) / (high - low) * n_ribbons - r
+            if u.std() < 0.2:
+                raise ExerciseError(f"values inside stripe {r} are not spread uniformly")
+    return "Each coordinate picks an allowed stripe, then a uniform value inside it."
+
+
+@register("context-sampler")
+def _check_context_sampler(fn: Callable[..., np.ndarray]) -> str:
+    rng = np.random.default_rng(7)
+    env_ids = rng.integers(0, 6, size=120)
+    for query in (0, 17, 63):
+        for n in (1, 4, 8):
+            idx = np.asarray(fn(env_ids, query, n, np.random.default_rng(query + n)))
+            if idx.shape != (n,):
+                raise ExerciseError(f"expected {n} indices of shape ({n},), got {idx.shape}")
+            if not np.issubdtype(idx.dtype, np.integer):
+                raise ExerciseError("return integer indices into the dataset")
+            if np.any(env_ids[idx] != env_ids[query]):
+                raise ExerciseError("context points must come from the query's own environment")
+            if query in idx:
+                raise ExerciseError("the query itself must not be in its context")
+            if len(set(idx.tolist())) != n:
+                raise ExerciseError("draw without replacement: an index appears twice")
+    seen = {int(i) for s in range(60) for i in fn(env_ids, 0, 2, np.random.default_rng(s))}
+    pool = set(np.flatnonzero(env_ids == env_ids[0]).tolist()) - {0}
+    if seen != pool:
+        raise ExerciseError("over many draws every other transition of the environment should "
+                            "appear: sample at random, not the first N")
+    return "Context = N other transitions of the same environment, without replacement."
+
+
+@register("mean-encoder")
+def _check_mean_encoder(cls: Callable[..., torch.nn.Module]) -> str:
+    from iida_lite.encoder import MeanEncoder
+
+    gen = torch.Generator().manual_seed(0)
+    context = torch.randn(5, 7, 6, generator=gen)
+    perm = torch.randperm(7, generator=gen)
+    for label, make in (("yours", cls), ("the package's", MeanEncoder)):
+        torch.manual_seed(0)
+        enc = make(6, 8, 32)
+        z = enc(context)
+        if tuple(z.shape) != (5, 8):
+            raise ExerciseError(f"{label}: z must have shape (B, latent_dim) = (5, 8); got "
+                                f"{tuple(z.shape)}")
+        _close(enc(context[:, perm]), z, f"{label}: permutation invariance", rtol=1e-5)
+        # pooling is a mean, not a sum: repeating every point leaves z unchanged
+        _close(enc(torch.cat([context, context], 1)), z, f"{label}: duplicated context "
+               "(use the mean, not the sum)", rtol=1e-5)
+        one = enc(context[:, :1])
+        if torch.allclose(one, z):
+            raise ExerciseError(f"{label}: z should depend on which points are in the context")
+        z.sum().backward()
+        if not any(p.grad is not None and p.grad.abs().sum() > 0 for p in enc.parameters()):
+            raise ExerciseError(f"{label}: gradients do not reach the encoder's weights")
+    return "Per-point network, then the mean: permutation invariant for any N."
+
+
+@register("order-spread")
+def _check_order_spread(fn: Callable[..., float]) -> str:
+    from iida_lite.models import make_model
+
+    gen = torch.Generator().manual_seed(1)
+    s, a = torch.randn(4, 2, generator=gen), torch.randn(4, 2, generator=gen)
+    ctx = torch.randn(4, 6, 6, generator=gen)
+    mean = make_model("iida-mean", 2, 2, seed=0).eval()
+    lstm = make_model("iida-lstm", 2, 2, seed=0).eval()
+    got_mean = float(fn(mean, s, a, ctx, 10, np.random.default_rng(0)))
+    got_lstm = float(fn(lstm, s, a, ctx, 10, np.random.default_rng(0)))
+    if not np.isfinite(got_mean) or abs(got_mean) > 1e-5:
+        raise ExerciseError(f"the average encoder is order invariant: expected 0, got "
+                            f"{got_mean:.3g}")
+    if not got_lstm > 0:
+        raise ExerciseError(f"the LSTM depends on order: expected a positive spread, got "
+                            f"{got_lstm:.3g}")
+    want = _order_spread_reference(lstm, s, a, ctx, 200, np.random.default_rng(3))
+    if not 0.5 * want < got_lstm < 2.0 * want:
+        raise ExerciseError(f"spread {got_lstm:.3g} is far from the reference {want:.3g}: "
+                            "take the std over orders, then the mean over queries and dims")
+    return "The LSTM's predictions change with the order of the same context."
+
+
+def _order_spread_reference(model: Any, s: torch.Tensor, a: torch.Tensor, context: torch.Tensor,
+                            n_orders: int, rng: np.random.Generator) -> float:
+    n = context.shape[1]
+    with torch.no_grad():
+        preds = torch.stack([model(s, a, context[:, torch.as_tensor(rng.permutation(n))])
+                             for _ in range(n_orders)])
+    return float(preds.std(dim=0).mean())
+
+
+@register("attention-weights")
+def _check_attention_weights(fn: Callable[..., torch.Tensor]) -> str:
+    gen = torch.Generator().manual_seed(2)
+    q, k = torch.randn(3, 5, 4, generator=gen), torch.randn(3, 5, 4, generator=gen)
+    want = torch.softmax(q @ k.transpose(1, 2) / 2.0, dim=-1)
+    got = fn(q, k)
+    _close(got, want, "attention weights softmax(q k^T / sqrt(d))", rtol=1e-5)
+    return "Each row is a distribution over the context points."

@@ -65,3 +65,43 @@ def test_exercise_checks_accept_the_reference_and_reject_wrong_answers(capsys):
         exercises.check("slide-distance", lambda v, mu: v / (2 * mu * 9.81))
     with pytest.raises(KeyError):
         exercises.check("no-such-exercise", None)
+
+
+def test_ribbon_exercise_check_rejects_plain_uniform_sampling():
+    import numpy as np
+
+    assert exercises.check("ribbon-sample", __import__("iida_lite.solutions").solutions
+                           .ribbon_sample)
+    with pytest.raises(exercises.ExerciseError, match="outside"):
+        exercises.check("ribbon-sample",
+                        lambda allowed, nr, lo, hi, n, rng: rng.uniform(lo, hi, n))
+    with pytest.raises(exercises.ExerciseError, match="uniformly"):
+        exercises.check("ribbon-sample", lambda allowed, nr, lo, hi, n, rng:
+                        lo + (rng.choice(allowed, n) + 0.5) / nr * (hi - lo) + 0 * np.ones(n))
+
+
+def test_every_exercise_has_a_reference_solution_that_passes(capsys):
+    from iida_lite import solutions
+
+    for name in exercises._CHECKS:
+        fn = getattr(solutions, name.replace("-", "_"), None)
+        assert fn is not None, f"no reference solution for exercise {name!r}"
+        assert exercises.check(name, fn)
+
+
+def test_wrong_answers_are_rejected_for_every_exercise():
+    import torch
+
+    wrong = {
+        "slide-distance": lambda v, mu: v / mu,
+        "ribbon-sample": lambda allowed, nr, lo, hi, n, rng: rng.uniform(lo, hi, n),
+        "context-sampler": lambda env_ids, q, n, rng: rng.choice(len(env_ids), n, replace=False),
+        "mean-encoder": lambda c, latent=8, hidden=256: torch.nn.Sequential(
+            torch.nn.Flatten(), torch.nn.LazyLinear(latent)),
+        "order-spread": lambda *args: 0.0,
+        "attention-weights": lambda q, k: torch.softmax(q @ k.transpose(1, 2), dim=-1),
+    }
+    assert set(wrong) == set(exercises._CHECKS)
+    for name, fn in wrong.items():
+        with pytest.raises((exercises.ExerciseError, RuntimeError, ValueError)):
+            exercises.check(name, fn)

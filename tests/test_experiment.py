@@ -1,0 +1,43 @@
+"""Training a method through the cached experiment helper."""
+
+import numpy as np
+import pytest
+
+from iida_lite.context import ContextDataset
+from iida_lite.experiment import compare, format_table, train_method
+from iida_lite.training import TrainConfig
+
+
+def toy_split(n_envs, per_env, seed, split):
+    """s' = s + k_e * a with a hidden gain k_e per environment."""
+    rng = np.random.default_rng(seed)
+    k = rng.uniform(-2.0, 2.0, n_envs)
+    ids = np.repeat(np.arange(n_envs), per_env)
+    s = rng.normal(size=(ids.size, 1))
+    a = rng.uniform(-1, 1, size=(ids.size, 1))
+    return ContextDataset.from_arrays(s, a, s + k[ids, None] * a, ids, params=k[:, None],
+                                      param_names=["k"], family="toy", split=split, seed=seed)
+
+
+@pytest.fixture
+def toy():
+    return {"train": toy_split(40, 20, 0, "train"), "val": toy_split(8, 20, 1, "val"),
+            "test": toy_split(8, 20, 2, "test")}
+
+
+def test_compare_trains_once_then_loads_from_the_cache(toy, tmp_path, monkeypatch):
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
+    cfg = TrainConfig(steps=300, eval_every=100, n_context=4, device="cpu")
+    mse, runs = compare(["dr", "iida-mean"], toy, cfg, seeds=[0])
+    assert mse["iida-mean"][0] < 0.3 * mse["dr"][0]
+    files = sorted((tmp_path / "models").glob("*.pt"))
+    assert len(files) == 2
+    again = train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
+    assert again.best_val_mse == runs["iida-mean"][0].best_val_mse
+    assert again.history == runs["iida-mean"][0].history
+    assert "*" in format_table(mse)
+
+
+def test_compare_needs_all_splits(toy):
+    with pytest.raises(KeyError, match="test"):
+        compare(["dr"], {"train": toy["train"], "val": toy["val"]}, TrainConfig(steps=1))
