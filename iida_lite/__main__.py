@@ -1,0 +1,95 @@
+"""Command line: reproduce the paper's tables and figures at paper scale.
+
+    python -m iida_lite datasets --task slide_puck --scale paper --seed 0
+    python -m iida_lite table1 --task slide_puck --scale paper --seeds 0 1 2
+    python -m iida_lite show results/table1-slide_puck-paper.json
+
+``table1`` writes a JSON results file after every finished run and resumes an interrupted one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+
+def _datasets(args: argparse.Namespace) -> int:
+    from iida_lite.datasets import DatasetConfig, build_datasets
+
+    cfg = DatasetConfig.for_mode(args.task, args.scale == "smoke", args.seed)
+    start = time.perf_counter()
+    data = build_datasets(cfg, progress=True, cache=not args.no_cache)
+    for split, d in data.items():
+        print(f"{split}: {d} (simulated in {d.meta['sim_seconds']} s)")
+    print(f"total {time.perf_counter() - start:.1f} s")
+    return 0
+
+
+def _table1(args: argparse.Namespace) -> int:
+    from iida_lite.paths import results_dir
+    from iida_lite.runner import ExperimentConfig, render_table, run_experiment
+
+    cfg = ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
+                           scale=args.scale, n_context=args.n_context, steps=args.steps,
+                           device=args.device)
+    out = Path(args.out) if args.out else results_dir() / f"table1-{args.task}-{args.scale}.json"
+    res = run_experiment(cfg, out, resume=not args.restart,
+                         command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    print(render_table(res))
+    print(f"results: {out}")
+    return 0
+
+
+def _show(args: argparse.Namespace) -> int:
+    from iida_lite.runner import load_results, render_table
+
+    print(render_table([load_results(p) for p in args.paths]))
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from iida_lite import paper
+
+    parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    tasks = ["slide_puck", "push_box"]
+
+    p = sub.add_parser("datasets", help="simulate (and cache) a task's datasets")
+    p.add_argument("--task", choices=tasks, default="slide_puck")
+    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
+    p.set_defaults(func=_datasets)
+
+    p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
+    p.add_argument("--task", choices=tasks, default="slide_puck")
+    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--n-context", type=int, default=8)
+    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="results JSON (default: results/...)")
+    p.add_argument("--restart", action="store_true", help="ignore an existing results file")
+    p.set_defaults(func=_table1)
+
+    p = sub.add_parser("show", help="print results files as a table beside the paper's")
+    p.add_argument("paths", nargs="+")
+    p.set_defaults(func=_show)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (KeyError, ValueError, FileNotFoundError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

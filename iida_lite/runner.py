@@ -1,0 +1,237 @@
+"""The experiment runner behind Table I: datasets -> training -> test MSE -> results file.
+
+``run_experiment(ExperimentConfig(...), path)`` builds (or loads) the datasets of every seed,
+trains every method on every seed with model selection on validation, evaluates the kept
+best-validation checkpoint on test, and appends each finished run to a JSON results file at once
+(atomically). Interrupted runs resume: a (method, seed) already in the file is neither lost nor
+redone. ``render_table`` prints mean ± std in the paper's scale beside the paper's numbers and the
+reduction of the best IIDA model's error against the best context-free baseline.
+
+As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
+environments and actions.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from iida_lite import paper
+from iida_lite.training import TrainConfig
+
+RESULTS_FORMAT = "iida-lite-results"
+RESULTS_VERSION = 1
+SCALES = ("smoke", "paper")
+
+#: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
+#: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
+#: 15000 epochs).
+PAPER_TRAINING: dict[str, dict[str, Any]] = {
+    "slide_puck": {"steps": 64000, "lr_decay_step": 32000, "eval_every": 1000},
+    "push_box": {"steps": 40000, "lr_decay_step": 30000, "eval_every": 1000},
+}
+SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
+#: Method-specific learning rates (paper: iMAML's outer LR 2.5e-3; everything else 1e-3).
+METHOD_LR: dict[str, float] = {"imaml": 2.5e-3}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One Table I experiment on one task.
+
+    Attributes:
+        task: single-step task name (``"slide_puck"``, ``"push_box"``).
+        methods: model registry names.
+        seeds: data and training seeds (the paper: 3).
+        scale: ``"smoke"`` (small data, short training) or ``"paper"`` (the paper's data sizes
+            and training lengths).
+        n_context: context points at training and test time (paper: 8 single-step).
+        steps: override the number of gradient steps (None: the scale's default).
+        device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
+        overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
+    """
+
+    task: str = "slide_puck"
+    methods: tuple[str, ...] = paper.METHODS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    scale: str = "paper"
+    n_context: int = 8
+    steps: int | None = None
+    device: str = "auto"
+    overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        from iida_lite.models import MODEL_REGISTRY
+
+        if self.scale not in SCALES:
+            raise ValueError(f"unknown scale {self.scale!r}; allowed: {list(SCALES)}")
+        if self.task not in PAPER_TRAINING:
+            raise KeyError(f"unknown task {self.task!r}; the runner knows "
+                           f"{sorted(PAPER_TRAINING)}")
+        unknown = [m for m in self.methods if m not in MODEL_REGISTRY]
+        if unknown:
+            raise KeyError(f"unknown method(s) {unknown}; allowed: {sorted(MODEL_REGISTRY)}")
+        if not self.methods or not self.seeds:
+            raise ValueError("need at least one method and one seed")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be a positive int or None, got {self.steps}")
+        object.__setattr__(self, "methods", tuple(self.methods))
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+
+    def method_overrides(self, method: str) -> dict[str, Any]:
+        return dict(dict(self.overrides).get(method, ()))
+
+    def train_config(self, method: str, seed: int) -> TrainConfig:
+        """The ``TrainConfig`` of one run."""
+        if self.scale == "paper":
+            t = dict(PAPER_TRAINING[self.task])
+            decay = {"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
+        else:
+            t, decay = dict(SMOKE_TRAINING), {}
+        if self.steps is not None:
+            t["steps"] = self.steps
+            if decay and decay["lr_decay_step"] >= self.steps:
+                decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
+        return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.n_context,
+                           seed=seed, device=self.device, **t, **decay)
+
+    def to_json(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def _versions() -> dict[str, str]:
+    import mujoco
+    import torch
+
+    from iida_lite import __version__
+
+    return {"iida_lite": __version__, "python": platform.python_version(),
+            "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
+
+
+def load_results(path: str | Path) -> dict[str, Any]:
+    """Read a results file; refuses files of another format or version."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no results file at {path}")
+    try:
+        res = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path} is not valid JSON (damaged results file?): {err}") from err
+    if res.get("format") != RESULTS_FORMAT or res.get("version") != RESULTS_VERSION:
+        raise ValueError(f"{path} is not an iida-lite results file of version "
+                         f"{RESULTS_VERSION}")
+    return res
+
+
+def _write(path: Path, res: dict[str, Any]) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(res, indent=1) + "\n")
+    os.replace(tmp, path)
+
+
+def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,
+                   progress: bool = True, command: str | None = None) -> dict[str, Any]:
+    """Run (or resume) every (method, seed) of ``config``, writing ``path`` after each run.
+
+    Returns the results dict (also on disk): ``runs`` is a list of
+    ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s}``.
+    """
+    from iida_lite.datasets import DatasetConfig, build_datasets
+    from iida_lite.models import make_model
+    from iida_lite.training import evaluate, fit
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if resume and path.exists():
+        res = load_results(path)
+        if res["config"] != config.to_json():
+            raise ValueError(f"{path} holds results of another configuration "
+                             f"({res['config']}); use another path or resume=False")
+    else:
+        res = {"format": RESULTS_FORMAT, "version": RESULTS_VERSION,
+               "command": command or " ".join(sys.argv), "config": config.to_json(),
+               "versions": _versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+               "runs": []}
+    done = {(r["method"], r["seed"]) for r in res["runs"]}
+    start = time.perf_counter()
+    for seed in config.seeds:
+        todo = [m for m in config.methods if (m, seed) not in done]
+        if not todo:
+            continue
+        data = build_datasets(DatasetConfig.for_mode(config.task, config.scale == "smoke", seed),
+                              progress=progress)
+        for method in todo:
+            train_cfg = config.train_config(method, seed).replace(progress=progress)
+            dp = data["train"].params.shape[1] if data["train"].params is not None else None
+            model = make_model(method, data["train"].state_dim, data["train"].action_dim, dp,
+                               seed=seed, **config.method_overrides(method))
+            out = fit(model, data["train"], data["val"], train_cfg)
+            test_mse = evaluate(out.model, data["test"], config.n_context, seed=1000 + seed)
+            res["runs"].append({"method": method, "seed": seed, "test_mse": test_mse,
+                                "best_val_mse": out.best_val_mse, "best_step": out.best_step,
+                                "steps_done": out.steps_done,
+                                "wall_time_s": round(out.wall_time_s, 2)})
+            res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
+            res["wall_time_s"] = round(res.get("wall_time_s", 0.0) + out.wall_time_s, 2)
+            _write(path, res)
+            if progress:
+                print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
+                      f"(best val {out.best_val_mse:.3e} at step {out.best_step}, "
+                      f"{out.wall_time_s:.0f} s)")
+    res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
+    return res
+
+
+def summarize(res: dict[str, Any]) -> dict[str, np.ndarray]:
+    """``{method: array of test MSE over seeds}`` in the file's method order."""
+    out: dict[str, list[float]] = {}
+    for r in res["runs"]:
+        out.setdefault(r["method"], []).append(r["test_mse"])
+    return {m: np.asarray(v) for m, v in out.items()}
+
+
+def best_reduction(mse: dict[str, np.ndarray]) -> tuple[str, str, float] | None:
+    """(best IIDA method, best context-free baseline, 1 - IIDA/baseline) on mean test MSE."""
+    iida = [m for m in paper.IIDA if m in mse]
+    base = [m for m in paper.CONTEXT_FREE if m in mse]
+    if not iida or not base:
+        return None
+    bi = min(iida, key=lambda m: mse[m].mean())
+    bb = min(base, key=lambda m: mse[m].mean())
+    return bi, bb, float(1.0 - mse[bi].mean() / mse[bb].mean())
+
+
+def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
+    """Ours beside the paper's Table I, one block per task, in the paper's scale."""
+    if isinstance(results, dict):
+        results = [results]
+    lines = []
+    for res in results:
+        task = res["config"]["task"]
+        scale = paper.TABLE_I_SCALE[task]
+        mse = summarize(res)
+        lines.append(f"{task} (test MSE x{scale:g}; ours: {res['config']['scale']} scale, "
+                     f"{len(res['config']['seeds'])} seed(s))")
+        lines.append(f"  {'method':<18}{'ours':>18}{'paper':>18}")
+        for m, v in mse.items():
+            ref = paper.TABLE_I.get(task, {}).get(m)
+            ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
+            lines.append(f"  {m:<18}{v.mean() / scale:>10.2f} ± {v.std() / scale:<6.2f}"
+                         f"{ref_s:>18}")
+        red = best_reduction(mse)
+        if red:
+            lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
+                         f"{100 * red[2]:.0f}% less error (paper: "
+                         f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}%)")
+    return "\n".join(lines)

@@ -1,0 +1,83 @@
+"""The Table I runner: results file, resume, table rendering, errors."""
+
+import json
+
+import numpy as np
+import pytest
+
+import iida_lite.datasets as datasets_mod
+from iida_lite.runner import (
+    ExperimentConfig,
+    best_reduction,
+    load_results,
+    render_table,
+    run_experiment,
+)
+from tests.test_experiment import toy_split
+
+
+@pytest.fixture
+def toy_data(monkeypatch):
+    calls = []
+
+    def fake_build(cfg, progress=True, cache=True, nthread=None):
+        calls.append(cfg.seed)
+        return {"train": toy_split(30, 12, cfg.seed, "train"),
+                "val": toy_split(6, 12, cfg.seed + 10, "val"),
+                "test": toy_split(6, 12, cfg.seed + 20, "test")}
+
+    monkeypatch.setattr(datasets_mod, "build_datasets", fake_build)
+    return calls
+
+
+def test_results_are_written_per_run_and_resumed(tmp_path, toy_data):
+    cfg = ExperimentConfig(task="slide_puck", methods=("dr", "iida-mean"), seeds=(0, 1),
+                           scale="smoke", n_context=4, steps=60, device="cpu")
+    path = tmp_path / "r.json"
+    res = run_experiment(cfg, path, progress=False)
+    assert [(r["method"], r["seed"]) for r in res["runs"]] == [
+        ("dr", 0), ("iida-mean", 0), ("dr", 1), ("iida-mean", 1)]
+    on_disk = load_results(path)
+    assert on_disk["runs"] == res["runs"] and on_disk["versions"]["torch"]
+    # drop the last run, as if the process had died during it: only that run is redone
+    on_disk["runs"] = on_disk["runs"][:3]
+    path.write_text(json.dumps(on_disk))
+    n_calls = len(toy_data)
+    again = run_experiment(cfg, path, progress=False)
+    assert len(again["runs"]) == 4 and again["runs"][:3] == on_disk["runs"]
+    assert len(toy_data) == n_calls + 1  # datasets of seed 1 only
+    text = render_table(again)
+    assert "paper" in text and "18.64" in text and "less error" in text
+
+
+def test_resume_refuses_a_file_of_another_configuration(tmp_path, toy_data):
+    cfg = ExperimentConfig(task="slide_puck", methods=("dr",), seeds=(0,), scale="smoke",
+                           n_context=4, steps=20, device="cpu")
+    path = tmp_path / "r.json"
+    run_experiment(cfg, path, progress=False)
+    other = ExperimentConfig(task="slide_puck", methods=("dr",), seeds=(0,), scale="smoke",
+                             n_context=4, steps=30, device="cpu")
+    with pytest.raises(ValueError, match="another configuration"):
+        run_experiment(other, path, progress=False)
+
+
+def test_bad_names_fail_at_once():
+    with pytest.raises(KeyError, match="allowed"):
+        ExperimentConfig(methods=("dr", "pearl"))
+    with pytest.raises(KeyError, match="knows"):
+        ExperimentConfig(task="cartpole")
+    with pytest.raises(ValueError, match="scale"):
+        ExperimentConfig(scale="huge")
+
+
+def test_best_reduction():
+    mse = {"dr": np.array([4.0]), "imaml": np.array([5.0]), "iida-mean": np.array([1.0]),
+           "iida-lstm": np.array([2.0])}
+    assert best_reduction(mse) == ("iida-mean", "dr", 0.75)
+    assert best_reduction({"dr": np.array([1.0])}) is None
+
+
+def test_damaged_results_file(tmp_path):
+    (tmp_path / "bad.json").write_text("{not json")
+    with pytest.raises(ValueError, match="damaged"):
+        load_results(tmp_path / "bad.json")
