@@ -189,3 +189,16 @@ def _check_attention_weights(fn: Callable[..., torch.Tensor]) -> str:
     got = fn(q, k)
     _close(got, want, "attention weights softmax(q k^T / sqrt(d))", rtol=1e-5)
     return "Each row is a distribution over the context points."
+
+
+@register("conjugate-gradient")
+def _check_cg(fn: Callable[..., torch.Tensor]) -> str:
+    gen = torch.Generator().manual_seed(4)
+    for n in (3, 6):
+        m = torch.randn(n, n, generator=gen, dtype=torch.float64)
+        a = m @ m.T + n * torch.eye(n, dtype=torch.float64)
+        b = torch.randn(n, generator=gen, dtype=torch.float64)
+        x = fn(lambda v, a=a: a @ v, b, n)
+        _close(x, torch.linalg.solve(a, b), f"cg on a {n}x{n} SPD system with {n} steps",
+               rtol=1e-6)
+    return "n CG steps solve an n-dimensional SPD system exactly (in exact arithmetic)."

@@ -64,3 +64,24 @@ def attention_weights(q, k):
     import torch
 
     return torch.softmax(q @ k.transpose(-1, -2) / q.shape[-1] ** 0.5, dim=-1)
+
+
+def conjugate_gradient(matvec, b, steps):
+    """Solve A x = b (A SPD, given as ``matvec``) by ``steps`` CG iterations from x = 0."""
+    import torch
+
+    x = torch.zeros_like(b)
+    r = b.clone()
+    p = r.clone()
+    rr = r @ r
+    for _ in range(steps):
+        ap = matvec(p)
+        alpha = rr / (p @ ap)
+        x = x + alpha * p
+        r = r - alpha * ap
+        rr_new = r @ r
+        if rr_new.sqrt() < 1e-12:
+            break
+        p = r + (rr_new / rr) * p
+        rr = rr_new
+    return x
