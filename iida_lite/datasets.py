@@ -33,7 +33,7 @@ PAPER_SIZES: dict[str, dict[str, tuple[int, int]]] = {
 #: Smoke-mode sizes: small enough for a notebook to build its data in seconds.
 SMOKE_SIZES: dict[str, dict[str, tuple[int, int]]] = {
     "slide_puck": {"train": (200, 10), "val": (30, 10), "test": (30, 10)},
-    "push_box": {"train": (20, 100), "val": (10, 20), "test": (10, 20)},
+    "push_box": {"train": (20, 60), "val": (8, 20), "test": (8, 20)},
 }
 
 
