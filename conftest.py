@@ -13,3 +13,8 @@ if not os.environ.get("DISPLAY"):
     os.environ.setdefault("MUJOCO_GL", "egl")
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("MPLBACKEND", "Agg")
+# pytest-xdist runs two workers on the course's 2-core machines: one BLAS/OpenMP thread per
+# process (and per notebook kernel, which inherits this) avoids oversubscription, which slows
+# small-network training by an order of magnitude.
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("MKL_NUM_THREADS", "1")
