@@ -380,3 +380,6 @@ register_model("dr", build_dr)
 register_model("iida-mean", build_iida_mean)
 register_model("iida-lstm", build_iida_lstm)
 register_model("iida-transformer", build_iida_transformer)
+
+# The baselines register themselves ("explicit", "osi", "imaml") on import.
+from iida_lite import explicit, imaml  # noqa: E402, F401
