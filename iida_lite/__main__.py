@@ -33,13 +33,32 @@ def _table1(args: argparse.Namespace) -> int:
 
     cfg = ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                            scale=args.scale, n_context=args.n_context, steps=args.steps,
-                           device=args.device)
+                           device=args.device, overrides=_parse_overrides(args.override))
     out = Path(args.out) if args.out else results_dir() / f"table1-{args.task}-{args.scale}.json"
     res = run_experiment(cfg, out, resume=not args.restart,
                          command="python -m iida_lite " + " ".join(sys.argv[1:]))
     print(render_table(res))
     print(f"results: {out}")
     return 0
+
+
+def _parse_overrides(items: list[str]) -> tuple:
+    """``["imaml.hidden=128,128", "iida-lstm.num_layers=1"]`` -> ExperimentConfig.overrides."""
+    import ast
+
+    per: dict[str, dict[str, object]] = {}
+    for item in items:
+        try:
+            key, value = item.split("=", 1)
+            method, fld = key.split(".", 1)
+        except ValueError:
+            raise ValueError(f"--override takes METHOD.FIELD=VALUE, got {item!r}") from None
+        try:
+            parsed = ast.literal_eval(value)
+        except (ValueError, SyntaxError):
+            parsed = value
+        per.setdefault(method, {})[fld] = parsed
+    return tuple((m, tuple(sorted(f.items()))) for m, f in sorted(per.items()))
 
 
 def _show(args: argparse.Namespace) -> int:
@@ -74,6 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="results JSON (default: results/...)")
     p.add_argument("--restart", action="store_true", help="ignore an existing results file")
+    p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
+                   help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
     p.set_defaults(func=_table1)
 
     p = sub.add_parser("show", help="print results files as a table beside the paper's")

@@ -19,7 +19,14 @@ import numpy as np
 from iida_lite.context import ContextDataset
 from iida_lite.models import DynamicsModel, make_model
 from iida_lite.paths import cache_dir
-from iida_lite.training import TrainConfig, evaluate, fit, load_model, save_model
+from iida_lite.training import (
+    TrainConfig,
+    evaluate,
+    fit,
+    load_model,
+    resolve_device,
+    save_model,
+)
 
 
 @dataclass(frozen=True)
@@ -49,7 +56,10 @@ def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: i
 
     data_id = {k: train.meta.get(k) for k in ("family", "split", "seed", "config")}
     data_id["n"] = train.n_transitions
-    blob = json.dumps({"m": method, "o": dict(overrides), "c": dataclasses.asdict(config),
+    fields = dataclasses.asdict(config)
+    fields.pop("progress")  # a progress bar does not change the model
+    fields["device"] = str(resolve_device(config.device))
+    blob = json.dumps({"m": method, "o": dict(overrides), "c": fields,
                        "s": seed, "d": data_id, "v": __version__}, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 

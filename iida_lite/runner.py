@@ -41,6 +41,16 @@ PAPER_TRAINING: dict[str, dict[str, Any]] = {
     "push_box": {"steps": 40000, "lr_decay_step": 30000, "eval_every": 1000},
 }
 SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
+#: Smoke-mode model and training changes. iMAML adapts a weight copy per task, ~100x the cost of
+#: an IIDA step at the paper's sizes on a CPU: smoke mode uses 16 tasks per meta-batch, a 128-wide
+#: network and 100 steps (stated wherever its numbers are shown); ``steps`` does not override it.
+SMOKE_METHOD: dict[str, dict[str, Any]] = {
+    "imaml": {"overrides": {"hidden": (128, 128)},
+              "train": {"steps": 100, "batch_size": 16, "eval_every": 50}},
+}
+#: Paper-scale training changes per method: iMAML meta-batches of 16 tasks (the paper does not
+#: state its meta-batch; 16 is the iMAML authors' script default).
+PAPER_METHOD: dict[str, dict[str, Any]] = {"imaml": {"train": {"batch_size": 16}}}
 #: Method-specific learning rates (paper: iMAML's outer LR 2.5e-3; everything else 1e-3).
 METHOD_LR: dict[str, float] = {"imaml": 2.5e-3}
 
@@ -89,16 +99,24 @@ class ExperimentConfig:
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
 
     def method_overrides(self, method: str) -> dict[str, Any]:
-        return dict(dict(self.overrides).get(method, ()))
+        """Model fields of ``method``: the scale's defaults, then ``overrides``."""
+        out = dict(SMOKE_METHOD.get(method, {}).get("overrides", {})) if self.scale == "smoke" \
+            else {}
+        out.update(dict(dict(self.overrides).get(method, ())))
+        return out
 
     def train_config(self, method: str, seed: int) -> TrainConfig:
         """The ``TrainConfig`` of one run."""
         if self.scale == "paper":
             t = dict(PAPER_TRAINING[self.task])
             decay = {"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
+            t.update(PAPER_METHOD.get(method, {}).get("train", {}))
         else:
             t, decay = dict(SMOKE_TRAINING), {}
-        if self.steps is not None:
+            t.update(SMOKE_METHOD.get(method, {}).get("train", {}))
+        smoke_own = self.scale == "smoke" and "steps" in SMOKE_METHOD.get(method, {}).get(
+            "train", {})
+        if self.steps is not None and not smoke_own:
             t["steps"] = self.steps
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
@@ -141,15 +159,20 @@ def _write(path: Path, res: dict[str, Any]) -> None:
 
 
 def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,
-                   progress: bool = True, command: str | None = None) -> dict[str, Any]:
+                   progress: bool = True, command: str | None = None,
+                   cache: bool = True) -> dict[str, Any]:
     """Run (or resume) every (method, seed) of ``config``, writing ``path`` after each run.
+
+    Trained models go through ``experiment.train_method``: with ``cache=True`` a model already
+    trained with the same method, overrides, configuration, seed and data (by a notebook, say)
+    is loaded instead of retrained.
 
     Returns the results dict (also on disk): ``runs`` is a list of
     ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s}``.
     """
     from iida_lite.datasets import DatasetConfig, build_datasets
-    from iida_lite.models import make_model
-    from iida_lite.training import evaluate, fit
+    from iida_lite.experiment import train_method
+    from iida_lite.training import evaluate
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -173,14 +196,13 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                               progress=progress)
         for method in todo:
             train_cfg = config.train_config(method, seed).replace(progress=progress)
-            dp = data["train"].params.shape[1] if data["train"].params is not None else None
-            model = make_model(method, data["train"].state_dim, data["train"].action_dim, dp,
-                               seed=seed, **config.method_overrides(method))
-            out = fit(model, data["train"], data["val"], train_cfg)
+            out = train_method(method, data["train"], data["val"], train_cfg, seed,
+                               config.method_overrides(method), cache=cache)
             test_mse = evaluate(out.model, data["test"], config.n_context, seed=1000 + seed)
+            best_step = out.history["step"][int(np.argmin(out.history["val_mse"]))]
             res["runs"].append({"method": method, "seed": seed, "test_mse": test_mse,
-                                "best_val_mse": out.best_val_mse, "best_step": out.best_step,
-                                "steps_done": out.steps_done,
+                                "best_val_mse": out.best_val_mse, "best_step": best_step,
+                                "steps_done": out.history["step"][-1],
                                 "wall_time_s": round(out.wall_time_s, 2)})
             res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
             res["wall_time_s"] = round(res.get("wall_time_s", 0.0) + out.wall_time_s, 2)
