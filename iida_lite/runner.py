@@ -209,7 +209,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
             _write(path, res)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
-                      f"(best val {out.best_val_mse:.3e} at step {out.best_step}, "
+                      f"(best val {out.best_val_mse:.3e} at step {best_step}, "
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
