@@ -202,3 +202,7 @@ def _check_cg(fn: Callable[..., torch.Tensor]) -> str:
         _close(x, torch.linalg.solve(a, b), f"cg on a {n}x{n} SPD system with {n} steps",
                rtol=1e-6)
     return "n CG steps solve an n-dimensional SPD system exactly (in exact arithmetic)."
+
+
+# Checks of later chapters live beside their topic; importing them registers them here.
+from iida_lite import exercises_multistep  # noqa: E402, F401

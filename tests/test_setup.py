@@ -100,6 +100,8 @@ def test_wrong_answers_are_rejected_for_every_exercise():
             torch.nn.Flatten(), torch.nn.LazyLinear(latent)),
         "order-spread": lambda *args: 0.0,
         "attention-weights": lambda q, k: torch.softmax(q @ k.transpose(1, 2), dim=-1),
+        "relabel-step": lambda model, state, action, frame_skip: state,
+        "conjugate-gradient": lambda matvec, b, steps: b,
     }
     assert set(wrong) == set(exercises._CHECKS)
     for name, fn in wrong.items():

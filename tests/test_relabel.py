@@ -1,0 +1,134 @@
+"""Batched relabelling, the behaviour policy and the multi-step datasets."""
+
+import numpy as np
+import pytest
+
+from iida_lite.envs.bodies import BODIES, get_body
+from iida_lite.policies import collect_paths, coverage, load_policy
+from iida_lite.relabel import random_transitions, relabel, relabel_loop
+
+
+@pytest.mark.parametrize("name", BODIES)
+def test_batched_relabel_equals_a_plain_mj_step_loop_exactly(name):
+    f = get_body(name)
+    rng = np.random.default_rng(5)
+    s, a = random_transitions(f, 12, rng)
+    models = f.build_models(f.space.sample_uniform(3, rng))
+    loop = relabel_loop(f, models, s, a)
+    one_chunk = relabel(f, models, s, a, nthread=1)
+    small_chunks = relabel(f, models, s, a, nthread=2, chunk_rows=5)
+    assert one_chunk.shape == (3, 12, f.state_dim)
+    np.testing.assert_array_equal(one_chunk, loop)
+    np.testing.assert_array_equal(small_chunks, loop)
+    assert not np.array_equal(loop[0], loop[1])  # the environments do differ
+
+
+@pytest.mark.parametrize("name", BODIES)
+def test_relabelling_the_nominal_body_reproduces_the_collected_paths(name):
+    """Warm start is disabled, so a path collected one rollout call per control step and its
+    relabelling under the nominal model agree bit for bit."""
+    f = get_body(name)
+    paths = collect_paths(f, load_policy(name), 2, seed=1, max_steps=15)
+    again = relabel(f, [f.nominal_model], paths.states, paths.actions, nthread=2)[0]
+    np.testing.assert_array_equal(again, paths.next_states)
+    starts = np.concatenate([[0], np.cumsum(paths.lengths)[:-1]])
+    for p, (st, n) in enumerate(zip(starts, paths.lengths, strict=True)):
+        assert np.all(paths.path_index[st:st + n] == p)
+        np.testing.assert_array_equal(paths.states[st + 1:st + n], paths.next_states[st:st + n - 1])
+
+
+def test_relabel_refuses_bad_inputs_before_any_work():
+    f = get_body("swimmer")
+    s, a = random_transitions(f, 4, np.random.default_rng(0))
+    models = [f.nominal_model]
+    with pytest.raises(ValueError, match="at least one model"):
+        relabel(f, [], s, a)
+    with pytest.raises(ValueError, match="signature"):
+        relabel(f, [get_body("hopper").nominal_model], s, a)
+    with pytest.raises(ValueError, match="shape"):
+        relabel(f, models, s[:, :3], a)
+    with pytest.raises(ValueError, match="match states"):
+        relabel(f, models, s, a[:2])
+    bad = s.copy()
+    bad[0, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        relabel(f, models, bad, a)
+    with pytest.raises(ValueError, match="motor1_rot"):
+        relabel(f, models, s, a + 5.0)
+
+
+@pytest.mark.parametrize("name", BODIES)
+def test_the_shipped_policy_does_its_job(name):
+    """Hopper and Swimmer move forward; the Humanoid's LQR policy keeps it standing."""
+    f = get_body(name)
+    policy = load_policy(name)
+    assert policy.info["command"].startswith(f"python -m iida_lite.policies --body {name}")
+    paths = collect_paths(f, policy, 3, seed=0, max_steps=40)
+    cov = coverage(f, paths)
+    assert cov["n_transitions"] == paths.lengths.sum() == len(paths.states)
+    if name == "humanoid":
+        assert cov["length_min"] == 40 and cov["terminated_fraction"] == 0.0
+    else:
+        assert cov["forward_distance_mean"] > 0.0
+    assert np.all(np.abs(paths.actions) <= f.action_high + 1e-12)
+
+
+def test_multistep_smoke_build_has_the_paper_structure_and_is_cached(tmp_path, monkeypatch):
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
+    from iida_lite.multistep_data import MultiStepConfig, build_multistep
+    from iida_lite.ribbons import make_ribbon_split, split_index
+
+    cfg = MultiStepConfig("swimmer", (("train", 2), ("test", 1)), envs_per_split=3, max_steps=8)
+    data = build_multistep(cfg, progress=False)
+    f = get_body("swimmer")
+    ribbons = make_ribbon_split(f.space, seed=cfg.seed)
+    for split, n_paths in cfg.paths:
+        d = data[split]
+        m = 8 * n_paths  # the swimmer never terminates
+        assert d.n_envs == 3 and d.n_transitions == 3 * m
+        assert d.state_dim == 10 and d.action_dim == 2
+        np.testing.assert_array_equal(d.env_counts(), [m, m, m])
+        assert np.all(ribbons.split_of(d.params) == split_index(split))
+        assert d.meta["family"] == "swimmer" and d.meta["split"] == split
+        assert d.meta["state_names"] == list(f.state_names)
+        assert d.meta["path_lengths"] == [8] * n_paths
+        # the same (s, a) in every environment, different s'
+        np.testing.assert_array_equal(d.states[:m], d.states[m:2 * m])
+        assert not np.allclose(d.next_states[:m], d.next_states[m:2 * m])
+    assert not np.allclose(data["train"].params, data["test"].params)
+    again = build_multistep(cfg, progress=False)
+    np.testing.assert_array_equal(again["train"].next_states, data["train"].next_states)
+    assert len(list((tmp_path / "datasets").glob("swimmer-*.npz"))) == 2
+
+
+def test_multistep_config_validates():
+    from iida_lite.multistep_data import MultiStepConfig
+
+    with pytest.raises(KeyError, match="hopper"):
+        MultiStepConfig.paper("ant")
+    with pytest.raises(ValueError, match="max_steps"):
+        MultiStepConfig("hopper", (("train", 2),), max_steps=2000)
+    with pytest.raises(ValueError, match="split"):
+        MultiStepConfig("hopper", (("dev", 2),))
+    paper = MultiStepConfig.paper("humanoid")
+    assert dict(paper.paths) == {"train": 40, "val": 5, "test": 5}
+    assert paper.envs_per_split == 25
+
+
+def test_relabel_step_exercise_accepts_the_solution_and_rejects_one_mj_step():
+    from iida_lite.exercises import _CHECKS, ExerciseError
+    from iida_lite.exercises_multistep import relabel_step
+
+    _CHECKS["relabel-step"](relabel_step)
+
+    def one_step(model, state, action, frame_skip):
+        return relabel_step(model, state, action, 1)
+
+    with pytest.raises(ExerciseError, match="frame_skip"):
+        _CHECKS["relabel-step"](one_step)
+
+    def obs_only(model, state, action, frame_skip):
+        return relabel_step(model, state, action, frame_skip)[2:]
+
+    with pytest.raises(ExerciseError, match="shape"):
+        _CHECKS["relabel-step"](obs_only)
