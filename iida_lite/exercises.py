@@ -205,4 +205,4 @@ def _check_cg(fn: Callable[..., torch.Tensor]) -> str:
 
 
 # Checks of later chapters live beside their topic; importing them registers them here.
-from iida_lite import exercises_multistep  # noqa: E402, F401
+from iida_lite import exercises_latent, exercises_multistep  # noqa: E402, F401

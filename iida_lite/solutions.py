@@ -92,3 +92,10 @@ def relabel_step(model, state, action, frame_skip):
     from iida_lite.exercises_multistep import relabel_step as _ref
 
     return _ref(model, state, action, frame_skip)
+
+
+def self_consistency(z, labels):
+    """Reference for the self-consistency exercise (lives next to the analysis)."""
+    from iida_lite.latent import self_consistency_solution
+
+    return self_consistency_solution(z, labels)

@@ -102,6 +102,7 @@ def test_wrong_answers_are_rejected_for_every_exercise():
         "attention-weights": lambda q, k: torch.softmax(q @ k.transpose(1, 2), dim=-1),
         "relabel-step": lambda model, state, action, frame_skip: state,
         "conjugate-gradient": lambda matvec, b, steps: b,
+        "self-consistency": lambda z, labels: 1.0,
     }
     assert set(wrong) == set(exercises._CHECKS)
     for name, fn in wrong.items():

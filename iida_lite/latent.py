@@ -1,0 +1,608 @@
+"""Analyses of the latent ``z``: does IIDA *identify* environments? (paper §V-C, §V-D, appendix).
+
+The encoder ``g_phi`` is trained only to make predictions better, never to recover the hidden
+parameters ``e``. These analyses ask whether it identifies environments anyway.
+
+* ``collect_latents``      -- ``n_sets`` latents per environment from random context subsets.
+* ``self_consistency``     -- the paper's *latent nearest neighbours*: how often is the nearest
+  *other* latent one of the same environment? ``chance_level`` is the random baseline.
+* ``context_size_sweep``   -- test MSE against the number of context points ``N``;
+  ``train_test_grid`` trains at several ``N`` and tests each model at several ``N``.
+* ``embed``                -- 2-D maps of the latents (t-SNE as the paper, or PCA).
+* ``linear_probe``         -- ridge regression ``z -> e`` fitted on training environments, R^2
+  per parameter on held-out ones (a new analysis; ``random_init_like`` gives its floor).
+* ``plot_embedding``, ``plot_sweep``, ``plot_probe`` and ``latent_explorer`` draw them.
+
+Shapes: ``E`` environments, ``S`` context sets per environment, ``n = E * S`` latents of width
+``d = latent_dim``; ``dp`` true parameters.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import torch
+
+from iida_lite.context import ContextDataset
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from iida_lite.models import DynamicsModel
+    from iida_lite.training import TrainConfig
+
+#: Context sizes of the sweeps (the paper's robot sweep used 2, 4, 8, 16).
+DEFAULT_SIZES: tuple[int, ...] = (0, 1, 2, 4, 8, 16, 32)
+
+
+# ---------------------------------------------------------------------- collecting latents
+def collect_latents(model: DynamicsModel, dataset: ContextDataset, n_context: int,
+                    n_sets: int = 20, envs: Sequence[int] | None = None, seed: int = 0,
+                    batch_size: int = 2048) -> tuple[np.ndarray, np.ndarray]:
+    """``n_sets`` latents per environment, each from a random context subset (paper §V-D.1).
+
+    For every environment its transitions are subsampled ``n_sets`` times, ``n_context`` points
+    each, without replacement within a set (``ContextDataset.env_context``), and every set is
+    encoded by ``model.encode`` in eval mode without gradients.
+
+    Args:
+        model: an IIDA model (has ``encode`` and ``latent_dim``).
+        dataset: transitions of the environments to encode.
+        n_context: ``N`` points per set (0 gives the learned no-context vector).
+        n_sets: ``S`` sets per environment (paper: 20).
+        envs: environment ids to use (default: all ``E`` of ``dataset``), in that order.
+        seed: seeds the subsampling: same seed, same latents.
+        batch_size: sets encoded per forward pass.
+
+    Returns:
+        ``z``: ``(E * S, latent_dim)`` float array; ``labels``: ``(E * S,)`` environment ids,
+        environment by environment (``S`` consecutive rows each).
+    """
+    if not hasattr(model, "encode") or not hasattr(model, "latent_dim"):
+        raise TypeError(f"model {getattr(model, 'name', type(model).__name__)!r} has no context "
+                        "encoder (encode / latent_dim); only IIDA models have a latent")
+    if not isinstance(dataset, ContextDataset):
+        raise TypeError(f"dataset must be a ContextDataset; got {type(dataset).__name__}")
+    model.check_dataset(dataset)
+    n_context, n_sets = int(n_context), int(n_sets)
+    if n_context < 0:
+        raise ValueError(f"n_context must be >= 0; got {n_context}")
+    if n_sets < 1:
+        raise ValueError(f"n_sets must be >= 1; got {n_sets}")
+    envs = np.arange(dataset.n_envs) if envs is None else np.asarray(envs, dtype=np.int64)
+    if envs.ndim != 1 or envs.size == 0:
+        raise ValueError(f"envs must be a non-empty 1-D list of environment ids; got {envs}")
+    if envs.min() < 0 or envs.max() >= dataset.n_envs:
+        raise ValueError(f"envs must lie in [0, {dataset.n_envs}); got {envs.tolist()}")
+    smallest = int(dataset.env_counts()[envs].min())
+    if n_context > smallest:
+        raise ValueError(f"n_context={n_context} is larger than the smallest chosen environment "
+                         f"({smallest} transitions); use n_context <= {smallest}")
+    rng = np.random.default_rng(seed)
+    sets = np.concatenate([dataset.env_context(int(e), n_context, n_sets, rng) for e in envs])
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            ctx = torch.as_tensor(sets, dtype=torch.float32, device=model.device)
+            z = torch.cat([model.encode(ctx[i:i + batch_size])
+                           for i in range(0, len(ctx), batch_size)])
+    finally:
+        model.train(was_training)
+    return z.double().cpu().numpy(), np.repeat(envs, n_sets)
+
+
+def _check_latents(z: Any, labels: Any) -> tuple[np.ndarray, np.ndarray]:
+    z = np.asarray(z, dtype=float)
+    labels = np.asarray(labels)
+    if z.ndim != 2:
+        raise ValueError(f"z must have shape (n, latent_dim); got shape {z.shape}")
+    if labels.ndim != 1:
+        raise ValueError(f"labels must have shape (n,); got shape {labels.shape}")
+    if labels.shape[0] != z.shape[0]:
+        raise ValueError(f"mismatched lengths: z has {z.shape[0]} latents but labels has "
+                         f"{labels.shape[0]} entries; give one label per latent")
+    if z.shape[0] < 2:
+        raise ValueError(f"need at least 2 latents (each needs a nearest *other* latent); got "
+                         f"{z.shape[0]}")
+    if not np.all(np.isfinite(z)):
+        raise ValueError("z contains NaN or inf")
+    return z, labels
+
+
+# ---------------------------------------------------------------------- nearest neighbours
+def neighbour_success(z: Any, labels: Any) -> np.ndarray:
+    """Per latent: is its nearest *other* latent from the same environment? ``(n,)`` floats.
+
+    Euclidean distances, the latent's distance to itself set to ``+inf``. A tie between several
+    nearest latents (only happens for identical latents, e.g. ``N = 0``) counts the share of the
+    tied ones from the same environment: the expected success of picking one at random.
+    """
+    from scipy.spatial.distance import cdist
+
+    z, labels = _check_latents(z, labels)
+    d = cdist(z, z)
+    np.fill_diagonal(d, np.inf)
+    nearest = d <= d.min(axis=1, keepdims=True)  # (n, n), usually one True per row
+    same = labels[:, None] == labels[None, :]
+    return (nearest & same).sum(axis=1) / nearest.sum(axis=1)
+
+
+def self_consistency(z: Any, labels: Any, per_group: bool = False) -> float | dict[Any, float]:
+    """The paper's self-consistency: success rate of the latent nearest neighbour (§V-D.1).
+
+    Args:
+        z: ``(n, latent_dim)`` latents (from ``collect_latents``).
+        labels: ``(n,)`` environment of every latent.
+        per_group: return ``{environment: success rate of its latents}`` instead.
+
+    Returns:
+        The overall success rate in ``[0, 1]`` (compare with ``chance_level(labels)``), or the
+        per-environment rates.
+    """
+    success = neighbour_success(z, labels)
+    if not per_group:
+        return float(success.mean())
+    labels = np.asarray(labels)
+    return {lab.item() if hasattr(lab, "item") else lab: float(success[labels == lab].mean())
+            for lab in np.unique(labels)}
+
+
+def chance_level(labels: Any) -> float:
+    """Expected self-consistency of a random "nearest" latent: ``sum_g n_g (n_g - 1) / n(n-1)``.
+
+    For 10 environments x 20 latents: ``19 / 199 = 0.095`` (the paper's "0.1").
+    """
+    labels = np.asarray(labels)
+    if labels.ndim != 1 or labels.size < 2:
+        raise ValueError(f"labels must be 1-D with at least 2 entries; got shape {labels.shape}")
+    _, counts = np.unique(labels, return_counts=True)
+    n = labels.size
+    return float((counts * (counts - 1)).sum() / (n * (n - 1)))
+
+
+def self_consistency_solution(z, labels):
+    """Reference solution of the "self-consistency" exercise (the paper's definition).
+
+    ``z (n, d)``, ``labels (n,)`` -> fraction of latents whose nearest other latent (Euclidean,
+    self excluded) has the same label.
+    """
+    z = np.asarray(z, dtype=float)
+    labels = np.asarray(labels)
+    d = np.sqrt(((z[:, None, :] - z[None, :, :]) ** 2).sum(axis=-1))  # (n, n)
+    np.fill_diagonal(d, np.inf)  # a latent is not its own neighbour
+    return float(np.mean(labels[d.argmin(axis=1)] == labels))
+
+
+# ---------------------------------------------------------------------- context-size sweeps
+class Sweep(dict):
+    """``{model name: (len(sizes),) test MSE}``, plus the record of what was run.
+
+    Attributes:
+        sizes: the context sizes ``N`` that were evaluated (one value per size in each array).
+        skipped: ``{N: reason}`` for requested sizes that the dataset cannot provide.
+    """
+
+    def __init__(self, curves: dict[str, np.ndarray], sizes: tuple[int, ...],
+                 skipped: dict[int, str]) -> None:
+        super().__init__(curves)
+        self.sizes = sizes
+        self.skipped = skipped
+
+
+def possible_sizes(dataset: ContextDataset, sizes: Sequence[int]
+                   ) -> tuple[tuple[int, ...], dict[int, str]]:
+    """Split ``sizes`` into those every query can get (``N <= min count - 1``) and the rest."""
+    most = int(dataset.env_counts().min()) - 1
+    keep = tuple(int(n) for n in sizes if 0 <= int(n) <= most)
+    skipped = {int(n): (f"N={n} < 0" if int(n) < 0 else
+                        f"N={n} > {most}: the smallest environment has {most + 1} transitions, "
+                        f"so a query has only {most} others")
+               for n in sizes if not 0 <= int(n) <= most}
+    return keep, skipped
+
+
+def context_size_sweep(models: Mapping[str, DynamicsModel], dataset: ContextDataset,
+                       sizes: Sequence[int] = DEFAULT_SIZES, seed: int = 0) -> Sweep:
+    """Test MSE (original units) of every model at every context size ``N``.
+
+    Sizes a query cannot get without replacement (``N`` above the smallest environment's count
+    minus one: the query is excluded from its own context) are skipped with a ``UserWarning``
+    and listed in ``result.skipped``; ``result.sizes`` are the evaluated ones.
+
+    Returns:
+        ``Sweep``: ``{name: (len(result.sizes),) MSE}``.
+    """
+    from iida_lite.training import evaluate
+
+    if not models:
+        raise ValueError("models is empty; pass {name: model}")
+    keep, skipped = possible_sizes(dataset, sizes)
+    if not keep:
+        raise ValueError(f"no requested context size is possible on this dataset: {skipped}")
+    if skipped:
+        warnings.warn(f"context_size_sweep skipped {sorted(skipped)}: "
+                      f"{'; '.join(skipped.values())}", UserWarning, stacklevel=2)
+    curves = {name: np.array([evaluate(m, dataset, n, seed=seed) for n in keep])
+              for name, m in models.items()}
+    return Sweep(curves, keep, skipped)
+
+
+def train_test_grid(method: str, datasets: Mapping[str, ContextDataset], config: TrainConfig,
+                    train_sizes: Sequence[int | tuple[int, int]] = (1, 2, 4, 8),
+                    test_sizes: Sequence[int] = DEFAULT_SIZES, seed: int = 0,
+                    test: ContextDataset | None = None) -> np.ndarray:
+    """Train ``method`` once per training context size, test each model at every test size.
+
+    Args:
+        method: registry name (``"iida-mean"``...).
+        datasets: ``{"train", "val", "test"}`` of one task.
+        config: base ``TrainConfig``; each row uses ``config.replace(n_context=N)``, or for a
+            ``(low, high)`` entry variable-N training (``variable_n=True``) on that range.
+        train_sizes: training ``N`` per row (int, or a ``(low, high)`` range).
+        test_sizes: testing ``N`` per column.
+        seed: training seed (models come from ``experiment.train_method``, so they are cached).
+        test: dataset to test on (default ``datasets["test"]``; a wider one allows larger N).
+
+    Returns:
+        ``(len(train_sizes), len(test_sizes))`` test MSE; NaN where the test set cannot provide
+        that ``N`` (with a warning).
+    """
+    from iida_lite.experiment import train_method
+
+    test = datasets["test"] if test is None else test
+    grid = np.full((len(train_sizes), len(test_sizes)), np.nan)
+    for i, n_train in enumerate(train_sizes):
+        if isinstance(n_train, tuple | list):
+            cfg = config.replace(variable_n=True, n_context_range=tuple(n_train))
+        else:
+            cfg = config.replace(n_context=int(n_train), variable_n=False, n_context_range=None)
+        model = train_method(method, datasets["train"], datasets["val"], cfg, seed).model
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore" if i else "default")  # warn once, not per row
+            sweep = context_size_sweep({method: model}, test, test_sizes, seed)
+        for j, n in enumerate(test_sizes):
+            if int(n) in sweep.sizes:
+                grid[i, j] = sweep[method][sweep.sizes.index(int(n))]
+    return grid
+
+
+# ---------------------------------------------------------------------- embeddings and probes
+def embed(z: Any, method: str = "tsne", seed: int = 0, perplexity: float = 30.0) -> np.ndarray:
+    """2-D map of latents ``(n, d) -> (n, 2)``: scikit-learn t-SNE (as the paper) or PCA.
+
+    t-SNE uses a fixed ``random_state=seed`` and ``perplexity`` lowered to ``(n - 1) / 3`` when
+    there are few points (it must stay below ``n``). Distances between t-SNE clusters carry
+    little meaning; PCA keeps the global geometry but is linear.
+    """
+    from threadpoolctl import threadpool_limits
+
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 2 or z.shape[0] < 3:
+        raise ValueError(f"z must have shape (n >= 3, d); got shape {z.shape}")
+    if method == "pca":
+        from sklearn.decomposition import PCA
+
+        if z.shape[1] < 2:
+            raise ValueError("PCA to 2-D needs latents of width >= 2")
+        with threadpool_limits(1):
+            return PCA(n_components=2, random_state=seed).fit_transform(z)
+    if method == "tsne":
+        from sklearn.manifold import TSNE
+
+        perp = float(min(perplexity, max(1.0, (z.shape[0] - 1) / 3)))
+        # one thread: OpenMP threads spinning against torch's on a busy CPU made t-SNE of 30
+        # points take minutes instead of a fraction of a second
+        with threadpool_limits(1):
+            return TSNE(n_components=2, perplexity=perp, random_state=seed).fit_transform(z)
+    raise ValueError(f"unknown embedding method {method!r}; use 'tsne' or 'pca'")
+
+
+def linear_probe(z_train: Any, e_train: Any, z_test: Any, e_test: Any, alpha: float = 1.0,
+                 names: Sequence[str] | None = None) -> dict[str | int, float]:
+    """How linearly decodable is each true parameter from ``z``? R^2 on held-out environments.
+
+    ``z`` is standardised and every parameter column of ``e`` standardised with the training
+    statistics; a ridge regression (``alpha``) ``z -> e`` is fitted on the training latents and
+    scored with ``r2_score`` per parameter on the test latents. 1 is perfect, 0 is no better
+    than predicting the training mean, negative is worse.
+
+    Args:
+        z_train, z_test: ``(n_train, d)``, ``(n_test, d)`` latents.
+        e_train, e_test: ``(n_train, dp)``, ``(n_test, dp)`` parameters of each latent's
+            environment (``dataset.params[labels]``).
+        alpha: ridge penalty.
+        names: ``dp`` parameter names used as keys (default: column index).
+
+    Returns:
+        ``{name or index: R^2}``.
+    """
+    from sklearn.linear_model import Ridge
+    from sklearn.metrics import r2_score
+
+    arrays = []
+    for what, a in (("z_train", z_train), ("e_train", e_train), ("z_test", z_test),
+                    ("e_test", e_test)):
+        a = np.asarray(a, dtype=float)
+        a = a[:, None] if a.ndim == 1 and what.startswith("e") else a
+        if a.ndim != 2 or not np.all(np.isfinite(a)):
+            raise ValueError(f"{what} must be a finite 2-D array; got shape {a.shape}")
+        arrays.append(a)
+    zt, et, zs, es = arrays
+    for z_, e_, split in ((zt, et, "train"), (zs, es, "test")):
+        if z_.shape[0] != e_.shape[0]:
+            raise ValueError(f"mismatched lengths: z_{split} has {z_.shape[0]} rows but "
+                             f"e_{split} has {e_.shape[0]}")
+    if zt.shape[1] != zs.shape[1] or et.shape[1] != es.shape[1]:
+        raise ValueError(f"train and test widths differ: z {zt.shape[1]} vs {zs.shape[1]}, e "
+                         f"{et.shape[1]} vs {es.shape[1]}")
+    if zt.shape[0] < 2 or zs.shape[0] < 2:
+        raise ValueError("the probe needs at least 2 train and 2 test latents")
+    if names is not None and len(names) != et.shape[1]:
+        raise ValueError(f"names has {len(names)} entries for {et.shape[1]} parameters")
+
+    def standardise(train: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mu, sd = train.mean(0), train.std(0)
+        sd = np.where(sd > 1e-12, sd, 1.0)
+        return (train - mu) / sd, (other - mu) / sd
+
+    from threadpoolctl import threadpool_limits
+
+    zt, zs = standardise(zt, zs)
+    et, es = standardise(et, es)
+    with threadpool_limits(1):
+        pred = Ridge(alpha=alpha).fit(zt, et).predict(zs)
+    r2 = r2_score(es, pred, multioutput="raw_values")
+    keys = list(names) if names is not None else list(range(et.shape[1]))
+    return {k: float(v) for k, v in zip(keys, r2, strict=True)}
+
+
+def probe_encoder(model: DynamicsModel, train: ContextDataset,
+                  test: ContextDataset | None = None, n_context: int = 8, n_sets: int = 5,
+                  alpha: float = 1.0, seed: int = 0,
+                  extra: Mapping[str, Any] | None = None) -> dict[str, float]:
+    """``linear_probe`` of one encoder: latents of ``train`` environments -> their parameters.
+
+    With ``test=None`` the training environments are split in two: the probe is fitted on the
+    even environment ids and scored on the odd ones (held-out environments from the *same*
+    distribution). With a ``test`` dataset it is fitted on all of ``train`` and scored on
+    ``test``. ``extra`` adds derived targets, ``{name: f(params (E, dp)) -> (E,)}``.
+
+    Returns:
+        ``{parameter name: R^2}``.
+    """
+    def targets(data: ContextDataset) -> tuple[np.ndarray, list[str]]:
+        cols = [data.params] + [np.asarray(f(data.params))[:, None]
+                                for f in (extra or {}).values()]
+        return np.concatenate(cols, axis=1), list(data.param_names) + list(extra or {})
+
+    if train.params is None or (test is not None and test.params is None):
+        raise ValueError("the probe needs datasets with true parameters")
+    zt, lt = collect_latents(model, train, n_context, n_sets, seed=seed)
+    et, names = targets(train)
+    if test is None:
+        fit = lt % 2 == 0
+        return linear_probe(zt[fit], et[lt[fit]], zt[~fit], et[lt[~fit]], alpha, names)
+    zs, ls = collect_latents(model, test, n_context, n_sets, seed=seed)
+    return linear_probe(zt, et[lt], zs, targets(test)[0][ls], alpha, names)
+
+
+def random_init_like(model: DynamicsModel, train: ContextDataset, seed: int = 12345
+                     ) -> DynamicsModel:
+    """The same architecture, freshly initialised (seed ``seed``), normaliser fitted on
+    ``train``: the floor of the linear probe (what an *untrained* encoder's z already tells)."""
+    from iida_lite.models import make_model
+
+    spec = getattr(model, "spec", None)
+    if spec is None:
+        raise ValueError("model has no spec; build it with make_model")
+    fresh = make_model(spec["name"], spec["state_dim"], spec["action_dim"], spec["param_dim"],
+                       seed=seed, **spec["overrides"])
+    fresh.fit_normalizer(train)
+    return fresh.to(model.device).eval()
+
+
+def param_labels(dataset: ContextDataset) -> list[str]:
+    """``"name [unit]"`` of every parameter (units from the task's parameter space)."""
+    names = list(dataset.param_names or [])
+    try:
+        from iida_lite.envs import get_task
+
+        units = dict(zip(get_task(dataset.meta["family"]).space.names,
+                         get_task(dataset.meta["family"]).space.units, strict=True))
+    except (KeyError, ImportError):
+        units = {}
+    return [f"{n} [{units[n]}]" if n in units else n for n in names]
+
+
+# ---------------------------------------------------------------------- plots
+def _colour(name: str) -> str | None:
+    """Colour of a method, or of the method a variant label starts with ("iida-lstm (...)")."""
+    from iida_lite.style import METHOD_COLORS
+
+    return METHOD_COLORS.get(name, METHOD_COLORS.get(name.split(" ")[0]))
+
+
+def _label(name: str) -> str:
+    """Legend label; a variant "iida-lstm (variable N)" becomes "IIDA (LSTM), variable N"."""
+    from iida_lite.style import method_label
+
+    base, _, variant = name.partition(" ")
+    return method_label(name) if not variant else f"{method_label(base)}, {variant.strip('()')}"
+
+
+def plt_cm(name: str) -> Any:
+    """A matplotlib colour map by name."""
+    import matplotlib
+
+    return matplotlib.colormaps[name]
+
+
+def plot_embedding(ax: Axes, xy: np.ndarray, colour_values: Any, label: str,
+                   categorical: bool | None = None, axis_name: str = "t-SNE") -> Any:
+    """Scatter a 2-D map coloured by ``colour_values`` (``(n,)``): environment ids (discrete
+    colours) or a parameter (viridis + colour bar labelled ``label``, e.g. ``"mass [kg]"``)."""
+    c = np.asarray(colour_values)
+    if categorical is None:
+        categorical = np.issubdtype(c.dtype, np.integer)
+    if categorical:
+        from matplotlib.colors import BoundaryNorm, ListedColormap
+
+        groups, idx = np.unique(c, return_inverse=True)
+        k = min(len(groups), 20)  # 20 distinct colours, then they repeat
+        cmap = ListedColormap([plt_cm("tab20")(i) for i in range(k)])
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=idx % k, cmap=cmap,
+                        norm=BoundaryNorm(np.arange(k + 1) - 0.5, k), s=12, alpha=0.85,
+                        linewidths=0)
+        more = "" if len(groups) <= k else f", colours repeat after {k}"
+        bar = ax.figure.colorbar(sc, ax=ax, label=f"{label} ({len(groups)}{more})",
+                                 ticks=range(0, k, max(1, k // 10)))
+        bar.ax.set_yticklabels([str(groups[i]) for i in range(0, k, max(1, k // 10))])
+    else:
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=c.astype(float), cmap="viridis", s=12,
+                        alpha=0.85, linewidths=0)
+        ax.figure.colorbar(sc, ax=ax, label=label)
+    ax.set(xlabel=f"{axis_name} 1 (arbitrary units)", ylabel=f"{axis_name} 2 (arbitrary units)")
+    return sc
+
+
+def plot_sweep(ax: Axes, curves: Mapping[str, Any], sizes: Sequence[int],
+               ylabel: str = "test MSE (m²)", scale: float = 1.0,
+               chance: float | None = None, title: str | None = None) -> None:
+    """One line per model of a quantity against the context size ``N`` (symlog x axis, so
+    ``N = 0`` shows); ``scale`` divides the values; ``chance`` draws a dashed chance line."""
+    for name, values in curves.items():
+        ax.plot(list(sizes), np.asarray(values, dtype=float) / scale, "o-" if " " not in name
+                else "s--", color=_colour(name), label=_label(name))
+    if chance is not None:
+        ax.axhline(chance, color="0.4", ls="--", lw=1, label=f"chance ({chance:.3f})")
+    ax.set_xscale("symlog", base=2, linthresh=1)
+    ax.set_xticks(list(sizes), [str(n) for n in sizes])
+    ax.set(xlabel="context size N (points)", ylabel=ylabel)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+
+
+def plot_probe(ax: Axes, scores: Mapping[str, Mapping[Any, float]],
+               floor: Mapping[str, Mapping[Any, float]] | None = None) -> None:
+    """Bars of probe R^2 per parameter (one group per parameter, one bar per encoder); the
+    floor of each encoder (``{encoder: {parameter: R^2}}``, random init) as black ticks."""
+    names = list(next(iter(scores.values())))
+    x = np.arange(len(names))
+    width = 0.8 / len(scores)
+    for k, (enc, r2) in enumerate(scores.items()):
+        pos = x + (k - (len(scores) - 1) / 2) * width
+        ax.bar(pos, [r2[n] for n in names], width, color=_colour(enc), label=_label(enc))
+        if floor is not None and enc in floor:
+            ax.scatter(pos, [floor[enc][n] for n in names], marker="_", s=120, color="k",
+                       zorder=3, label="random-init encoder (floor)" if k == 0 else None)
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.set_xticks(x, [str(n) for n in names], rotation=35, ha="right")
+    ax.set(ylabel="R² on test environments (-)", ylim=(max(-1.0, ax.get_ylim()[0]), 1.0))
+    ax.legend(fontsize=8)
+
+
+# ---------------------------------------------------------------------- explorer
+def draw_explorer(fig: Any, model: DynamicsModel, dataset: ContextDataset, n_context: int,
+                  env: int = 0, n_envs: int = 10, n_sets: int = 10, seed: int = 0,
+                  title: str = "") -> None:
+    """Two panels on ``fig``: the PCA latent map of ``n_envs`` environments at context size
+    ``n_context`` (``env`` highlighted) and one prediction of ``env``'s first transition."""
+    fig.clear()
+    ax_map, ax_pred = fig.subplots(1, 2)
+    envs = np.unique(np.r_[np.arange(min(n_envs, dataset.n_envs)), env])
+    n = min(n_context, int(dataset.env_counts()[envs].min()) - 1)
+    z, lab = collect_latents(model, dataset, n, n_sets, envs, seed)
+    xy = embed(z, "pca", seed) if np.ptp(z, axis=0).max() > 1e-9 else np.zeros((len(z), 2))
+    plot_embedding(ax_map, xy, lab, "environment", axis_name="PCA")
+    ax_map.scatter(*xy[lab == env].T, s=60, facecolors="none", edgecolors="k",
+                   label=f"env {env}")
+    ax_map.set_title(f"{_label(title)}: latents at N={n}, SC={self_consistency(z, lab):.2f}",
+                     fontsize=10)
+    query = np.flatnonzero(dataset.env_ids == env)[:1]
+    batch = dataset.make_batch(query, n, np.random.default_rng(seed), str(model.device))
+    s = batch.s[0].cpu().numpy()[:2]
+    true_d = (batch.s_next[0].cpu().numpy()[:2] - s) * 100  # cm
+    pred_d = (model.predict(batch)[0].cpu().numpy()[:2] - s) * 100
+    off = dataset.state_dim + dataset.action_dim  # s' starts after [s, a]
+    for p in batch.context[0].cpu().numpy():  # what the context showed: its displacements
+        ax_pred.annotate("", (p[off:off + 2] - p[:2]) * 100, (0, 0),
+                         arrowprops={"arrowstyle": "->", "color": "0.75"})
+    ax_pred.plot([0, true_d[0]], [0, true_d[1]], "k-", lw=2, label="true")
+    ax_pred.plot([0, pred_d[0]], [0, pred_d[1]], "--", color=_colour(model.name) or "C0",
+                 lw=2, label=f"predicted (N={n})")
+    ax_pred.plot([], [], color="0.75", label="context pushes")
+    names = [nm.split(" [")[0] for nm in dataset.meta.get("state_names") or ["x", "y"]]
+    lim = 1.1 * max(1e-3, np.abs(np.r_[true_d, pred_d]).max(),
+                    *[np.abs((p[off:off + 2] - p[:2]) * 100).max()
+                      for p in batch.context[0].cpu().numpy()])
+    ax_pred.set(xlim=(-lim, lim), ylim=(-lim, lim), aspect="equal",
+                xlabel=f"displacement {names[0]} (cm)", ylabel=f"displacement {names[1]} (cm)",
+                title=f"env {env}, one slide: error {np.linalg.norm(pred_d - true_d):.1f} cm")
+    ax_pred.legend(fontsize=7)
+
+
+def latent_explorer(models: Mapping[str, Mapping[str, DynamicsModel]],
+                    datasets: Mapping[str, ContextDataset], n_context: int = 8,
+                    interactive: bool | None = None) -> Any:
+    """Explore latents: choose task, encoder, context size ``N`` and environment.
+
+    Args:
+        models: ``{task: {encoder name: IIDA model}}``.
+        datasets: ``{task: ContextDataset}`` (test environments) with the same keys.
+        n_context: the default ``N``.
+        interactive: add ipywidgets controls (default: when ipywidgets can be imported).
+
+    First draws a static figure for the first task and encoder (works anywhere, also without a
+    browser), then, when possible, widgets that redraw it. Returns the widget box, or the
+    static figure.
+    """
+    import matplotlib.pyplot as plt
+
+    if not models or set(models) - set(datasets):
+        raise ValueError(f"models and datasets need the same tasks; got {sorted(models)} and "
+                         f"{sorted(datasets)}")
+    task = next(iter(models))
+    enc = next(iter(models[task]))
+    fig = plt.figure(figsize=(10, 4.2))
+    draw_explorer(fig, models[task][enc], datasets[task], n_context, title=enc)
+    plt.show()
+    if interactive is False:
+        return fig
+    try:
+        import ipywidgets as w
+        from IPython.display import display
+    except ImportError:
+        return fig
+    most = max(int(d.env_counts().min()) - 1 for d in datasets.values())
+    t = w.Dropdown(options=list(models), value=task, description="task")
+    e = w.Dropdown(options=list(models[task]), value=enc, description="encoder")
+    n = w.IntSlider(value=n_context, min=0, max=most, description="N")
+    env = w.IntSlider(value=0, min=0, max=datasets[task].n_envs - 1, description="env")
+    out = w.Output()
+
+    def redraw(*_: Any) -> None:
+        with out:
+            out.clear_output(wait=True)
+            f = plt.figure(figsize=(10, 4.2))
+            draw_explorer(f, models[t.value][e.value], datasets[t.value], n.value, env.value,
+                          title=e.value)
+            plt.show()
+
+    def new_task(_: Any) -> None:
+        with e.hold_trait_notifications(), env.hold_trait_notifications():
+            e.options = list(models[t.value])
+            env.value = min(env.value, datasets[t.value].n_envs - 1)
+            env.max = datasets[t.value].n_envs - 1
+        redraw()
+
+    t.observe(new_task, names="value")
+    for ctl in (e, n, env):
+        ctl.observe(redraw, names="value")
+    box = w.VBox([w.HBox([t, e]), w.HBox([n, env]), out])
+    display(box)
+    return box
