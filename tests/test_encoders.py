@@ -20,16 +20,6 @@ ENCODERS = {
 INVARIANT = ["mean", "transformer-faithful", "transformer-standard"]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """These nets are tiny: one intra-op thread is as fast, and immune to the slowdown of
-    oversubscribed cores (pytest -n 2 on 2 cores, 2 threads each). Restored afterwards."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def _encoder(name: str) -> torch.nn.Module:
     torch.manual_seed(0)
     return ENCODERS[name]().eval()

@@ -10,15 +10,6 @@ from iida_lite.models import make_model
 from iida_lite.training import TrainConfig, evaluate, fit, load_model, save_model
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """Small models: one intra-op thread is fastest on a shared CPU (restored afterwards)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def toy(n_envs, per_env, seed, with_params=True):
     """s' = s + k_e a with a gain k_e ~ U[0.5, 2] per environment (ds = da = 1); a second,
     constant parameter checks that a zero-variance column is harmless."""

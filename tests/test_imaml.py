@@ -20,16 +20,6 @@ from iida_lite.training import TrainConfig, evaluate, fit, load_model, save_mode
 F64 = torch.float64
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """These tests run many tiny ops: one intra-op thread is fastest and avoids
-    oversubscribing a shared CPU (the previous setting is restored)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 # ---------------------------------------------------------------------- a tiny 1 -> 4 -> 1 MLP
 HID = 4
 P = 3 * HID + 1  # 13 flat parameters

@@ -29,16 +29,6 @@ SMALL = {
 }
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """These nets are tiny: one intra-op thread is as fast, and immune to the slowdown of
-    oversubscribed cores (pytest -n 2 on 2 cores, 2 threads each). Restored afterwards."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def _build(key: str, **kw) -> torch.nn.Module:
     name = "iida-transformer" if key.startswith("iida-transformer") else key
     return make_model(name, DS, DA, seed=0, **{**SMALL[key], **kw})

@@ -24,16 +24,6 @@ from iida_lite.training import (
 SMALL = {"hidden": (32, 32), "encoder_hidden": 32}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_torch_thread():
-    """These nets are tiny: one intra-op thread is as fast, and immune to the slowdown of
-    oversubscribed cores (pytest -n 2 on 2 cores, 2 threads each). Restored afterwards."""
-    old = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(old)
-
-
 def toy_family(n_envs: int, per_env: int, seed: int, dim: int = 1,
                k_range: tuple[float, float] = (-2.0, 2.0)) -> ContextDataset:
     """``s' = s + k_e * a`` with a hidden gain ``k_e ~ U(k_range)`` per environment.

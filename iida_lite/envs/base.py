@@ -181,6 +181,22 @@ def look_at_quat(pos: Sequence[float], target: Sequence[float]) -> np.ndarray:
     return quat
 
 
+def add_velocity_pusher(spec: mujoco.MjSpec, height: float, radius: float, mass: float,
+                        kv: float) -> mujoco.MjsBody:
+    """Add the shared pusher: a sphere (``radius`` m, ``mass`` kg) at ``height`` m on two world
+    slide joints (x, y) driven by velocity actuators of gain ``kv`` (N s/m); ``ctrl`` is the
+    desired pusher velocity in m/s. Contacts come only from explicit pairs (contype 0)."""
+    body = spec.worldbody.add_body(name="pusher", pos=[0, 0, height])
+    for axis_name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0])):
+        body.add_joint(name=f"pusher_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=axis)
+        act = spec.add_actuator(name=f"pusher_v{axis_name}", target=f"pusher_{axis_name}",
+                                trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_velocity(kv=kv)
+    body.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[radius, 0, 0],
+                  mass=mass, rgba=[0.6, 0.62, 0.66, 1.0], contype=0, conaffinity=0)
+    return body
+
+
 def add_scene_dressing(spec: mujoco.MjSpec, table_half_extent: float) -> mujoco.MjsGeom:
     """Add the visual scenery shared by the tasks and return the (collision-free) table geom.
 

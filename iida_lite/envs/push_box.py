@@ -55,7 +55,13 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from iida_lite.envs.base import SingleStepTask, SpecTemplate, add_scene_dressing, yaw_from_quat
+from iida_lite.envs.base import (
+    SingleStepTask,
+    SpecTemplate,
+    add_scene_dressing,
+    add_velocity_pusher,
+    yaw_from_quat,
+)
 from iida_lite.family import Parameter, ParameterSpace
 
 BOX_HALF = 0.1
@@ -162,16 +168,7 @@ class PushBox(SingleStepTask):
         top_body.add_geom(name="top_mass", type=mujoco.mjtGeom.mjGEOM_SPHERE,
                           size=[TOP_RADIUS, 0, 0], mass=TOP_MASS, rgba=[0.95, 0.75, 0.1, 1.0],
                           contype=0, conaffinity=0)
-        pusher_body = spec.worldbody.add_body(name="pusher", pos=[0, 0, PUSHER_HEIGHT])
-        for axis_name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0])):
-            pusher_body.add_joint(name=f"pusher_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                                  axis=axis)
-            act = spec.add_actuator(name=f"pusher_v{axis_name}", target=f"pusher_{axis_name}",
-                                    trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_velocity(kv=PUSHER_KV)
-        pusher_body.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                             size=[PUSHER_RADIUS, 0, 0], mass=PUSHER_MASS,
-                             rgba=[0.6, 0.62, 0.66, 1.0], contype=0, conaffinity=0)
+        add_velocity_pusher(spec, PUSHER_HEIGHT, PUSHER_RADIUS, PUSHER_MASS, PUSHER_KV)
         floor_pair = spec.add_pair(name="box_floor", geomname1="box", geomname2="table",
                                    condim=3, friction=[1.0, 1.0, 0, 0, 0])
         pusher_pair = spec.add_pair(name="box_pusher", geomname1="box", geomname2="pusher",

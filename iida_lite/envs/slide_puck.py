@@ -57,7 +57,13 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from iida_lite.envs.base import SingleStepTask, SpecTemplate, add_scene_dressing, tilted_gravity
+from iida_lite.envs.base import (
+    SingleStepTask,
+    SpecTemplate,
+    add_scene_dressing,
+    add_velocity_pusher,
+    tilted_gravity,
+)
 from iida_lite.family import Parameter, ParameterSpace
 
 PUCK_RADIUS = 0.025
@@ -142,16 +148,7 @@ class SlidePuck(SingleStepTask):
         puck = puck_body.add_geom(name="puck", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                                   size=[PUCK_RADIUS, PUCK_HALF_HEIGHT, 0], mass=0.2,
                                   rgba=[0.85, 0.25, 0.15, 1.0], contype=0, conaffinity=0)
-        pusher_body = spec.worldbody.add_body(name="pusher", pos=[0, 0, PUCK_HALF_HEIGHT])
-        for axis_name, axis in (("x", [1, 0, 0]), ("y", [0, 1, 0])):
-            pusher_body.add_joint(name=f"pusher_{axis_name}", type=mujoco.mjtJoint.mjJNT_SLIDE,
-                                  axis=axis)
-            act = spec.add_actuator(name=f"pusher_v{axis_name}", target=f"pusher_{axis_name}",
-                                    trntype=mujoco.mjtTrn.mjTRN_JOINT)
-            act.set_to_velocity(kv=PUSHER_KV)
-        pusher_body.add_geom(name="pusher", type=mujoco.mjtGeom.mjGEOM_SPHERE,
-                             size=[PUSHER_RADIUS, 0, 0], mass=PUSHER_MASS,
-                             rgba=[0.6, 0.62, 0.66, 1.0], contype=0, conaffinity=0)
+        add_velocity_pusher(spec, PUCK_HALF_HEIGHT, PUSHER_RADIUS, PUSHER_MASS, PUSHER_KV)
         floor_pair = spec.add_pair(name="puck_table", geomname1="puck", geomname2="table",
                                    condim=3, friction=[0.05, 0.05, 0, 0, 0])
         spec.add_pair(name="puck_pusher", geomname1="puck", geomname2="pusher", condim=1,
