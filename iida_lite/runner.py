@@ -245,12 +245,12 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         mse = summarize(res)
         lines.append(f"{task} (test MSE x{scale:g}; ours: {res['config']['scale']} scale, "
                      f"{len(res['config']['seeds'])} seed(s))")
-        lines.append(f"  {'method':<18}{'ours':>18}{'paper':>18}")
+        lines.append(f"  {'method':<18}{'ours':>18}{'seeds':>7}{'paper':>18}")
         for m, v in mse.items():
             ref = paper.TABLE_I.get(task, {}).get(m)
             ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
             lines.append(f"  {m:<18}{v.mean() / scale:>10.2f} ± {v.std() / scale:<6.2f}"
-                         f"{ref_s:>18}")
+                         f"{len(v):>7}{ref_s:>18}")
         red = best_reduction(mse)
         if red:
             lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
