@@ -74,10 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    tasks = ["slide_puck", "push_box"]
+    tasks = ["slide_puck", "push_box", "hopper", "swimmer", "humanoid"]
 
-    p = sub.add_parser("datasets", help="simulate (and cache) a task's datasets")
-    p.add_argument("--task", choices=tasks, default="slide_puck")
+    p = sub.add_parser("datasets", help="simulate (and cache) a single-step task's datasets")
+    p.add_argument("--task", choices=tasks[:2], default="slide_puck")
     p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
@@ -88,7 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
     p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
-    p.add_argument("--n-context", type=int, default=8)
+    p.add_argument("--n-context", type=int, default=None,
+                   help="context points (default: 8 single-step, 128 multi-step)")
     p.add_argument("--steps", type=int, default=None, help="override gradient steps")
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="results JSON (default: results/...)")

@@ -39,7 +39,20 @@ SCALES = ("smoke", "paper")
 PAPER_TRAINING: dict[str, dict[str, Any]] = {
     "slide_puck": {"steps": 64000, "lr_decay_step": 32000, "eval_every": 1000},
     "push_box": {"steps": 40000, "lr_decay_step": 30000, "eval_every": 1000},
+    # multi-step bodies: the original trained 30 / 4 / 4 "epochs" of one step per transition
+    # (millions of steps); we use a fixed budget with the same x0.1 decay near the end
+    "hopper": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+    "swimmer": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+    "humanoid": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
 }
+SINGLE_STEP_TASKS: tuple[str, ...] = ("slide_puck", "push_box")
+BODIES: tuple[str, ...] = ("hopper", "swimmer", "humanoid")
+#: Context points at train and test time (paper: 8 single-step, 128 multi-step); smoke-mode
+#: multi-step data has as few as 40 transitions per environment, so smoke uses 32 there.
+PAPER_N_CONTEXT: dict[str, int] = {"slide_puck": 8, "push_box": 8, "hopper": 128,
+                                   "swimmer": 128, "humanoid": 128}
+SMOKE_N_CONTEXT: dict[str, int] = {**PAPER_N_CONTEXT, "hopper": 32, "swimmer": 32,
+                                   "humanoid": 32}
 SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
 #: Smoke-mode model and training changes. iMAML adapts a weight copy per task, ~100x the cost of
 #: an IIDA step at the paper's sizes on a CPU: smoke mode uses 16 tasks per meta-batch, a 128-wide
@@ -65,7 +78,8 @@ class ExperimentConfig:
         seeds: data and training seeds (the paper: 3).
         scale: ``"smoke"`` (small data, short training) or ``"paper"`` (the paper's data sizes
             and training lengths).
-        n_context: context points at training and test time (paper: 8 single-step).
+        n_context: context points at training and test time; None: the task's default
+            (paper: 8 single-step, 128 multi-step; smoke multi-step: 32).
         steps: override the number of gradient steps (None: the scale's default).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
@@ -75,7 +89,7 @@ class ExperimentConfig:
     methods: tuple[str, ...] = paper.METHODS
     seeds: tuple[int, ...] = (0, 1, 2)
     scale: str = "paper"
-    n_context: int = 8
+    n_context: int | None = None
     steps: int | None = None
     device: str = "auto"
     overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
@@ -95,8 +109,18 @@ class ExperimentConfig:
             raise ValueError("need at least one method and one seed")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be a positive int or None, got {self.steps}")
+        if self.n_context is not None and self.n_context < 0:
+            raise ValueError(f"n_context must be >= 0 or None, got {self.n_context}")
         object.__setattr__(self, "methods", tuple(self.methods))
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+
+    @property
+    def context_size(self) -> int:
+        """``n_context``, or the task's default at this scale."""
+        if self.n_context is not None:
+            return self.n_context
+        table = SMOKE_N_CONTEXT if self.scale == "smoke" else PAPER_N_CONTEXT
+        return table[self.task]
 
     def method_overrides(self, method: str) -> dict[str, Any]:
         """Model fields of ``method``: the scale's defaults, then ``overrides``."""
@@ -120,7 +144,7 @@ class ExperimentConfig:
             t["steps"] = self.steps
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
-        return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.n_context,
+        return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
                            seed=seed, device=self.device, **t, **decay)
 
     def to_json(self) -> dict[str, Any]:
@@ -170,7 +194,6 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     Returns the results dict (also on disk): ``runs`` is a list of
     ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s}``.
     """
-    from iida_lite.datasets import DatasetConfig, build_datasets
     from iida_lite.experiment import train_method
     from iida_lite.training import evaluate
 
@@ -192,13 +215,12 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         todo = [m for m in config.methods if (m, seed) not in done]
         if not todo:
             continue
-        data = build_datasets(DatasetConfig.for_mode(config.task, config.scale == "smoke", seed),
-                              progress=progress)
+        data = _task_datasets(config.task, config.scale == "smoke", seed, progress)
         for method in todo:
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                config.method_overrides(method), cache=cache)
-            test_mse = evaluate(out.model, data["test"], config.n_context, seed=1000 + seed)
+            test_mse = evaluate(out.model, data["test"], config.context_size, seed=1000 + seed)
             best_step = out.history["step"][int(np.argmin(out.history["val_mse"]))]
             res["runs"].append({"method": method, "seed": seed, "test_mse": test_mse,
                                 "best_val_mse": out.best_val_mse, "best_step": best_step,
@@ -213,6 +235,17 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
+
+
+def _task_datasets(task: str, smoke: bool, seed: int, progress: bool) -> dict[str, Any]:
+    """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body."""
+    if task in BODIES:
+        from iida_lite.multistep_data import MultiStepConfig, build_multistep
+
+        return build_multistep(MultiStepConfig.for_mode(task, smoke, seed), progress=progress)
+    from iida_lite.datasets import DatasetConfig, build_datasets
+
+    return build_datasets(DatasetConfig.for_mode(task, smoke, seed), progress=progress)
 
 
 def summarize(res: dict[str, Any]) -> dict[str, np.ndarray]:

@@ -81,3 +81,15 @@ def test_damaged_results_file(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(ValueError, match="damaged"):
         load_results(tmp_path / "bad.json")
+
+
+def test_a_multistep_body_runs_through_the_same_runner(tmp_path, monkeypatch):
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    cfg = ExperimentConfig(task="swimmer", methods=("dr", "iida-mean"), seeds=(0,),
+                           scale="smoke", steps=30, device="cpu")
+    assert cfg.context_size == 32
+    assert ExperimentConfig(task="swimmer", methods=("dr",)).context_size == 128
+    res = run_experiment(cfg, tmp_path / "swimmer.json", progress=False)
+    assert [r["method"] for r in res["runs"]] == ["dr", "iida-mean"]
+    assert all(np.isfinite(r["test_mse"]) for r in res["runs"])
+    assert "45.47" in render_table(res)  # the paper's Swimmer DR number is printed beside ours
