@@ -1,0 +1,64 @@
+"""Open-loop multi-step prediction error."""
+
+import numpy as np
+import pytest
+import torch
+
+from iida_lite.envs.bodies import get_body
+from iida_lite.models import make_model
+from iida_lite.multistep_data import MultiStepConfig, build_multistep
+from iida_lite.open_loop import open_loop_error, true_rollouts
+
+
+@pytest.fixture(scope="module")
+def swimmer(tmp_path_factory):
+    import os
+
+    old = os.environ.get("IIDA_CACHE")
+    os.environ["IIDA_CACHE"] = str(tmp_path_factory.mktemp("cache"))
+    try:
+        return build_multistep(MultiStepConfig.smoke("swimmer"), progress=False)["test"]
+    finally:
+        if old is None:
+            del os.environ["IIDA_CACHE"]
+        else:
+            os.environ["IIDA_CACHE"] = old
+
+
+def test_true_rollouts_match_chained_single_steps(swimmer):
+    fam = get_body("swimmer")
+    model = fam.build_model(swimmer.params[0])
+    s0 = swimmer.states[:3].astype(np.float64)
+    acts = np.stack([swimmer.actions[i:i + 5] for i in range(3)]).astype(np.float64)
+    traj = true_rollouts(fam, model, s0, acts)
+    for i in range(3):
+        s = s0[i]
+        for k in range(5):
+            s = fam.step_loop(model, s, acts[i, k])
+            np.testing.assert_allclose(traj[i, k], s, rtol=0, atol=1e-12)
+
+
+def test_an_oracle_has_no_open_loop_error_and_a_model_has_some(swimmer):
+    fam = get_body("swimmer")
+    model = fam.build_model(swimmer.params[1])
+
+    def oracle(s, a, context):
+        nxt = [fam.step_loop(model, si.double().numpy(), ai.double().numpy())
+               for si, ai in zip(s, a, strict=True)]
+        return torch.as_tensor(np.stack(nxt))
+
+    err = open_loop_error(oracle, fam, swimmer, horizon=6, n_starts=3, n_context=4, envs=[1])
+    assert err.shape == (6,) and np.all(err < 1e-8)
+    dr = make_model("dr", swimmer.state_dim, swimmer.action_dim, seed=0)
+    dr.fit_normalizer(swimmer)
+    err_dr = open_loop_error(dr.eval(), fam, swimmer, horizon=6, n_starts=3, n_context=4)
+    assert np.all(np.isfinite(err_dr)) and err_dr[-1] > 1e-6
+
+
+def test_open_loop_needs_paths_and_params(swimmer):
+    from iida_lite.context import ContextDataset
+
+    flat = ContextDataset.from_arrays(swimmer.states, swimmer.actions, swimmer.next_states,
+                                      swimmer.env_ids)
+    with pytest.raises(ValueError, match="params"):
+        open_loop_error(lambda s, a, c: s, get_body("swimmer"), flat)
