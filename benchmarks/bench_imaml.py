@@ -17,27 +17,26 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import platform
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.imaml import IMAMLModel
-from iida_lite.models import make_model
-from iida_lite.training import resolve_device
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_training import synthetic_dataset  # noqa: E402
+
+from iida_lite.context import ContextDataset  # noqa: E402
+from iida_lite.imaml import IMAMLModel  # noqa: E402
+from iida_lite.models import make_model  # noqa: E402
+from iida_lite.training import resolve_device  # noqa: E402
 
 
-def synthetic_family(state_dim: int, action_dim: int, n_envs: int = 32, per_env: int = 64,
-                     seed: int = 0) -> ContextDataset:
-    """Linear dynamics ``s' = s + A_e a`` with a random gain matrix ``A_e`` per environment."""
-    rng = np.random.default_rng(seed)
-    gains = rng.normal(size=(n_envs, state_dim, action_dim)) * 0.3
-    env = np.repeat(np.arange(n_envs), per_env)
-    s = rng.normal(size=(env.size, state_dim))
-    a = rng.uniform(-1, 1, size=(env.size, action_dim))
-    s2 = s + np.einsum("mij,mj->mi", gains[env], a)
-    return ContextDataset.from_arrays(s, a, s2, env, family="synthetic")
+def synthetic_family(state_dim: int, action_dim: int) -> ContextDataset:
+    """Linear dynamics ``s' = s + A_e a``, 32 environments x 64 transitions, gains ~ N(0, 0.3^2)."""
+    return synthetic_dataset(state_dim, action_dim, n_envs=32, seed=0, gain_scale=0.3)
 
 
 def _sync(device: torch.device) -> None:

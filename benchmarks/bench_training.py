@@ -40,10 +40,11 @@ MODELS: tuple[tuple[str, str, dict[str, Any]], ...] = (
 
 
 def synthetic_dataset(state_dim: int, action_dim: int, n_envs: int = 50, per_env: int = 64,
-                      seed: int = 0) -> ContextDataset:
-    """Random linear dynamics ``s' = s + A_e a`` with a different ``A_e`` per environment."""
+                      seed: int = 0, gain_scale: float = 0.1) -> ContextDataset:
+    """Random linear dynamics ``s' = s + A_e a`` with a different ``A_e`` per environment
+    (entries ~ N(0, gain_scale^2))."""
     rng = np.random.default_rng(seed)
-    gains = rng.normal(size=(n_envs, state_dim, action_dim)) * 0.1
+    gains = rng.normal(size=(n_envs, state_dim, action_dim)) * gain_scale
     env = np.repeat(np.arange(n_envs), per_env)
     s = rng.normal(size=(env.size, state_dim))
     a = rng.uniform(-1, 1, size=(env.size, action_dim))
