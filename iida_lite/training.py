@@ -25,6 +25,8 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from iida_lite._checks import is_int as _is_int
+from iida_lite._checks import is_num as _is_num
 from iida_lite.context import ContextDataset
 from iida_lite.models import DynamicsModel, make_model
 
@@ -33,12 +35,6 @@ CHECKPOINT_VERSION = 1
 
 
 # ---------------------------------------------------------------------- configuration
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int | np.integer) and not isinstance(v, bool)
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, int | float | np.number) and not isinstance(v, bool) and math.isfinite(v)
 
 
 @dataclass(frozen=True)
