@@ -44,6 +44,8 @@ from typing import Any
 import torch
 from torch.func import functional_call, grad, jvp, vmap
 
+from iida_lite._checks import is_int as _is_int
+from iida_lite._checks import is_num as _is_num
 from iida_lite.dynamics import DynamicsMLP
 from iida_lite.models import DynamicsModel, register_model
 
@@ -226,14 +228,6 @@ def implicit_meta_gradient(loss_fn: TaskLoss, phi: Params, x: torch.Tensor, y: t
 
 
 # ---------------------------------------------------------------------- configuration
-def _is_int(v: Any) -> bool:
-    return isinstance(v, int) and not isinstance(v, bool)
-
-
-def _is_num(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and v == v and abs(v) < 1e300
-
-
 @dataclass(frozen=True)
 class IMAMLConfig:
     """iMAML settings (all reported with the results).
@@ -471,7 +465,8 @@ class IMAMLModel(DynamicsModel):
 
     @torch.no_grad()
     def inner_curve(self, s: torch.Tensor, a: torch.Tensor, context: torch.Tensor,
-                    s_next: torch.Tensor, steps: int | None = None) -> list[float]:
+                    s_next: torch.Tensor, steps: int | None = None,
+                    inner_lr: float | None = None) -> list[float]:
         """Query error along the inner loop on ONE environment (for a figure).
 
         Args:
@@ -479,6 +474,8 @@ class IMAMLModel(DynamicsModel):
                 environment, original units.
             context: ``(N, 2ds+da)`` (or ``(1, N, 2ds+da)``) raw context points of it.
             steps: inner steps to run (default ``config.inner_steps``).
+            inner_lr: inner learning rate to try (default ``config.inner_lr``); the model's
+                config is not changed.
 
         Returns:
             ``steps + 1`` floats: the queries' MSE in original units (mean over ``Q`` and
@@ -505,7 +502,8 @@ class IMAMLModel(DynamicsModel):
         theta = {k: v.detach() for k, v in self.theta().items()}
         with torch.enable_grad():
             path = inner_adapt(self.task_loss, theta, x[0], y[0], lam=c.lam, steps=steps,
-                               lr=c.inner_lr, optimizer=c.inner_optimizer, return_path=True)
+                               lr=c.inner_lr if inner_lr is None else float(inner_lr),
+                               optimizer=c.inner_optimizer, return_path=True)
         xq = self._inputs(s, a)
         out = []
         for phi in path:
