@@ -3,6 +3,7 @@
     python -m iida_lite datasets --task slide_puck --scale paper --seed 0
     python -m iida_lite table1 --task slide_puck --scale paper --seeds 0 1 2
     python -m iida_lite show results/table1-slide_puck-paper.json
+    python -m iida_lite latent --task slide_puck --scale paper --steps 10000 --seeds 0 1 2
 
 ``table1`` writes a JSON results file after every finished run and resumes an interrupted one.
 """
@@ -61,6 +62,23 @@ def _parse_overrides(items: list[str]) -> tuple:
     return tuple((m, tuple(sorted(f.items()))) for m, f in sorted(per.items()))
 
 
+def _latent(args: argparse.Namespace) -> int:
+    from iida_lite.latent_study import LatentStudyConfig, plot_study, render_study, run_study
+    from iida_lite.paths import results_dir
+
+    cfg = LatentStudyConfig(task=args.task, scale=args.scale, seeds=tuple(args.seeds),
+                            steps=args.steps, variable_n=tuple(args.variable_n),
+                            grid_method=args.grid, device=args.device)
+    out = Path(args.out) if args.out else results_dir() / f"latent-{args.task}-{args.scale}.json"
+    res = run_study(cfg, out, resume=not args.restart,
+                    command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    print(render_study(res))
+    fig = plot_study(res)
+    fig.savefig(out.with_suffix(".png"), dpi=120)
+    print(f"results: {out}\nfigure: {out.with_suffix('.png')}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.runner import load_results, render_table
 
@@ -97,6 +115,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                    help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
     p.set_defaults(func=_table1)
+
+    p = sub.add_parser("latent", help="context-size sweep, self-consistency, probe, N grid "
+                                      "(notebook 08 in full)")
+    p.add_argument("--task", choices=tasks[:2], default="slide_puck")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--steps", type=int, default=None,
+                   help="training steps, as given to table1 (its models are reused)")
+    p.add_argument("--variable-n", nargs="*", default=list(paper.IIDA), metavar="ENCODER",
+                   help="encoders also trained with a variable context size")
+    p.add_argument("--grid", default="iida-mean", help="encoder of the train x test N grid "
+                   "('' to skip)")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="study JSON (default: results/...)")
+    p.add_argument("--restart", action="store_true", help="ignore an existing study file")
+    p.set_defaults(func=_latent)
 
     p = sub.add_parser("show", help="print results files as a table beside the paper's")
     p.add_argument("paths", nargs="+")

@@ -4,7 +4,8 @@
 trains every method on every seed with model selection on validation, evaluates the kept
 best-validation checkpoint on test, and appends each finished run to a JSON results file at once
 (atomically). Interrupted runs resume: a (method, seed) already in the file is neither lost nor
-redone. ``render_table`` prints mean ± std in the paper's scale beside the paper's numbers and the
+redone; a run with the same settings and more seeds or methods extends the file.
+``render_table`` prints mean ± std in the paper's scale beside the paper's numbers and the
 reduction of the best IIDA model's error against the best context-free baseline.
 
 As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
@@ -201,9 +202,13 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     path.parent.mkdir(parents=True, exist_ok=True)
     if resume and path.exists():
         res = load_results(path)
-        if res["config"] != config.to_json():
+        if not _same_settings(res["config"], config.to_json()):
             raise ValueError(f"{path} holds results of another configuration "
                              f"({res['config']}); use another path or resume=False")
+        # more seeds or methods with the same settings extend the file
+        for key in ("methods", "seeds"):
+            have = list(res["config"][key])
+            res["config"][key] = have + [v for v in config.to_json()[key] if v not in have]
     else:
         res = {"format": RESULTS_FORMAT, "version": RESULTS_VERSION,
                "command": command or " ".join(sys.argv), "config": config.to_json(),
@@ -235,6 +240,17 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
+
+
+#: Config fields that may differ between a results file and a run that extends it.
+EXTENSIBLE: tuple[str, ...] = ("methods", "seeds")
+
+
+def _same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """True when two experiment configs differ at most in their methods and seeds."""
+    def strip(c: dict[str, Any]) -> dict[str, Any]:
+        return {k: v for k, v in c.items() if k not in EXTENSIBLE}
+    return strip(old) == strip(new)
 
 
 def _task_datasets(task: str, smoke: bool, seed: int, progress: bool) -> dict[str, Any]:

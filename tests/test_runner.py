@@ -61,6 +61,20 @@ def test_resume_refuses_a_file_of_another_configuration(tmp_path, toy_data):
         run_experiment(other, path, progress=False)
 
 
+def test_more_seeds_and_methods_extend_a_results_file(tmp_path, toy_data):
+    base = dict(task="slide_puck", scale="smoke", n_context=4, steps=20, device="cpu")
+    path = tmp_path / "r.json"
+    first = run_experiment(ExperimentConfig(methods=("dr",), seeds=(0,), **base), path,
+                           progress=False)
+    more = run_experiment(ExperimentConfig(methods=("iida-mean", "dr"), seeds=(1, 0), **base),
+                          path, progress=False)
+    assert more["runs"][0] == first["runs"][0]  # seed 0 of DR is kept, not redone
+    assert sorted((r["method"], r["seed"]) for r in more["runs"]) == [
+        ("dr", 0), ("dr", 1), ("iida-mean", 0), ("iida-mean", 1)]
+    assert load_results(path)["config"]["methods"] == ["dr", "iida-mean"]
+    assert load_results(path)["config"]["seeds"] == [0, 1]
+
+
 def test_bad_names_fail_at_once():
     with pytest.raises(KeyError, match="allowed"):
         ExperimentConfig(methods=("dr", "pearl"))
