@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from iida_lite.context import FORMAT_VERSION, ContextDataset
-from iida_lite.envs.bodies import BODIES, get_body
+from iida_lite.envs.bodies import BODIES, EXTENSIONS, get_body
 from iida_lite.paths import cache_dir
 from iida_lite.policies import (
     ACTION_NOISE,
@@ -84,7 +84,8 @@ class MultiStepConfig:
     def __post_init__(self) -> None:
         family = get_body(self.body)  # unknown names raise KeyError listing the allowed ones
         if self.action_noise is None:
-            object.__setattr__(self, "action_noise", ACTION_NOISE[self.body])
+            object.__setattr__(self, "action_noise",
+                               ACTION_NOISE[family.policy_body or self.body])
         for split, n in self.paths:
             split_index(split)
             if n < 1:
@@ -102,16 +103,16 @@ class MultiStepConfig:
     @classmethod
     def paper(cls, body: str, seed: int = 0) -> MultiStepConfig:
         """The paper's sizes: 80/10/10 paths x 10 envs (Humanoid 40/5/5 x 25), 1000 steps."""
-        _check_body(body)
-        return cls(body, tuple(zip(SPLITS, PAPER_PATHS[body], strict=True)), PAPER_ENVS[body],
+        k = _check_body(body)
+        return cls(body, tuple(zip(SPLITS, PAPER_PATHS[k], strict=True)), PAPER_ENVS[k],
                    1000, seed=seed)
 
     @classmethod
     def smoke(cls, body: str, seed: int = 0) -> MultiStepConfig:
         """A few short paths and environments: a notebook builds it in seconds."""
-        _check_body(body)
-        return cls(body, tuple(zip(SPLITS, SMOKE_PATHS[body], strict=True)), SMOKE_ENVS[body],
-                   SMOKE_MAX_STEPS[body], seed=seed)
+        k = _check_body(body)
+        return cls(body, tuple(zip(SPLITS, SMOKE_PATHS[k], strict=True)), SMOKE_ENVS[k],
+                   SMOKE_MAX_STEPS[k], seed=seed)
 
     @classmethod
     def for_mode(cls, body: str, smoke: bool, seed: int = 0) -> MultiStepConfig:
@@ -140,9 +141,12 @@ class MultiStepConfig:
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
-def _check_body(body: str) -> None:
-    if body not in BODIES:
-        raise KeyError(f"unknown body {body!r}; allowed: {list(BODIES)}")
+def _check_body(body: str) -> str:
+    """The body whose sizes ``body`` uses (itself, or an extension's ``policy_body``)."""
+    if body not in BODIES + EXTENSIONS:
+        raise KeyError(f"unknown body {body!r}; allowed: {list(BODIES)}, extensions: "
+                       f"{list(EXTENSIONS)}")
+    return get_body(body).policy_body or body
 
 
 def _seeds(config: MultiStepConfig, split: str) -> tuple[int, np.random.Generator]:

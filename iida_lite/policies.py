@@ -186,8 +186,8 @@ class LinearPolicy:
 
 def policy_path(body: str) -> Path:
     """Where the shipped policy of ``body`` lives (``data/policies/<body>.json``)."""
-    get_body(body)  # unknown names raise KeyError listing the allowed ones
-    return POLICY_DIR / f"{body}.json"
+    family = get_body(body)  # unknown names raise KeyError listing the allowed ones
+    return POLICY_DIR / f"{family.policy_body or body}.json"
 
 
 def load_policy(body: str) -> LinearPolicy:
@@ -258,7 +258,7 @@ def run_episodes(family: BodyFamily, weights: np.ndarray, obs_mean: np.ndarray,
         ``{"returns" (B,), "lengths" (B,), "terminated" (B,), "obs_sum" (do,),
         "obs_sumsq" (do,), "obs_count", "paths": Paths or None}``.
     """
-    cfg = reward or TRAIN_CONFIGS[family.name]
+    cfg = reward or TRAIN_CONFIGS[family.policy_body or family.name]
     x = family.to_fullphysics(family.validate_states(init_states))
     n = x.shape[0]
     w = np.asarray(weights, dtype=np.float64)
@@ -336,10 +336,10 @@ def collect_paths(family: BodyFamily, policy: LinearPolicy, n_paths: int, seed: 
     exploration noise (default ``ACTION_NOISE[body]``); at most ``max_steps`` (default 1000)
     control steps each."""
     if action_noise is None:
-        action_noise = ACTION_NOISE[family.name]
+        action_noise = ACTION_NOISE[family.policy_body or family.name]
     if n_paths < 0:
         raise ValueError(f"n_paths must be >= 0, got {n_paths}")
-    if policy.body != family.name:
+    if policy.body != (family.policy_body or family.name):
         raise ValueError(f"policy of {policy.body!r} used for body {family.name!r}")
     steps = family.max_path_steps if max_steps is None else int(max_steps)
     if not 1 <= steps <= family.max_path_steps:

@@ -124,6 +124,7 @@ class BodyFamily(abc.ABC):
         reset_noise_scale: half-width of the uniform reset noise on ``qpos`` and ``qvel``, as v5.
         max_path_steps: path cap in control steps (Gymnasium's ``max_episode_steps``).
         terminates: whether paths stop at the first unhealthy state (Hopper, Humanoid).
+        policy_body: the family whose policy and dataset sizes an extension borrows.
         space: the varied parameters (built in ``__init__``).
 
     All arrays of states have shape ``(..., state_dim)`` with ``state_dim = nq + nv``; actions
@@ -139,6 +140,8 @@ class BodyFamily(abc.ABC):
     reset_noise_scale: float
     max_path_steps: int = 1000
     terminates: bool = False
+    #: family whose behaviour policy and dataset sizes this one borrows (None: its own name)
+    policy_body: str | None = None
 
     def __init__(self) -> None:
         self._spec = mujoco.MjSpec.from_file(str(gym_asset(self.xml)))
@@ -440,6 +443,41 @@ class SwimmerFamily(BodyFamily):
         return s[..., 2:]
 
 
+class SwimmerSegmentFamily(SwimmerFamily):
+    """Extension, not in the paper: the Swimmer with its **true segment lengths** varied too.
+
+    The paper's Swimmer "lengths" are capsule radii (``SwimmerFamily``). Here three more
+    parameters, ``torso_length``, ``mid_length`` and ``back_length`` (m; our range: Gymnasium's
+    1 m ± 20 %), set each capsule's ``fromto`` and move the next segment's joint to the new end of
+    the previous capsule (the torso capsule keeps its front end at ``x = 1.5`` m of the torso
+    frame; the first joint stays at ``x = 0.5``). Masses stay as set (geom mass), so a longer
+    segment spreads the same mass: the inertia, the fluid-drag box and the lever arms of both
+    motors change. The Swimmer has no contacts, so relabelling paths of the nominal body with
+    other lengths is physically consistent. (For the Hopper it would not be: a state of the
+    nominal body fixes the torso height, so longer legs would start inside the floor; true
+    Hopper lengths need paths collected on each body, which the relabelling recipe avoids.)
+
+    Registered as ``get_body("swimmer_segments")``; it uses the Swimmer's behaviour policy.
+    """
+
+    name = "swimmer_segments"
+    policy_body = "swimmer"
+
+    def _make_space(self, model: mujoco.MjModel) -> ParameterSpace:
+        lengths = tuple(Parameter(f"{k}_length", 0.8, 1.2, "m",
+                                  f"length of the {k} capsule (the next joint moves with its end)",
+                                  1.0) for k in self.segments)
+        return ParameterSpace(super()._make_space(model).params + lengths)
+
+    def _apply(self, spec: mujoco.MjSpec, p: dict[str, float]) -> None:
+        super()._apply(spec, p)
+        lt, lm, lb = (p[f"{k}_length"] for k in self.segments)
+        spec.body("torso").geoms[0].fromto = [0.5 + lt, 0.0, 0.0, 0.5, 0.0, 0.0]
+        spec.body("mid").geoms[0].fromto = [0.0, 0.0, 0.0, -lm, 0.0, 0.0]
+        spec.body("back").pos = [-lm, 0.0, 0.0]
+        spec.body("back").geoms[0].fromto = [0.0, 0.0, 0.0, -lb, 0.0, 0.0]
+
+
 # ===================================================================== Humanoid
 _LEG_BODIES = ("thigh", "shin", "foot")
 
@@ -535,14 +573,18 @@ class HumanoidFamily(BodyFamily):
 
 # ===================================================================== registry
 _CLASSES: dict[str, type[BodyFamily]] = {"hopper": HopperFamily, "swimmer": SwimmerFamily,
-                                         "humanoid": HumanoidFamily}
+                                         "humanoid": HumanoidFamily,
+                                         "swimmer_segments": SwimmerSegmentFamily}
+EXTENSIONS: tuple[str, ...] = ("swimmer_segments",)
+"""Families beyond the paper, also accepted by ``get_body`` (not part of Table I)."""
 _INSTANCES: dict[str, BodyFamily] = {}
 
 
 def get_body(name: str) -> BodyFamily:
     """The family called ``name`` (one shared instance); ``KeyError`` lists the allowed names."""
     if name not in _CLASSES:
-        raise KeyError(f"unknown body {name!r}; allowed: {list(BODIES)}")
+        raise KeyError(f"unknown body {name!r}; allowed: {list(BODIES)}, extensions: "
+                       f"{list(EXTENSIONS)}")
     if name not in _INSTANCES:
         _INSTANCES[name] = _CLASSES[name]()
     return _INSTANCES[name]
