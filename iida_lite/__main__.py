@@ -96,7 +96,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("datasets", help="simulate (and cache) a single-step task's datasets")
     p.add_argument("--task", choices=tasks[:2], default="slide_puck")
-    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
     p.set_defaults(func=_datasets)
@@ -105,7 +105,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", choices=tasks, default="slide_puck")
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
     p.add_argument("--n-context", type=int, default=None,
                    help="context points (default: 8 single-step, 128 multi-step)")
     p.add_argument("--steps", type=int, default=None, help="override gradient steps")
@@ -120,7 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
                                       "(notebook 08 in full)")
     p.add_argument("--task", choices=tasks[:2], default="slide_puck")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=["smoke", "paper"], default="paper")
+    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
     p.add_argument("--steps", type=int, default=None,
                    help="training steps, as given to table1 (its models are reused)")
     p.add_argument("--variable-n", nargs="*", default=list(paper.IIDA), metavar="ENCODER",

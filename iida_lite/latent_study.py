@@ -177,7 +177,7 @@ def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False
     from iida_lite.runner import _task_datasets
 
     t0 = time.perf_counter()
-    data = _task_datasets(config.task, config.scale == "smoke", seed, progress)
+    data = _task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
     models = _models(config, data, seed)
     sweep = latent.context_size_sweep(models, test, config.sizes, seed=seed)
@@ -212,7 +212,7 @@ def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[s
     from iida_lite.runner import _task_datasets
 
     t0 = time.perf_counter()
-    data = _task_datasets(config.task, config.scale == "smoke", seed, progress)
+    data = _task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
     base = config.experiment().train_config(config.grid_method, seed)
     mse = latent.train_test_grid(config.grid_method, data, base, config.grid_train_sizes,

@@ -54,6 +54,12 @@ SMOKE_PATHS: dict[str, tuple[int, int, int]] = {
     "hopper": (4, 2, 2), "swimmer": (4, 2, 2), "humanoid": (3, 1, 1)}
 SMOKE_ENVS: dict[str, int] = {"hopper": 4, "swimmer": 4, "humanoid": 4}
 SMOKE_MAX_STEPS: dict[str, int] = {"hopper": 60, "swimmer": 60, "humanoid": 40}
+#: CPU scale (``runner.CPU_TRAINING``): a quarter of the paper's paths (Humanoid 10/3/3), capped
+#: at 200 control steps, 10 environments per split -- built in well under a minute per body.
+CPU_PATHS: dict[str, tuple[int, int, int]] = {
+    "hopper": (20, 5, 5), "swimmer": (20, 5, 5), "humanoid": (10, 3, 3)}
+CPU_ENVS: dict[str, int] = {"hopper": 10, "swimmer": 10, "humanoid": 10}
+CPU_MAX_STEPS: int = 200
 
 
 @dataclass(frozen=True)
@@ -115,8 +121,23 @@ class MultiStepConfig:
                    SMOKE_MAX_STEPS[k], seed=seed)
 
     @classmethod
+    def cpu(cls, body: str, seed: int = 0) -> MultiStepConfig:
+        """The CPU scale: 20/5/5 paths (Humanoid 10/3/3) of <= 200 steps x 10 envs."""
+        k = _check_body(body)
+        return cls(body, tuple(zip(SPLITS, CPU_PATHS[k], strict=True)), CPU_ENVS[k],
+                   CPU_MAX_STEPS, seed=seed)
+
+    @classmethod
     def for_mode(cls, body: str, smoke: bool, seed: int = 0) -> MultiStepConfig:
         return cls.smoke(body, seed) if smoke else cls.paper(body, seed)
+
+    @classmethod
+    def for_scale(cls, body: str, scale: str, seed: int = 0) -> MultiStepConfig:
+        """``scale`` in ``("smoke", "cpu", "paper")``."""
+        makers = {"smoke": cls.smoke, "cpu": cls.cpu, "paper": cls.paper}
+        if scale not in makers:
+            raise ValueError(f"unknown scale {scale!r}; allowed: {list(makers)}")
+        return makers[scale](body, seed)
 
     def with_seed(self, seed: int) -> MultiStepConfig:
         return replace(self, seed=seed)

@@ -32,7 +32,7 @@ from iida_lite.training import TrainConfig
 
 RESULTS_FORMAT = "iida-lite-results"
 RESULTS_VERSION = 1
-SCALES = ("smoke", "paper")
+SCALES = ("smoke", "cpu", "paper")
 
 #: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
 #: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
@@ -55,6 +55,27 @@ PAPER_N_CONTEXT: dict[str, int] = {"slide_puck": 8, "push_box": 8, "hopper": 128
 SMOKE_N_CONTEXT: dict[str, int] = {**PAPER_N_CONTEXT, "hopper": 32, "swimmer": 32,
                                    "humanoid": 32}
 SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
+#: The CPU scale: the largest runs that finish on 2 CPU cores in about an hour per table block.
+#: Single-step tasks: the paper's data, 10 000 steps (x0.1 LR at 5 000). Multi-step bodies: the
+#: ``MultiStepConfig.cpu`` data (20/5/5 paths of <= 200 steps, Humanoid 10/3/3; 10 environments
+#: per split), N = 32 context points, 2 000 steps (x0.1 LR at 1 500). Paper scale stays one flag
+#: away (``--scale paper``) and runs unchanged on a GPU.
+CPU_TRAINING: dict[str, dict[str, Any]] = {
+    **{t: {"steps": 10000, "lr_decay_step": 5000, "eval_every": 1000}
+       for t in ("slide_puck", "push_box")},
+    **{b: {"steps": 2000, "lr_decay_step": 1500, "eval_every": 250}
+       for b in ("hopper", "swimmer", "humanoid")},
+}
+CPU_N_CONTEXT: dict[str, int] = SMOKE_N_CONTEXT
+#: CPU-scale iMAML: the 128-wide network and 16-task meta-batches of the smoke scale, 1 000
+#: meta-steps on single-step tasks, 300 on the bodies (whose inner loops see 32 points).
+CPU_METHOD: dict[str, dict[str, Any]] = {
+    "imaml": {"overrides": {"hidden": (128, 128)},
+              "train": {"steps": 1000, "lr_decay_step": 500, "eval_every": 500,
+                        "batch_size": 16},
+              "train_bodies": {"steps": 300, "lr_decay_step": 225, "eval_every": 100,
+                               "batch_size": 16}},
+}
 #: Smoke-mode model and training changes. iMAML adapts a weight copy per task, ~100x the cost of
 #: an IIDA step at the paper's sizes on a CPU: smoke mode uses 16 tasks per meta-batch, a 128-wide
 #: network and 100 steps (stated wherever its numbers are shown); ``steps`` does not override it.
@@ -77,8 +98,9 @@ class ExperimentConfig:
         task: single-step task name (``"slide_puck"``, ``"push_box"``).
         methods: model registry names.
         seeds: data and training seeds (the paper: 3).
-        scale: ``"smoke"`` (small data, short training) or ``"paper"`` (the paper's data sizes
-            and training lengths).
+        scale: ``"smoke"`` (small data, short training), ``"cpu"`` (the largest runs that
+            fit 2 CPU cores, see ``CPU_TRAINING``) or ``"paper"`` (the paper's data sizes and
+            training lengths).
         n_context: context points at training and test time; None: the task's default
             (paper: 8 single-step, 128 multi-step; smoke multi-step: 32).
         steps: override the number of gradient steps (None: the scale's default).
@@ -120,28 +142,38 @@ class ExperimentConfig:
         """``n_context``, or the task's default at this scale."""
         if self.n_context is not None:
             return self.n_context
-        table = SMOKE_N_CONTEXT if self.scale == "smoke" else PAPER_N_CONTEXT
+        table = {"smoke": SMOKE_N_CONTEXT, "cpu": CPU_N_CONTEXT}.get(self.scale,
+                                                                      PAPER_N_CONTEXT)
         return table[self.task]
 
     def method_overrides(self, method: str) -> dict[str, Any]:
         """Model fields of ``method``: the scale's defaults, then ``overrides``."""
-        out = dict(SMOKE_METHOD.get(method, {}).get("overrides", {})) if self.scale == "smoke" \
-            else {}
+        table = {"smoke": SMOKE_METHOD, "cpu": CPU_METHOD}.get(self.scale, {})
+        out = dict(table.get(method, {}).get("overrides", {}))
         out.update(dict(dict(self.overrides).get(method, ())))
         return out
 
     def train_config(self, method: str, seed: int) -> TrainConfig:
-        """The ``TrainConfig`` of one run."""
+        """The ``TrainConfig`` of one run.
+
+        ``steps`` overrides every method's steps except where the scale fixes a method's own
+        (smoke and CPU iMAML)."""
         if self.scale == "paper":
             t = dict(PAPER_TRAINING[self.task])
-            decay = {"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
             t.update(PAPER_METHOD.get(method, {}).get("train", {}))
+            own = {}
+        elif self.scale == "cpu":
+            t = dict(CPU_TRAINING[self.task])
+            own = CPU_METHOD.get(method, {}).get(
+                "train_bodies" if self.task in BODIES else "train", {})
+            t.update(own)
         else:
-            t, decay = dict(SMOKE_TRAINING), {}
-            t.update(SMOKE_METHOD.get(method, {}).get("train", {}))
-        smoke_own = self.scale == "smoke" and "steps" in SMOKE_METHOD.get(method, {}).get(
-            "train", {})
-        if self.steps is not None and not smoke_own:
+            t = dict(SMOKE_TRAINING)
+            own = SMOKE_METHOD.get(method, {}).get("train", {})
+            t.update(own)
+        decay = ({"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
+                 if "lr_decay_step" in t else {})
+        if self.steps is not None and "steps" not in own:
             t["steps"] = self.steps
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
@@ -220,7 +252,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         todo = [m for m in config.methods if (m, seed) not in done]
         if not todo:
             continue
-        data = _task_datasets(config.task, config.scale == "smoke", seed, progress)
+        data = _task_datasets(config.task, config.scale, seed, progress)
         for method in todo:
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
@@ -253,15 +285,17 @@ def _same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     return strip(old) == strip(new)
 
 
-def _task_datasets(task: str, smoke: bool, seed: int, progress: bool) -> dict[str, Any]:
-    """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body."""
+def _task_datasets(task: str, scale: str, seed: int, progress: bool) -> dict[str, Any]:
+    """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
+    ``scale`` (single-step tasks use the paper's data at the CPU scale)."""
     if task in BODIES:
         from iida_lite.multistep_data import MultiStepConfig, build_multistep
 
-        return build_multistep(MultiStepConfig.for_mode(task, smoke, seed), progress=progress)
+        return build_multistep(MultiStepConfig.for_scale(task, scale, seed), progress=progress)
     from iida_lite.datasets import DatasetConfig, build_datasets
 
-    return build_datasets(DatasetConfig.for_mode(task, smoke, seed), progress=progress)
+    return build_datasets(DatasetConfig.for_mode(task, scale == "smoke", seed),
+                          progress=progress)
 
 
 def summarize(res: dict[str, Any]) -> dict[str, np.ndarray]:
