@@ -80,9 +80,9 @@ def _latent(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from iida_lite.runner import load_results, render_table
+    from iida_lite.runner import load_results, merge_results, render_table
 
-    print(render_table([load_results(p) for p in args.paths]))
+    print(render_table(merge_results([load_results(p) for p in args.paths])))
     return 0
 
 
@@ -132,7 +132,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--restart", action="store_true", help="ignore an existing study file")
     p.set_defaults(func=_latent)
 
-    p = sub.add_parser("show", help="print results files as a table beside the paper's")
+    p = sub.add_parser("show", help="print results files as a table beside the paper's "
+                                    "(files of one task are joined)")
     p.add_argument("paths", nargs="+")
     p.set_defaults(func=_show)
     return parser

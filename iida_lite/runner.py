@@ -340,3 +340,56 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
                          f"{100 * red[2]:.0f}% less error (paper: "
                          f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}%)")
     return "\n".join(lines)
+
+
+def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One results dict per task: the runs of every file of that task joined, in order.
+
+    Files of one task may differ in their settings (the shipped iMAML rows were trained with
+    fewer steps, say): the merged dict keeps the first file's ``config`` with the union of
+    methods and seeds, lists every file's ``command`` and ``note`` under ``sources``, and sums
+    the wall time. A (method, seed) present in two files is an error.
+    """
+    merged: dict[str, dict[str, Any]] = {}
+    for res in results:
+        task = res["config"]["task"]
+        if task not in merged:
+            merged[task] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
+                            "wall_time_s": 0.0}
+        out = merged[task]
+        have = {(r["method"], r["seed"]) for r in out["runs"]}
+        twice = [k for k in ((r["method"], r["seed"]) for r in res["runs"]) if k in have]
+        if twice:
+            raise ValueError(f"{task}: runs {twice} appear in more than one results file")
+        out["runs"] += res["runs"]
+        for key in EXTENSIBLE:
+            out["config"][key] = list(out["config"][key]) + [
+                v for v in res["config"][key] if v not in out["config"][key]]
+        out["sources"].append({"command": res.get("command", ""), "note": res.get("note", ""),
+                               "config": res["config"]})
+        out["wall_time_s"] += float(res.get("wall_time_s", 0.0))
+    return list(merged.values())
+
+
+def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
+    """Bar chart of one task's results: mean test MSE over seeds with std error bars (one fixed
+    colour per method), in the paper's scale; the paper's means as black diamonds."""
+    from iida_lite.style import method_color, method_label
+
+    task = res["config"]["task"]
+    scale = paper.TABLE_I_SCALE[task]
+    mse = summarize(res)
+    names = list(mse)
+    x = np.arange(len(names))
+    ax.bar(x, [mse[n].mean() / scale for n in names], yerr=[mse[n].std() / scale for n in names],
+           capsize=4, color=[method_color(n) for n in names], label="ours (mean ± std)")
+    ref = paper.TABLE_I.get(task, {})
+    if show_paper and any(ref.get(n) for n in names):
+        ax.scatter([i for i, n in enumerate(names) if ref.get(n)],
+                   [ref[n][0] for n in names if ref.get(n)], marker="D", color="k", zorder=3,
+                   label="paper")
+    ax.set_xticks(x, [method_label(n) for n in names], rotation=30, ha="right")
+    n_seeds = max(len(v) for v in mse.values())
+    ax.set(ylabel=f"test MSE (×{scale:.0e})",
+           title=f"{task} ({res['config']['scale']} scale, {n_seeds} seed(s))")
+    ax.legend(fontsize=8)

@@ -10,6 +10,8 @@ from iida_lite.runner import (
     ExperimentConfig,
     best_reduction,
     load_results,
+    merge_results,
+    plot_table,
     render_table,
     run_experiment,
 )
@@ -107,3 +109,25 @@ def test_a_multistep_body_runs_through_the_same_runner(tmp_path, monkeypatch):
     assert [r["method"] for r in res["runs"]] == ["dr", "iida-mean"]
     assert all(np.isfinite(r["test_mse"]) for r in res["runs"])
     assert "45.47" in render_table(res)  # the paper's Swimmer DR number is printed beside ours
+
+
+def test_merge_joins_files_of_one_task_and_refuses_duplicates(tmp_path, toy_data):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    base = dict(task="slide_puck", scale="smoke", n_context=4, seeds=(0,), device="cpu")
+    a = run_experiment(ExperimentConfig(methods=("dr",), steps=20, **base), tmp_path / "a.json",
+                       progress=False)
+    b = run_experiment(ExperimentConfig(methods=("iida-mean",), steps=30, **base),
+                       tmp_path / "b.json", progress=False)
+    (merged,) = merge_results([a, b])
+    assert [r["method"] for r in merged["runs"]] == ["dr", "iida-mean"]
+    assert merged["config"]["methods"] == ["dr", "iida-mean"] and len(merged["sources"]) == 2
+    assert "less error" in render_table(merged)
+    with pytest.raises(ValueError, match="more than one"):
+        merge_results([a, a])
+    fig, ax = plt.subplots()
+    plot_table(ax, merged)
+    assert len(ax.patches) == 2
+    plt.close(fig)
