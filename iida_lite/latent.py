@@ -302,7 +302,8 @@ def embed(z: Any, method: str = "tsne", seed: int = 0, perplexity: float = 30.0)
 
 
 def linear_probe(z_train: Any, e_train: Any, z_test: Any, e_test: Any, alpha: float = 1.0,
-                 names: Sequence[str] | None = None) -> dict[str | int, float]:
+                 names: Sequence[str] | None = None, clip: float | None = 3.0
+                 ) -> dict[str | int, float]:
     """How linearly decodable is each true parameter from ``z``? R^2 on held-out environments.
 
     ``z`` is standardised and every parameter column of ``e`` standardised with the training
@@ -310,12 +311,20 @@ def linear_probe(z_train: Any, e_train: Any, z_test: Any, e_test: Any, alpha: fl
     scored with ``r2_score`` per parameter on the test latents. 1 is perfect, 0 is no better
     than predicting the training mean, negative is worse.
 
+    With ``clip`` (default 3) the latents are standardised robustly (median, and the
+    interquartile range / 1.349 as the scale) and clipped to ``±clip``; ``clip=None`` uses mean
+    and std and no clipping. Environments with extreme contexts (Slide Puck slides that never
+    stop on a steep, slippery table) put their latents 10-20 standard deviations out; unclipped,
+    those few points dominate the least-squares fit and every R^2 turns negative (paper-scale
+    average encoder, seed 0: table tilt R^2 -1.06 unclipped).
+
     Args:
         z_train, z_test: ``(n_train, d)``, ``(n_test, d)`` latents.
         e_train, e_test: ``(n_train, dp)``, ``(n_test, dp)`` parameters of each latent's
             environment (``dataset.params[labels]``).
         alpha: ridge penalty.
         names: ``dp`` parameter names used as keys (default: column index).
+        clip: bound on the standardised latents (winsorising outliers), or None.
 
     Returns:
         ``{name or index: R^2}``.
@@ -351,7 +360,20 @@ def linear_probe(z_train: Any, e_train: Any, z_test: Any, e_test: Any, alpha: fl
 
     from threadpoolctl import threadpool_limits
 
-    zt, zs = standardise(zt, zs)
+    def robust_standardise(train: np.ndarray, other: np.ndarray
+                           ) -> tuple[np.ndarray, np.ndarray]:
+        q25, med, q75 = np.percentile(train, [25, 50, 75], axis=0)
+        sd = (q75 - q25) / 1.349  # the IQR of a normal distribution is 1.349 sd
+        sd = np.where(sd > 1e-12, sd, np.maximum(train.std(0), 1e-12))
+        return (train - med) / sd, (other - med) / sd
+
+    if clip is not None and not clip > 0:
+        raise ValueError(f"clip must be > 0 or None, got {clip}")
+    if clip is None:
+        zt, zs = standardise(zt, zs)
+    else:
+        zt, zs = robust_standardise(zt, zs)
+        zt, zs = np.clip(zt, -clip, clip), np.clip(zs, -clip, clip)
     et, es = standardise(et, es)
     with threadpool_limits(1):
         pred = Ridge(alpha=alpha).fit(zt, et).predict(zs)

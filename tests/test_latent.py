@@ -93,6 +93,21 @@ def test_probe_recovers_a_planted_linear_relation_and_not_noise():
         linear_probe(z_tr, e_tr[:10], z_te, e_te)
 
 
+def test_probe_is_not_ruined_by_a_few_far_outlying_latents():
+    """Latents of a few extreme environments lie far out (never-stopping slides); clipped
+    standardised latents keep the planted relation visible, an unclipped fit loses it."""
+    rng = np.random.default_rng(4)
+    w = rng.normal(size=(4, 1))
+    z_tr, z_te = rng.normal(size=(400, 4)), rng.normal(size=(200, 4))
+    e_tr, e_te = z_tr @ w, z_te @ w
+    z_tr[:8] = rng.normal(size=(8, 4)) * 200.0  # 2% outliers whose e follows nothing
+    clipped = linear_probe(z_tr, e_tr, z_te, e_te)[0]
+    raw = linear_probe(z_tr, e_tr, z_te, e_te, clip=None)[0]
+    assert clipped > 0.6 and clipped > raw + 0.3
+    with pytest.raises(ValueError, match="clip"):
+        linear_probe(z_tr, e_tr, z_te, e_te, clip=0.0)
+
+
 # ---------------------------------------------------------------------- latents of models
 def test_collect_latents_shapes_and_determinism():
     data, model = small_dataset(), small_model()
