@@ -227,17 +227,9 @@ def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[s
 
 def load_study(path: str | Path) -> dict[str, Any]:
     """Read a study file; refuses files of another format or version."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no latent study file at {path}")
-    try:
-        res = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not valid JSON (damaged study file?): {err}") from err
-    if res.get("format") != STUDY_FORMAT or res.get("version") != STUDY_VERSION:
-        raise ValueError(f"{path} is not an iida-lite latent study file of version "
-                         f"{STUDY_VERSION}")
-    return res
+    from iida_lite.runner import read_json_file
+
+    return read_json_file(path, STUDY_FORMAT, STUDY_VERSION, "latent study")
 
 
 def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,

@@ -194,19 +194,24 @@ def _versions() -> dict[str, str]:
             "torch": torch.__version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
 
 
-def load_results(path: str | Path) -> dict[str, Any]:
-    """Read a results file; refuses files of another format or version."""
+def read_json_file(path: str | Path, fmt: str, version: int, what: str) -> dict[str, Any]:
+    """Read a JSON file of ``format == fmt`` and ``version``; clear errors for a missing,
+    damaged or foreign file (``what`` names the kind in messages)."""
     path = Path(path)
     if not path.exists():
-        raise FileNotFoundError(f"no results file at {path}")
+        raise FileNotFoundError(f"no {what} file at {path}")
     try:
         res = json.loads(path.read_text())
     except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not valid JSON (damaged results file?): {err}") from err
-    if res.get("format") != RESULTS_FORMAT or res.get("version") != RESULTS_VERSION:
-        raise ValueError(f"{path} is not an iida-lite results file of version "
-                         f"{RESULTS_VERSION}")
+        raise ValueError(f"{path} is not valid JSON (damaged {what} file?): {err}") from err
+    if not isinstance(res, dict) or res.get("format") != fmt or res.get("version") != version:
+        raise ValueError(f"{path} is not an iida-lite {what} file of version {version}")
     return res
+
+
+def load_results(path: str | Path) -> dict[str, Any]:
+    """Read a results file; refuses files of another format or version."""
+    return read_json_file(path, RESULTS_FORMAT, RESULTS_VERSION, "results")
 
 
 def _write(path: Path, res: dict[str, Any]) -> None:

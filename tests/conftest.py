@@ -13,3 +13,22 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture
+def toy_data(monkeypatch):
+    """Replace ``build_datasets`` by toy splits (``s' = s + k a``); returns the list of
+    seeds whose datasets were built."""
+    import iida_lite.datasets as datasets_mod
+    from tests.test_experiment import toy_split
+
+    calls = []
+
+    def fake_build(cfg, progress=True, cache=True, nthread=None):
+        calls.append(cfg.seed)
+        return {"train": toy_split(30, 12, cfg.seed, "train"),
+                "val": toy_split(6, 12, cfg.seed + 10, "val"),
+                "test": toy_split(6, 12, cfg.seed + 20, "test")}
+
+    monkeypatch.setattr(datasets_mod, "build_datasets", fake_build)
+    return calls

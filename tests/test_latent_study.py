@@ -4,7 +4,6 @@ import matplotlib
 import numpy as np
 import pytest
 
-import iida_lite.datasets as datasets_mod
 from iida_lite.latent_study import (
     LatentStudyConfig,
     contact_frictions,
@@ -13,7 +12,6 @@ from iida_lite.latent_study import (
     render_study,
     run_study,
 )
-from tests.test_experiment import toy_split
 
 matplotlib.use("Agg")
 
@@ -36,17 +34,9 @@ def test_contact_friction_is_the_mean_of_the_two_geoms():
     assert contact_frictions("slide_puck", ["k"]) == {}
 
 
-def test_study_is_written_per_seed_and_resumed(tmp_path, monkeypatch):
+def test_study_is_written_per_seed_and_resumed(tmp_path, monkeypatch, toy_data):
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
-    calls = []
-
-    def fake_build(cfg, progress=True, cache=True, nthread=None):
-        calls.append(cfg.seed)
-        return {"train": toy_split(24, 12, cfg.seed, "train"),
-                "val": toy_split(6, 12, cfg.seed + 10, "val"),
-                "test": toy_split(6, 12, cfg.seed + 20, "test")}
-
-    monkeypatch.setattr(datasets_mod, "build_datasets", fake_build)
+    calls = toy_data  # seeds whose datasets were built
     cfg = LatentStudyConfig(task="slide_puck", scale="smoke", seeds=(0, 1), steps=30,
                             encoders=("iida-mean",), variable_n=("iida-mean",),
                             sizes=(0, 1, 2, 4), sc_sizes=(1, 2, 4), sc_envs=4, n_sets=5,

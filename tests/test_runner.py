@@ -5,7 +5,6 @@ import json
 import numpy as np
 import pytest
 
-import iida_lite.datasets as datasets_mod
 from iida_lite.runner import (
     ExperimentConfig,
     best_reduction,
@@ -15,21 +14,6 @@ from iida_lite.runner import (
     render_table,
     run_experiment,
 )
-from tests.test_experiment import toy_split
-
-
-@pytest.fixture
-def toy_data(monkeypatch):
-    calls = []
-
-    def fake_build(cfg, progress=True, cache=True, nthread=None):
-        calls.append(cfg.seed)
-        return {"train": toy_split(30, 12, cfg.seed, "train"),
-                "val": toy_split(6, 12, cfg.seed + 10, "val"),
-                "test": toy_split(6, 12, cfg.seed + 20, "test")}
-
-    monkeypatch.setattr(datasets_mod, "build_datasets", fake_build)
-    return calls
 
 
 def test_results_are_written_per_run_and_resumed(tmp_path, toy_data):
