@@ -331,8 +331,9 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         task = res["config"]["task"]
         scale = paper.TABLE_I_SCALE[task]
         mse = summarize(res)
+        n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
         lines.append(f"{task} (test MSE x{scale:g}; ours: {res['config']['scale']} scale, "
-                     f"{len(res['config']['seeds'])} seed(s))")
+                     f"{n_seeds} seed(s))")
         lines.append(f"  {'method':<18}{'ours':>18}{'seeds':>7}{'paper':>18}")
         for m, v in mse.items():
             ref = paper.TABLE_I.get(task, {}).get(m)
