@@ -147,3 +147,41 @@ def random_transitions(family: BodyFamily, n: int, rng: np.random.Generator,
     states = family.from_fullphysics(states).reshape(-1, family.state_dim)[:n]
     actions = family.action_low + span * rng.random((n, family.action_dim))
     return states, actions
+
+
+def context_free_floor(dataset) -> dict[str, float]:
+    """How much of a relabelled dataset's next state only the environment explains.
+
+    In a relabelled split every environment sees the same ``(s, a)`` and only ``s'`` differs.
+    The best prediction a model *without* context can make for one ``(s, a)`` is the mean of
+    ``s'`` over the split's environments, so its error can never fall below
+
+        floor = mean over (s, a) and state dims of Var_e[s'_e(s, a)]
+
+    (original units, the same average as the tables' MSE); an oracle that knows ``e`` can reach
+    0. A body whose floor is small next to the models' errors has little to gain from context.
+
+    Args:
+        dataset: a relabelled ``ContextDataset`` (rows environment by environment, the same
+            ``(s, a)`` in every environment's block, as ``multistep_data`` builds them).
+
+    Returns:
+        ``{"floor": float, "delta_ms": mean squared s' - s (the scale of the targets),
+        "share": floor / delta_ms}``.
+    """
+    n_env = dataset.n_envs
+    if n_env < 2 or dataset.n_transitions % n_env:
+        raise ValueError(f"need >= 2 environments with equal blocks; got {n_env} environments "
+                         f"and {dataset.n_transitions} transitions")
+    m = dataset.n_transitions // n_env
+    order = np.argsort(dataset.env_ids, kind="stable")
+    s = dataset.states[order].reshape(n_env, m, -1)
+    a = dataset.actions[order].reshape(n_env, m, -1)
+    if not (np.array_equal(s, np.broadcast_to(s[:1], s.shape))
+            and np.array_equal(a, np.broadcast_to(a[:1], a.shape))):
+        raise ValueError("not a relabelled dataset: the environments' blocks hold different "
+                         "(s, a); the floor needs the same inputs in every environment")
+    nxt = dataset.next_states[order].reshape(n_env, m, -1).astype(np.float64)
+    floor = float(nxt.var(axis=0).mean())
+    delta = float(((nxt - s.astype(np.float64)) ** 2).mean())
+    return {"floor": floor, "delta_ms": delta, "share": floor / delta if delta > 0 else 0.0}

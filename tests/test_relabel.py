@@ -132,3 +132,25 @@ def test_relabel_step_exercise_accepts_the_solution_and_rejects_one_mj_step():
 
     with pytest.raises(ExerciseError, match="shape"):
         _CHECKS["relabel-step"](obs_only)
+
+
+def test_context_free_floor_is_the_variance_across_environments():
+    from iida_lite.context import ContextDataset
+    from iida_lite.relabel import context_free_floor
+
+    rng = np.random.default_rng(0)
+    k = np.array([0.5, 1.0, 2.0])  # s' = s + k_e a, the same (s, a) in every environment
+    s, a = rng.normal(size=(50, 1)), rng.uniform(-1, 1, size=(50, 1))
+    data = ContextDataset.from_arrays(np.tile(s, (3, 1)), np.tile(a, (3, 1)),
+                                      np.concatenate([s + ke * a for ke in k]),
+                                      np.repeat(np.arange(3), 50))
+    out = context_free_floor(data)
+    assert out["floor"] == pytest.approx(k.var() * float((a ** 2).mean()), rel=1e-6)
+    assert 0.0 < out["share"] < 1.0
+    same = ContextDataset.from_arrays(np.tile(s, (3, 1)), np.tile(a, (3, 1)),
+                                      np.tile(s + a, (3, 1)), np.repeat(np.arange(3), 50))
+    assert context_free_floor(same)["floor"] == 0.0
+    mixed = ContextDataset.from_arrays(rng.normal(size=(150, 1)), np.tile(a, (3, 1)),
+                                       rng.normal(size=(150, 1)), np.repeat(np.arange(3), 50))
+    with pytest.raises(ValueError, match="relabelled"):
+        context_free_floor(mixed)
