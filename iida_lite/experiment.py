@@ -130,7 +130,8 @@ def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
 def format_table(mse: Mapping[str, np.ndarray], scale: float = 1.0, unit: str = "") -> str:
     """``label  mean ± std`` rows (MSE divided by ``scale``), best first marked with ``*``."""
     best = min(mse, key=lambda k: float(np.mean(mse[k])))
-    rows = [f"{'method':<22} test MSE ({unit or 'x1'}{'' if scale == 1 else f' x{scale:g}'})"]
+    what = " ".join(x for x in (f"x{scale:g}" if scale != 1 else "", unit) if x)
+    rows = [f"{'method':<22} test MSE" + (f" ({what})" if what else "")]
     for label, v in mse.items():
         mark = "*" if label == best else " "
         rows.append(f"{label:<22}{mark} {np.mean(v) / scale:8.3f} ± {np.std(v) / scale:.3f}"
