@@ -337,8 +337,9 @@ def _name(name: str, label) -> str:
 
 
 def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
-    """Three panels: test MSE against N, self-consistency against N (chance dashed, random
-    init dotted), grid heat map; mean over seeds with std bars. Returns the figure."""
+    """Three panels: test MSE against N (mean over seeds, bars: min-max range over seeds),
+    self-consistency against N (chance dashed, random init dotted), grid heat map. Returns the
+    figure."""
     import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
 
@@ -353,9 +354,11 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     latent.plot_sweep(axes[0], {k: v.mean(0) for k, v in s["sweep"].items()}, sizes,
                       ylabel=f"test MSE (×{scale:.0e} {unit})", scale=scale,
                       title=f"{cfg['task']}: error against context size")
-    for name, arr in s["sweep"].items():
-        axes[0].errorbar(sizes, arr.mean(0) / scale, arr.std(0) / scale, fmt="none",
-                         ecolor=latent._colour(name), capsize=2, lw=0.8)
+    for name, arr in s["sweep"].items():  # bars: the range over seeds (log axis: no std)
+        mean = arr.mean(0)
+        axes[0].errorbar(sizes, mean / scale, [(mean - arr.min(0)) / scale,
+                                              (arr.max(0) - mean) / scale],
+                         fmt="none", ecolor=latent._colour(name), capsize=2, lw=0.8)
     axes[0].set_yscale("log")
     sc_sizes = first["self_consistency"]["sizes"]
     trained = {k: v.mean(0) for k, v in s["sc"].items() if k != "random-init"}
@@ -383,7 +386,7 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
                     ylabel="training context size N (points)",
                     title=f"{g['method']}: test MSE (×{scale:.0e} {unit}), seed {g['seed']}")
         axes[2].grid(False)
-        fig.colorbar(im, ax=axes[2])
+        fig.colorbar(im, ax=axes[2], label=f"test MSE (×{scale:.0e} {unit})")
     else:
         axes[2].set_axis_off()
     fig.tight_layout()
