@@ -389,5 +389,6 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
         fig.colorbar(im, ax=axes[2], label=f"test MSE (×{scale:.0e} {unit})")
     else:
         axes[2].set_axis_off()
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:  # the course style uses constrained layout already
+        fig.tight_layout()
     return fig

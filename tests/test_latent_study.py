@@ -56,6 +56,11 @@ def test_study_is_written_per_seed_and_resumed(tmp_path, monkeypatch, toy_data):
     text = render_study(again)
     assert "self-consistency" in text and "4.5/4.4/3.9/3.8" in text and "grid" in text
     assert len(plot_study(again).axes) >= 3
+    from iida_lite.style import apply_style
+
+    with matplotlib.rc_context():
+        apply_style()  # the notebooks' style (constrained layout) must not clash
+        assert len(plot_study(again).axes) >= 3
     other = LatentStudyConfig(**{**cfg.__dict__, "n_sets": 6})
     with pytest.raises(ValueError, match="another configuration"):
         run_study(other, path, progress=False)
