@@ -236,12 +236,16 @@ class BodyFamily(abc.ABC):
     # ----------------------------------------------------------------- states
     def validate_states(self, states: Any) -> np.ndarray:
         """Check raw states ``(..., state_dim)``: shape and finiteness; return float64."""
-        arr = np.asarray(states, dtype=np.float64)
-        if arr.ndim < 1 or arr.shape[-1] != self.state_dim:
-            raise ValueError(f"{self.name}: states must have shape (..., {self.state_dim}) "
-                             f"(qpos {self.nq} + qvel {self.nv}); got shape {arr.shape}")
+        return self._finite_rows(np.asarray(states, dtype=np.float64), self.state_dim,
+                                 "states", f"qpos {self.nq} + qvel {self.nv}")
+
+    def _finite_rows(self, arr: np.ndarray, width: int, what: str, layout: str) -> np.ndarray:
+        """``arr`` of shape ``(..., width)`` with finite values, else ``ValueError``."""
+        if arr.ndim < 1 or arr.shape[-1] != width:
+            raise ValueError(f"{self.name}: {what} must have shape (..., {width}) ({layout}); "
+                             f"got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{self.name}: states contain NaN or inf")
+            raise ValueError(f"{self.name}: {what} contain NaN or inf")
         return arr
 
     def validate_actions(self, actions: Any) -> np.ndarray:
@@ -250,12 +254,8 @@ class BodyFamily(abc.ABC):
         Values up to 1e-6 of the range outside it (float32 rounding) are clipped; anything further
         raises ``ValueError`` naming the actuator and its range.
         """
-        arr = np.array(actions, dtype=np.float64)
-        if arr.ndim < 1 or arr.shape[-1] != self.action_dim:
-            raise ValueError(f"{self.name}: actions must have shape (..., {self.action_dim}) "
-                             f"({list(self.action_names)}); got shape {arr.shape}")
-        if not np.all(np.isfinite(arr)):
-            raise ValueError(f"{self.name}: actions contain NaN or inf")
+        arr = self._finite_rows(np.array(actions, dtype=np.float64), self.action_dim,
+                                "actions", str(list(self.action_names)))
         flat = arr.reshape(-1, self.action_dim)
         tol = 1e-6 * (self.action_high - self.action_low)
         for j, nm in enumerate(self.action_names):
