@@ -174,10 +174,10 @@ def _models(config: LatentStudyConfig, data: dict[str, ContextDataset], seed: in
 def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False
                  ) -> dict[str, Any]:
     """Every per-seed analysis of the module docstring; a JSON-ready dict."""
-    from iida_lite.runner import _task_datasets
+    from iida_lite.runner import task_datasets
 
     t0 = time.perf_counter()
-    data = _task_datasets(config.task, config.scale, seed, progress)
+    data = task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
     models = _models(config, data, seed)
     sweep = latent.context_size_sweep(models, test, config.sizes, seed=seed)
@@ -209,10 +209,10 @@ def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False
 
 def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[str, Any]:
     """The train-N x test-N grid of ``config.grid_method`` on one seed."""
-    from iida_lite.runner import _task_datasets
+    from iida_lite.runner import task_datasets
 
     t0 = time.perf_counter()
-    data = _task_datasets(config.task, config.scale, seed, progress)
+    data = task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
     base = config.experiment().train_config(config.grid_method, seed)
     mse = latent.train_test_grid(config.grid_method, data, base, config.grid_train_sizes,
@@ -235,7 +235,7 @@ def load_study(path: str | Path) -> dict[str, Any]:
 def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
               progress: bool = True, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) the study, writing ``path`` after every seed and after the grid."""
-    from iida_lite.runner import _versions, _write
+    from iida_lite.runner import library_versions, write_json
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -247,19 +247,19 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
     else:
         res = {"format": STUDY_FORMAT, "version": STUDY_VERSION,
                "command": command or " ".join(sys.argv), "config": config.to_json(),
-               "versions": _versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+               "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
                "n_context": config.experiment().context_size, "seeds": {}, "grid": None}
     for seed in config.seeds:
         if str(seed) in res["seeds"]:
             continue
         res["seeds"][str(seed)] = analyse_seed(config, seed, progress)
-        _write(path, res)
+        write_json(path, res)
         if progress:
             print(f"latent study {config.task} seed {seed}: "
                   f"{res['seeds'][str(seed)]['wall_time_s']:.0f} s")
         if config.grid_method and res["grid"] is None:
             res["grid"] = grid(config, seed, progress)
-            _write(path, res)
+            write_json(path, res)
     return res
 
 

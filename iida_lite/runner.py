@@ -184,7 +184,8 @@ class ExperimentConfig:
         return json.loads(json.dumps(dataclasses.asdict(self)))
 
 
-def _versions() -> dict[str, str]:
+def library_versions() -> dict[str, str]:
+    """Versions recorded in every results file (iida_lite, python, torch, mujoco, numpy)."""
     import mujoco
     import torch
 
@@ -214,7 +215,8 @@ def load_results(path: str | Path) -> dict[str, Any]:
     return read_json_file(path, RESULTS_FORMAT, RESULTS_VERSION, "results")
 
 
-def _write(path: Path, res: dict[str, Any]) -> None:
+def write_json(path: Path, res: dict[str, Any]) -> None:
+    """Write ``res`` to ``path`` atomically (temporary file, then rename): never half a file."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     tmp.write_text(json.dumps(res, indent=1) + "\n")
     os.replace(tmp, path)
@@ -249,7 +251,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     else:
         res = {"format": RESULTS_FORMAT, "version": RESULTS_VERSION,
                "command": command or " ".join(sys.argv), "config": config.to_json(),
-               "versions": _versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+               "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
                "runs": []}
     done = {(r["method"], r["seed"]) for r in res["runs"]}
     start = time.perf_counter()
@@ -257,7 +259,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         todo = [m for m in config.methods if (m, seed) not in done]
         if not todo:
             continue
-        data = _task_datasets(config.task, config.scale, seed, progress)
+        data = task_datasets(config.task, config.scale, seed, progress)
         for method in todo:
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
@@ -270,7 +272,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                                 "wall_time_s": round(out.wall_time_s, 2)})
             res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
             res["wall_time_s"] = round(res.get("wall_time_s", 0.0) + out.wall_time_s, 2)
-            _write(path, res)
+            write_json(path, res)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
                       f"(best val {out.best_val_mse:.3e} at step {best_step}, "
@@ -290,7 +292,7 @@ def _same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     return strip(old) == strip(new)
 
 
-def _task_datasets(task: str, scale: str, seed: int, progress: bool) -> dict[str, Any]:
+def task_datasets(task: str, scale: str, seed: int, progress: bool) -> dict[str, Any]:
     """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
     ``scale`` (single-step tasks use the paper's data at the CPU scale)."""
     if task in BODIES:
