@@ -28,6 +28,8 @@ import numpy as np
 import torch
 
 FORMAT_VERSION = 1
+#: Environments with more transitions than this draw contexts by rejection (``_distinct_draws``).
+LARGE_ENV = 4096
 
 
 @dataclass(frozen=True)
@@ -244,6 +246,13 @@ class ContextDataset:
         replacement and the query itself is excluded (so the target never leaks into the
         context). ``replace=True, exclude_query=False`` reproduces the original code's sampler.
 
+        Without replacement, the default draw gives every member of the environment a random key
+        and keeps the ``N`` smallest: ``O(B * M)`` work for ``M`` transitions per environment.
+        Above ``LARGE_ENV`` transitions (only the paper-scale multi-step sets: 5 000 to 80 000
+        per environment) and for ``4 N <= M``, repeated draws are redrawn instead
+        (``_distinct_draws``, ``O(B * N)``): the same distribution, a different random stream,
+        so every smaller data set (CPU scale: at most 4 000) keeps its exact old samples.
+
         Raises ``ValueError`` when an environment has too few transitions.
         """
         query = np.asarray(query, dtype=np.int64)
@@ -265,6 +274,10 @@ class ContextDataset:
             if np.any(avail < 1):
                 raise ValueError("an environment has no transition other than the query")
             local = (rng.random((query.size, n_context)) * avail[:, None]).astype(np.int64)
+            if exclude_query:
+                local += local >= pos_in_env[query][:, None]
+        elif int(counts[env].max()) > LARGE_ENV and 4 * n_context <= int(avail.min()):
+            local = _distinct_draws(avail, n_context, rng)
             if exclude_query:
                 local += local >= pos_in_env[query][:, None]
         else:
@@ -397,6 +410,29 @@ class ContextDataset:
         return cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
                                arrays["env_ids"], arrays.get("params"), header["param_names"],
                                **header["meta"])
+
+
+def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Rows of ``n`` distinct integers, row ``i`` uniform without replacement from
+    ``[0, avail[i])``, in random order; shape ``(len(avail), n)``. Needs ``n <= avail``.
+
+    Every entry is drawn with replacement; then, round by round, each repeated value keeps one
+    entry and the others are drawn again. The procedure treats all values alike, so the set of a
+    row is uniform over the ``n``-subsets; a final random permutation makes the order uniform
+    too. With ``4 n <= avail`` fewer than ``n / 8`` entries of a row repeat on average, so a few
+    rounds suffice.
+    """
+    avail = np.asarray(avail, dtype=np.int64)
+    out = (rng.random((avail.size, n)) * avail[:, None]).astype(np.int64)
+    while True:
+        order = np.argsort(out, axis=1)
+        srt = np.take_along_axis(out, order, 1)
+        rows, cols = np.nonzero(srt[:, 1:] == srt[:, :-1])
+        if rows.size == 0:
+            break
+        cols = order[rows, cols + 1]
+        out[rows, cols] = (rng.random(rows.size) * avail[rows]).astype(np.int64)
+    return np.take_along_axis(out, np.argsort(rng.random(out.shape), axis=1), 1)
 
 
 def draw_n_context(n_context: int | tuple[int, int], rng: np.random.Generator) -> int:

@@ -116,3 +116,47 @@ def test_damaged_or_foreign_files_are_refused(tmp_path):
     np.savez(tmp_path / "future.npz", header=np.array(json.dumps(header)), **arrays)
     with pytest.raises(ValueError, match="format version"):
         ContextDataset.load(tmp_path / "future.npz")
+
+
+def test_large_environments_draw_distinct_uniform_contexts_by_rejection():
+    """Above LARGE_ENV transitions the sampler switches to rejection: still the query's own
+    environment, never the query, no repeats, and every member equally likely."""
+    from iida_lite.context import LARGE_ENV
+    m = LARGE_ENV + 808
+    rng = np.random.default_rng(0)
+    ids = np.repeat([0, 1], m)
+    s = rng.normal(size=(2 * m, 1))
+    d = ContextDataset.from_arrays(s, s, s, ids, family="toy", split="train", seed=0)
+    q = np.concatenate([np.arange(0, 2 * m, 97), [0, m - 1, m, 2 * m - 1]])
+    idx = d.context_indices(q, 64, np.random.default_rng(3))
+    assert idx.shape == (q.size, 64)
+    assert np.all(d.env_ids[idx] == d.env_ids[q][:, None])
+    assert not np.any(idx == q[:, None])
+    assert all(len(set(row)) == 64 for row in idx.tolist())
+    # uniform: 64 points for each of 3000 queries of env 0 (query 0 excluded) -> each other member
+    # is picked ~ 3000 * 64 / (m - 1) = 21 times; a chi-square test on the counts
+    many = d.context_indices(np.zeros(3000, int), 64, np.random.default_rng(4))
+    counts = np.bincount(many.ravel(), minlength=m)[:m]
+    assert counts[0] == 0
+    expected = 3000 * 64 / (m - 1)
+    chi2 = float(((counts[1:] - expected) ** 2 / expected).sum())
+    dof = m - 2
+    assert abs(chi2 - dof) < 5 * np.sqrt(2 * dof)
+    # the position inside a row is uniform too (the LSTM sees a random order)
+    assert abs(np.mean(many[:, 0]) - m / 2) < 0.05 * m
+
+
+def test_small_environments_keep_their_exact_old_samples():
+    """The switch leaves every data set below LARGE_ENV on the key-based draw (same stream)."""
+    d = toy()
+    rng = np.random.default_rng(7)
+    idx = d.context_indices(np.arange(5), 4, rng)
+    order, offsets, counts = d._index()
+    rng = np.random.default_rng(7)
+    keys = rng.random((5, int(counts.max())))
+    pos = d._cache["index"][3]
+    keys[np.arange(5), pos[np.arange(5)]] = np.inf
+    local = np.argpartition(keys, 3, axis=1)[:, :4]
+    local = np.take_along_axis(local, np.argsort(np.take_along_axis(keys, local, 1), 1), 1)
+    env = d.env_ids[np.arange(5)]
+    np.testing.assert_array_equal(idx, order[offsets[env][:, None] + local])
