@@ -34,8 +34,11 @@ def _table1(args: argparse.Namespace) -> int:
 
     cfg = ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                            scale=args.scale, n_context=args.n_context, steps=args.steps,
-                           device=args.device, overrides=_parse_overrides(args.override))
-    out = Path(args.out) if args.out else results_dir() / f"table1-{args.task}-{args.scale}.json"
+                           device=args.device, overrides=_parse_overrides(args.override),
+                           edits=args.edits)
+    stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
+            else f"edits-{args.edits}-{args.task}-{args.scale}")
+    out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
     res = run_experiment(cfg, out, resume=not args.restart,
                          command="python -m iida_lite " + " ".join(sys.argv[1:]))
     print(render_table(res))
@@ -112,6 +115,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="results JSON (default: results/...)")
     p.add_argument("--restart", action="store_true", help="ignore an existing results file")
+    p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
+                   help="bodies: 'original' compiles Hopper/Swimmer environments with the "
+                        "original code's runtime edits (stale inertia), to measure their effect")
     p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                    help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
     p.set_defaults(func=_table1)

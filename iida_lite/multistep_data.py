@@ -60,6 +60,8 @@ CPU_PATHS: dict[str, tuple[int, int, int]] = {
     "hopper": (20, 5, 5), "swimmer": (20, 5, 5), "humanoid": (10, 3, 3)}
 CPU_ENVS: dict[str, int] = {"hopper": 10, "swimmer": 10, "humanoid": 10}
 CPU_MAX_STEPS: int = 200
+#: Ways of compiling an environment (``MultiStepConfig.edits``).
+EDITS: tuple[str, ...] = ("mjspec", "original")
 
 
 @dataclass(frozen=True)
@@ -76,6 +78,9 @@ class MultiStepConfig:
         seed: data seed: the ribbon split, the environments and the paths derive from it.
         n_ribbons: stripes per parameter (paper: 30).
         train_fraction: share of stripes for training (paper: 0.8).
+        edits: how environments are compiled: ``"mjspec"`` (ours: MjSpec edits, recompiled)
+            or ``"original"`` (Hopper and Swimmer only: the original code's runtime edits with
+            their stale inertia, ``envs.original_edits``; only to measure what they did).
     """
 
     body: str = "hopper"
@@ -86,9 +91,17 @@ class MultiStepConfig:
     seed: int = 0
     n_ribbons: int = 30
     train_fraction: float = 0.8
+    edits: str = "mjspec"
 
     def __post_init__(self) -> None:
+        from iida_lite.envs.original_edits import SUPPORTED
+
         family = get_body(self.body)  # unknown names raise KeyError listing the allowed ones
+        if self.edits not in EDITS:
+            raise ValueError(f"unknown edits {self.edits!r}; allowed: {list(EDITS)}")
+        if self.edits == "original" and self.body not in SUPPORTED:
+            raise ValueError(f"edits='original' exists for {list(SUPPORTED)}, not "
+                             f"{self.body!r}")
         if self.action_noise is None:
             object.__setattr__(self, "action_noise",
                                ACTION_NOISE[family.policy_body or self.body])
@@ -142,6 +155,9 @@ class MultiStepConfig:
     def with_seed(self, seed: int) -> MultiStepConfig:
         return replace(self, seed=seed)
 
+    def with_edits(self, edits: str) -> MultiStepConfig:
+        return replace(self, edits=edits)
+
     def n_paths(self, split: str) -> int:
         """Paths of ``split``; ``KeyError`` when the configuration does not build it."""
         for s, n in self.paths:
@@ -157,7 +173,10 @@ class MultiStepConfig:
 
         path = policy_path(self.body)
         policy_hash = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
-        blob = json.dumps({"cfg": asdict(self), "split": split, "format": FORMAT_VERSION,
+        cfg = asdict(self)
+        if cfg["edits"] == "mjspec":
+            del cfg["edits"]  # keys of data built before the field existed stay valid
+        blob = json.dumps({"cfg": cfg, "split": split, "format": FORMAT_VERSION,
                            "version": __version__, "policy": policy_hash}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -204,7 +223,12 @@ def build_split(config: MultiStepConfig, split: str, progress: bool = False,
     paths = split_paths(config, split, nthread)
     t1 = time.perf_counter()
     params = split_params(config, split)
-    models = family.build_models(params)
+    if config.edits == "original":
+        from iida_lite.envs.original_edits import original_code_models
+
+        models = original_code_models(family, params)
+    else:
+        models = family.build_models(params)
     nxt = relabel(family, models, paths.states, paths.actions, nthread=nthread,
                   progress=progress)
     t2 = time.perf_counter()

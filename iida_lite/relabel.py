@@ -181,7 +181,18 @@ def context_free_floor(dataset) -> dict[str, float]:
             and np.array_equal(a, np.broadcast_to(a[:1], a.shape))):
         raise ValueError("not a relabelled dataset: the environments' blocks hold different "
                          "(s, a); the floor needs the same inputs in every environment")
-    nxt = dataset.next_states[order].reshape(n_env, m, -1).astype(np.float64)
+    return spread_floor(dataset.next_states[order].reshape(n_env, m, -1), s[0])
+
+
+def spread_floor(next_states: np.ndarray, states: np.ndarray) -> dict[str, float]:
+    """``context_free_floor`` of relabelled arrays: ``next_states (E, M, ds)`` of the ``M``
+    transitions starting at ``states (M, ds)`` under ``E`` environments (e.g. ``relabel``'s
+    output); same keys and units."""
+    nxt = np.asarray(next_states, dtype=np.float64)
+    s = np.asarray(states, dtype=np.float64)
+    if nxt.ndim != 3 or nxt.shape[0] < 2 or s.shape != nxt.shape[1:]:
+        raise ValueError(f"need next_states (E >= 2, M, ds) and states (M, ds); got "
+                         f"{nxt.shape} and {s.shape}")
     floor = float(nxt.var(axis=0).mean())
-    delta = float(((nxt - s.astype(np.float64)) ** 2).mean())
+    delta = float(((nxt - s) ** 2).mean())
     return {"floor": floor, "delta_ms": delta, "share": floor / delta if delta > 0 else 0.0}

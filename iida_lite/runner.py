@@ -106,6 +106,8 @@ class ExperimentConfig:
         steps: override the number of gradient steps (None: the scale's default).
         device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
         overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
+        edits: multi-step bodies only: ``"mjspec"`` (ours) or ``"original"`` (Hopper and
+            Swimmer environments edited as the original code did, ``envs.original_edits``).
     """
 
     task: str = "slide_puck"
@@ -116,9 +118,11 @@ class ExperimentConfig:
     steps: int | None = None
     device: str = "auto"
     overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
+    edits: str = "mjspec"
 
     def __post_init__(self) -> None:
         from iida_lite.models import MODEL_REGISTRY
+        from iida_lite.multistep_data import EDITS
 
         if self.scale not in SCALES:
             raise ValueError(f"unknown scale {self.scale!r}; allowed: {list(SCALES)}")
@@ -130,6 +134,11 @@ class ExperimentConfig:
             raise KeyError(f"unknown method(s) {unknown}; allowed: {sorted(MODEL_REGISTRY)}")
         if not self.methods or not self.seeds:
             raise ValueError("need at least one method and one seed")
+        if self.edits not in EDITS:
+            raise ValueError(f"unknown edits {self.edits!r}; allowed: {list(EDITS)}")
+        if self.edits != "mjspec" and self.task not in BODIES:
+            raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
+                             f"{self.task!r}")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be a positive int or None, got {self.steps}")
         if self.n_context is not None and self.n_context < 0:
@@ -259,7 +268,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         todo = [m for m in config.methods if (m, seed) not in done]
         if not todo:
             continue
-        data = task_datasets(config.task, config.scale, seed, progress)
+        data = task_datasets(config.task, config.scale, seed, progress, config.edits)
         for method in todo:
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
@@ -288,17 +297,21 @@ EXTENSIBLE: tuple[str, ...] = ("methods", "seeds")
 def _same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     """True when two experiment configs differ at most in their methods and seeds."""
     def strip(c: dict[str, Any]) -> dict[str, Any]:
+        c = {"edits": "mjspec", **c}  # files written before the field existed
         return {k: v for k, v in c.items() if k not in EXTENSIBLE}
     return strip(old) == strip(new)
 
 
-def task_datasets(task: str, scale: str, seed: int, progress: bool) -> dict[str, Any]:
+def task_datasets(task: str, scale: str, seed: int, progress: bool,
+                  edits: str = "mjspec") -> dict[str, Any]:
     """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
-    ``scale`` (single-step tasks use the paper's data at the CPU scale)."""
+    ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` as in
+    ``ExperimentConfig``."""
     if task in BODIES:
         from iida_lite.multistep_data import MultiStepConfig, build_multistep
 
-        return build_multistep(MultiStepConfig.for_scale(task, scale, seed), progress=progress)
+        cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits)
+        return build_multistep(cfg, progress=progress)
     from iida_lite.datasets import DatasetConfig, build_datasets
 
     return build_datasets(DatasetConfig.for_mode(task, scale == "smoke", seed),
@@ -334,8 +347,10 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         scale = paper.TABLE_I_SCALE[task]
         mse = summarize(res)
         n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
+        edits = res["config"].get("edits", "mjspec")
         lines.append(f"{task} (test MSE x{scale:g}; ours: {res['config']['scale']} scale, "
-                     f"{n_seeds} seed(s))")
+                     f"{n_seeds} seed(s)"
+                     f"{'' if edits == 'mjspec' else f', {edits} edits'})")
         lines.append(f"  {'method':<18}{'ours':>18}{'seeds':>7}{'paper':>18}")
         for m, v in mse.items():
             ref = paper.TABLE_I.get(task, {}).get(m)
@@ -365,6 +380,10 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             merged[task] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
                             "wall_time_s": 0.0}
         out = merged[task]
+        if res["config"].get("edits", "mjspec") != out["config"].get("edits", "mjspec"):
+            raise ValueError(f"{task}: results of environments with different edits "
+                             f"({res['config'].get('edits')} and "
+                             f"{out['config'].get('edits')}) cannot be merged")
         have = {(r["method"], r["seed"]) for r in out["runs"]}
         twice = [k for k in ((r["method"], r["seed"]) for r in res["runs"]) if k in have]
         if twice:

@@ -154,3 +154,52 @@ def test_context_free_floor_is_the_variance_across_environments():
                                        rng.normal(size=(150, 1)), np.repeat(np.arange(3), 50))
     with pytest.raises(ValueError, match="relabelled"):
         context_free_floor(mixed)
+
+
+def test_the_original_codes_runtime_edits_reproduce_its_known_defects():
+    """Runtime ``geom_size`` edits change nothing on the contact-free Swimmer (exactly), runtime
+    ``body_mass`` edits keep the nominal inertia, and MjSpec edits change both."""
+    from iida_lite.envs.original_edits import original_code_models
+    from iida_lite.relabel import spread_floor
+
+    f = get_body("swimmer")
+    rng = np.random.default_rng(2)
+    s, a = random_transitions(f, 40, rng)
+    nominal = np.array([p.nominal for p in f.space.params])
+    radii = np.tile(nominal, (3, 1))
+    radii[:, 3:] = [[0.08] * 3, [0.1] * 3, [0.12] * 3]
+    runtime = relabel(f, original_code_models(f, radii), s, a, nthread=1)
+    np.testing.assert_array_equal(runtime[0], runtime[2])  # radius edits: no effect at all
+    np.testing.assert_array_equal(runtime[0], runtime[1])
+    spec = relabel(f, f.build_models(radii), s, a, nthread=1)
+    assert spread_floor(spec, s)["floor"] > 0.0  # the same radii through MjSpec do matter
+
+    heavy = nominal.copy()
+    heavy[0] = 45.0
+    torso = f.nominal_model.body("torso").id
+    m_run = original_code_models(f, heavy[None])[0]
+    m_spec = f.build_model(heavy)
+    assert m_run.body_mass[torso] == m_spec.body_mass[torso] == pytest.approx(45.0)
+    np.testing.assert_array_equal(m_run.body_inertia[torso],
+                                  f.nominal_model.body_inertia[torso])  # stale
+    np.testing.assert_allclose(m_spec.body_inertia[torso],
+                               f.nominal_model.body_inertia[torso] * 45.0 / nominal[0],
+                               rtol=1e-6)
+    a_run = relabel(f, [m_run], s, a, nthread=1)[0]
+    a_spec = relabel(f, [m_spec], s, a, nthread=1)[0]
+    assert not np.allclose(a_run, a_spec)
+
+
+def test_original_code_edits_refuse_bodies_and_parameters_they_do_not_cover():
+    from iida_lite.envs.original_edits import original_code_models
+
+    with pytest.raises(ValueError, match="not 'humanoid'"):
+        original_code_models(get_body("humanoid"), np.zeros((1, 7)))
+    f = get_body("hopper")
+    bad = np.array([[p.nominal for p in f.space.params]])
+    bad[0, 0] = 99.0
+    with pytest.raises(ValueError):
+        original_code_models(f, bad)
+    with pytest.raises(ValueError, match="E >= 2"):
+        from iida_lite.relabel import spread_floor
+        spread_floor(np.zeros((1, 3, 2)), np.zeros((3, 2)))

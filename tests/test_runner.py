@@ -115,3 +115,44 @@ def test_merge_joins_files_of_one_task_and_refuses_duplicates(tmp_path, toy_data
     plot_table(ax, merged)
     assert len(ax.patches) == 2
     plt.close(fig)
+
+
+def test_original_edits_build_another_dataset_and_label_their_results(tmp_path, monkeypatch):
+    """``edits="original"`` keeps the (s, a) of the split and changes only s'; its results say so
+    and never merge with MjSpec results; bad combinations fail before any work."""
+    from iida_lite.multistep_data import MultiStepConfig, build_multistep
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    cfg = MultiStepConfig.smoke("swimmer")
+    ours = build_multistep(cfg, progress=False)["train"]
+    orig = build_multistep(cfg.with_edits("original"), progress=False)["train"]
+    assert cfg.key("train") != cfg.with_edits("original").key("train")
+    np.testing.assert_array_equal(ours.states, orig.states)
+    np.testing.assert_array_equal(ours.params, orig.params)
+    assert not np.allclose(ours.next_states, orig.next_states)
+    with pytest.raises(ValueError, match="allowed"):
+        MultiStepConfig.smoke("swimmer").with_edits("bogus")
+    with pytest.raises(ValueError, match="not 'humanoid'"):
+        MultiStepConfig.smoke("humanoid").with_edits("original")
+    with pytest.raises(ValueError, match="multi-step bodies"):
+        ExperimentConfig(task="slide_puck", methods=("dr",), edits="original")
+
+    base = dict(task="swimmer", methods=("dr",), seeds=(0,), scale="smoke", steps=20,
+                device="cpu")
+    a = run_experiment(ExperimentConfig(**base), tmp_path / "a.json", progress=False)
+    b = run_experiment(ExperimentConfig(**base, edits="original"), tmp_path / "b.json",
+                       progress=False)
+    assert "original edits" in render_table(b) and "original edits" not in render_table(a)
+    assert a["runs"][0]["test_mse"] != b["runs"][0]["test_mse"]
+    with pytest.raises(ValueError, match="different edits"):
+        merge_results([a, b])
+    with pytest.raises(ValueError, match="another configuration"):
+        run_experiment(ExperimentConfig(**base, edits="original"), tmp_path / "a.json",
+                       progress=False)
+    # files written before the field existed (every shipped one) still extend
+    old = json.loads((tmp_path / "a.json").read_text())
+    del old["config"]["edits"]
+    (tmp_path / "a.json").write_text(json.dumps(old))
+    ext = run_experiment(ExperimentConfig(**{**base, "seeds": (0, 1)}), tmp_path / "a.json",
+                         progress=False)
+    assert [r["seed"] for r in ext["runs"]] == [0, 1]
