@@ -11,9 +11,12 @@ rejection above ``context.LARGE_ENV`` transitions per environment. Sizes below a
 multi-step bodies: CPU scale (4 000 training transitions per environment), paper scale
 (Humanoid 40 000, Hopper and Swimmer 80 000 training; 10 000 for validation).
 
-Prints ms per batch of each draw and the ratio key-based / rejection. Measured on the 2-core CPU
-machine of the project (session 3): 80 000 per environment, 64 queries x 128 points, key-based
-~70 ms, rejection well under 1 ms.
+Prints ms per batch of each draw and the ratio key-based / rejection. Measured on the project's
+2-core CPU machine while two training jobs shared it (numpy 2.4.6): key-based / rejection =
+46x at 4 000 per environment (B 64, N 32; that size stays key-based, so the CPU-scale results
+keep their exact samples), 11x at 10 000 (B 1024, N 128: a validation batch), 132x at 40 000 and
+227x at 80 000 (B 64, N 128: a paper-scale training batch, 157 ms -> 0.7 ms). In a paper-scale
+Swimmer DR run that lifted training from 13 to ~240 steps/s.
 """
 
 from __future__ import annotations

@@ -112,8 +112,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.threads is not None:
         torch.set_num_threads(args.threads)
 
-    train = synthetic_dataset(args.state_dim, args.action_dim, seed=0)
-    val = synthetic_dataset(args.state_dim, args.action_dim, n_envs=4, per_env=16, seed=1)
+    per_env = max(64, 2 * args.n_context)  # room for N context points besides the query
+    train = synthetic_dataset(args.state_dim, args.action_dim, per_env=per_env, seed=0)
+    val = synthetic_dataset(args.state_dim, args.action_dim, n_envs=4, per_env=per_env, seed=1)
     device = resolve_device(args.device)
     print(f"torch {torch.__version__} | {device} | {torch.get_num_threads()} threads | "
           f"{platform.processor() or platform.machine()} | ds={args.state_dim} "
