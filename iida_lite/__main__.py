@@ -4,6 +4,7 @@
     python -m iida_lite table1 --task slide_puck --scale paper --seeds 0 1 2
     python -m iida_lite show results/table1-slide_puck-paper.json
     python -m iida_lite latent --task slide_puck --scale paper --steps 10000 --seeds 0 1 2
+    python -m iida_lite openloop --task hopper --scale cpu --seeds 0 1 2
 
 ``table1`` writes a JSON results file after every finished run and resumes an interrupted one.
 """
@@ -82,6 +83,35 @@ def _latent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _openloop(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from iida_lite.open_loop import plot_open_loop, run_open_loop_study
+    from iida_lite.paths import results_dir
+    from iida_lite.runner import write_json
+    from iida_lite.style import apply_style
+
+    out = (Path(args.out) if args.out
+           else results_dir() / f"openloop-{args.task}-{args.scale}.json")
+    res = run_open_loop_study(args.task, args.scale, tuple(args.seeds), tuple(args.methods),
+                              args.horizon, args.n_starts, args.steps, args.device,
+                              command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    write_json(out, res)
+    apply_style()
+    fig, ax = plt.subplots(figsize=(6, 4))
+    plot_open_loop(ax, res)
+    fig.savefig(out.with_suffix(".png"), dpi=120)
+    for method, per_seed in res["curves"].items():
+        mean = np.mean(per_seed, axis=0)
+        print(f"{method:<18} k=1 {mean[0]:.3e}  k={len(mean)} {mean[-1]:.3e}")
+    print(f"results: {out}\nfigure: {out.with_suffix('.png')}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.runner import load_results, merge_results, render_table
 
@@ -137,6 +167,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="study JSON (default: results/...)")
     p.add_argument("--restart", action="store_true", help="ignore an existing study file")
     p.set_defaults(func=_latent)
+
+    p = sub.add_parser("openloop", help="open-loop k-step error of every method on a body "
+                                        "(reuses the table1 models)")
+    p.add_argument("--task", choices=tasks[2:], default="hopper")
+    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="cpu")
+    p.add_argument("--horizon", type=int, default=20)
+    p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
+    p.set_defaults(func=_openloop)
 
     p = sub.add_parser("show", help="print results files as a table beside the paper's "
                                     "(files of one task are joined)")

@@ -108,3 +108,82 @@ def open_loop_error(predict: Predictor, family, dataset: ContextDataset, horizon
                 preds.append(s.double().numpy())
         errors.append(((np.stack(preds, axis=1) - truth) ** 2).mean(axis=(0, 2)))
     return np.mean(errors, axis=0)
+
+
+OPEN_LOOP_FORMAT = "iida-lite-open-loop"
+OPEN_LOOP_VERSION = 1
+
+
+def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = (0, 1, 2),
+                        methods: tuple[str, ...] | None = None, horizon: int = 20,
+                        n_starts: int = 64, steps: int | None = None, device: str = "auto",
+                        progress: bool = True, command: str = "") -> dict:
+    """Open-loop error curves of every Table I method on one body's test environments.
+
+    The models are those of ``python -m iida_lite table1 --task body --scale scale`` (same
+    settings -> the same cache entries, so nothing is retrained after a Table I run; missing
+    models are trained). For every seed and method: ``open_loop_error`` on the seed's test split
+    with the run's context size, ``n_starts`` starts per test environment.
+
+    Returns ``{"format", "version", "command", "config", "versions", "curves", "wall_time_s"}``
+    where ``curves[method]`` is a ``(n_seeds, horizon)`` list of MSEs (original units) after
+    ``k = 1..horizon`` chained steps. Bad names and sizes raise before any work.
+    """
+    import time
+
+    from iida_lite import paper
+    from iida_lite.envs.bodies import BODIES, get_body
+    from iida_lite.experiment import train_method
+    from iida_lite.runner import ExperimentConfig, library_versions, task_datasets
+
+    if body not in BODIES:
+        raise ValueError(f"open-loop curves need a multi-step body {list(BODIES)}, not {body!r}")
+    if horizon < 1 or n_starts < 1:
+        raise ValueError(f"horizon and n_starts must be >= 1; got {horizon}, {n_starts}")
+    cfg = ExperimentConfig(task=body, methods=tuple(methods or paper.METHODS),
+                           seeds=tuple(seeds), scale=scale, steps=steps, device=device)
+    t0 = time.perf_counter()
+    family = get_body(body)
+    curves: dict[str, list[list[float]]] = {m: [] for m in cfg.methods}
+    for seed in cfg.seeds:
+        data = task_datasets(body, scale, seed, progress)
+        for method in cfg.methods:
+            out = train_method(method, data["train"], data["val"],
+                               cfg.train_config(method, seed).replace(progress=progress), seed,
+                               cfg.method_overrides(method))
+            err = open_loop_error(out.model, family, data["test"], horizon=horizon,
+                                  n_starts=n_starts, n_context=cfg.context_size,
+                                  seed=2000 + seed)
+            curves[method].append([float(v) for v in err])
+    return {"format": OPEN_LOOP_FORMAT, "version": OPEN_LOOP_VERSION, "command": command,
+            "config": {**cfg.to_json(), "horizon": horizon, "n_starts": n_starts},
+            "versions": library_versions(), "curves": curves,
+            "wall_time_s": round(time.perf_counter() - t0, 1)}
+
+
+def load_open_loop(path) -> dict:
+    """A file written by ``python -m iida_lite openloop`` (format and version checked)."""
+    from iida_lite.runner import read_json_file
+
+    return read_json_file(path, OPEN_LOOP_FORMAT, OPEN_LOOP_VERSION, "open-loop study")
+
+
+def plot_open_loop(ax, res: dict) -> None:
+    """Open-loop MSE against the number of chained steps, one fixed colour per method: the mean
+    over seeds, the band between the best and worst seed; log scale."""
+    from iida_lite.style import method_color, method_label
+
+    k = np.arange(1, res["config"]["horizon"] + 1)
+    for method, per_seed in res["curves"].items():
+        arr = np.asarray(per_seed)
+        if arr.size == 0:
+            continue
+        ax.plot(k, arr.mean(0), marker="o", ms=3, color=method_color(method),
+                label=method_label(method))
+        if len(arr) > 1:
+            ax.fill_between(k, arr.min(0), arr.max(0), color=method_color(method), alpha=0.15)
+    n = max(len(v) for v in res["curves"].values())
+    ax.set(yscale="log", xlabel="steps predicted open loop k",
+           ylabel="MSE of s_{t+k} (mixed units)",
+           title=f"{res['config']['task']} ({res['config']['scale']} scale, {n} seed(s))")
+    ax.legend(fontsize=8)

@@ -62,3 +62,37 @@ def test_open_loop_needs_paths_and_params(swimmer):
                                       swimmer.env_ids)
     with pytest.raises(ValueError, match="params"):
         open_loop_error(lambda s, a, c: s, get_body("swimmer"), flat)
+
+
+def test_open_loop_study_reuses_the_table1_models_and_plots(tmp_path, monkeypatch):
+    """The study trains through the runner's cache: after it, a table1 run with the same
+    settings is a cache hit with the same test MSE; curves have one row per seed."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iida_lite.open_loop import load_open_loop, plot_open_loop, run_open_loop_study
+    from iida_lite.runner import ExperimentConfig, run_experiment, write_json
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    with pytest.raises(ValueError, match="multi-step body"):
+        run_open_loop_study("slide_puck")
+    with pytest.raises(ValueError, match="horizon"):
+        run_open_loop_study("swimmer", horizon=0)
+    res = run_open_loop_study("swimmer", "smoke", seeds=(0,), methods=("dr", "iida-mean"),
+                              horizon=5, n_starts=4, steps=20, device="cpu", progress=False)
+    assert set(res["curves"]) == {"dr", "iida-mean"}
+    assert np.asarray(res["curves"]["dr"]).shape == (1, 5)
+    assert np.all(np.isfinite(res["curves"]["iida-mean"]))
+    write_json(tmp_path / "ol.json", res)
+    assert load_open_loop(tmp_path / "ol.json")["curves"] == res["curves"]
+    fig, ax = plt.subplots()
+    plot_open_loop(ax, res)
+    assert len(ax.lines) == 2
+    plt.close(fig)
+    (model_file,) = (tmp_path / "cache" / "models").glob("dr-*.pt")
+    stamp = model_file.stat().st_mtime_ns
+    cfg = ExperimentConfig(task="swimmer", methods=("dr",), seeds=(0,), scale="smoke", steps=20,
+                           device="cpu")
+    run_experiment(cfg, tmp_path / "t.json", progress=False)
+    assert model_file.stat().st_mtime_ns == stamp  # loaded, not retrained and saved again
