@@ -20,7 +20,8 @@ import numpy as np
 import torch
 from mujoco import rollout as mj_rollout
 
-from iida_lite.context import ContextDataset
+from iida_lite.context import ContextBatch, ContextDataset
+from iida_lite.models import DynamicsModel
 
 Predictor = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -66,8 +67,9 @@ def open_loop_error(predict: Predictor, family, dataset: ContextDataset, horizon
     """Mean squared error of chained predictions after 1..``horizon`` steps.
 
     Args:
-        predict: ``(s (B, ds), a (B, da), context (B, N, c)) -> s' (B, ds)`` in original units;
-            any ``DynamicsModel`` (in eval mode) fits.
+        predict: a ``DynamicsModel`` (called through ``predict``, with the environment's true
+            parameters for explicit identification), or any callable
+            ``(s (B, ds), a (B, da), context (B, N, c)) -> s' (B, ds)`` in original units.
         family: the dataset's ``BodyFamily``.
         dataset: a relabelled multi-step dataset with true ``params``.
         horizon: number of chained steps ``H``.
@@ -100,11 +102,17 @@ def open_loop_error(predict: Predictor, family, dataset: ContextDataset, horizon
         acts = np.stack([dataset.actions[r:r + horizon] for r in rows]).astype(np.float64)
         truth = true_rollouts(family, family.build_model(dataset.params[e]), s0, acts)
         ctx = torch.as_tensor(dataset.env_context(e, n_context, 1, rng)).expand(n_starts, -1, -1)
+        params = torch.as_tensor(dataset.params[e], dtype=torch.float32).expand(n_starts, -1)
         s = torch.as_tensor(s0, dtype=torch.float32)
         preds = []
         with torch.no_grad():
             for k in range(horizon):
-                s = predict(s, torch.as_tensor(acts[:, k], dtype=torch.float32), ctx)
+                a = torch.as_tensor(acts[:, k], dtype=torch.float32)
+                if isinstance(predict, DynamicsModel):  # explicit ID gets the true parameters
+                    s = predict.predict(ContextBatch(s, a, s, ctx, torch.full((n_starts,), e),
+                                                     params))
+                else:
+                    s = predict(s, a, ctx)
                 preds.append(s.double().numpy())
         errors.append(((np.stack(preds, axis=1) - truth) ** 2).mean(axis=(0, 2)))
     return np.mean(errors, axis=0)

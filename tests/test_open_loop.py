@@ -79,16 +79,17 @@ def test_open_loop_study_reuses_the_table1_models_and_plots(tmp_path, monkeypatc
         run_open_loop_study("slide_puck")
     with pytest.raises(ValueError, match="horizon"):
         run_open_loop_study("swimmer", horizon=0)
-    res = run_open_loop_study("swimmer", "smoke", seeds=(0,), methods=("dr", "iida-mean"),
-                              horizon=5, n_starts=4, steps=20, device="cpu", progress=False)
-    assert set(res["curves"]) == {"dr", "iida-mean"}
+    res = run_open_loop_study("swimmer", "smoke", seeds=(0,),
+                              methods=("dr", "explicit", "iida-mean"), horizon=5, n_starts=4,
+                              steps=20, device="cpu", progress=False)
+    assert set(res["curves"]) == {"dr", "explicit", "iida-mean"}
     assert np.asarray(res["curves"]["dr"]).shape == (1, 5)
     assert np.all(np.isfinite(res["curves"]["iida-mean"]))
     write_json(tmp_path / "ol.json", res)
     assert load_open_loop(tmp_path / "ol.json")["curves"] == res["curves"]
     fig, ax = plt.subplots()
     plot_open_loop(ax, res)
-    assert len(ax.lines) == 2
+    assert len(ax.lines) == 3
     plt.close(fig)
     (model_file,) = (tmp_path / "cache" / "models").glob("dr-*.pt")
     stamp = model_file.stat().st_mtime_ns
