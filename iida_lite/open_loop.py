@@ -190,8 +190,11 @@ def plot_open_loop(ax, res: dict) -> None:
                 label=method_label(method))
         if len(arr) > 1:
             ax.fill_between(k, arr.min(0), arr.max(0), color=method_color(method), alpha=0.15)
+    from matplotlib.ticker import MaxNLocator
+
     n = max(len(v) for v in res["curves"].values())
-    ax.set(yscale="log", xlabel="steps predicted open loop k",
-           ylabel="MSE of s_{t+k} (mixed units)",
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set(yscale="log", xlabel="steps predicted open loop $k$",
+           ylabel="MSE of $s_{t+k}$ (mixed units)",
            title=f"{res['config']['task']} ({res['config']['scale']} scale, {n} seed(s))")
     ax.legend(fontsize=8)
