@@ -337,6 +337,12 @@ def best_reduction(mse: dict[str, np.ndarray]) -> tuple[str, str, float] | None:
     return bi, bb, float(1.0 - mse[bi].mean() / mse[bb].mean())
 
 
+def describe_change(reduction: float) -> str:
+    """``0.81`` -> ``"81% less error"``, ``-0.03`` -> ``"3% more error"``."""
+    word = "less" if reduction >= 0 else "more"
+    return f"{100 * abs(reduction):.0f}% {word} error"
+
+
 def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     """Ours beside the paper's Table I, one block per task, in the paper's scale."""
     if isinstance(results, dict):
@@ -360,8 +366,8 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         red = best_reduction(mse)
         if red:
             lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
-                         f"{100 * red[2]:.0f}% less error (paper: "
-                         f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}%)")
+                         f"{describe_change(red[2])} (paper: "
+                         f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}% less)")
     return "\n".join(lines)
 
 

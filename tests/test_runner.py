@@ -156,3 +156,10 @@ def test_original_edits_build_another_dataset_and_label_their_results(tmp_path, 
     ext = run_experiment(ExperimentConfig(**{**base, "seeds": (0, 1)}), tmp_path / "a.json",
                          progress=False)
     assert [r["seed"] for r in ext["runs"]] == [0, 1]
+
+
+def test_a_negative_reduction_reads_as_more_error():
+    from iida_lite.runner import describe_change
+
+    assert describe_change(0.81) == "81% less error"
+    assert describe_change(-0.031) == "3% more error"
