@@ -372,24 +372,23 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
 
 
 def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One results dict per task: the runs of every file of that task joined, in order.
+    """One results dict per (task, scale, edits): the runs of every file of that block joined,
+    in order of first appearance.
 
-    Files of one task may differ in their settings (the shipped iMAML rows were trained with
+    Files of one block may differ in other settings (the shipped iMAML rows were trained with
     fewer steps, say): the merged dict keeps the first file's ``config`` with the union of
     methods and seeds, lists every file's ``command`` and ``note`` under ``sources``, and sums
-    the wall time. A (method, seed) present in two files is an error.
+    the wall time. A (method, seed) present in two files of one block is an error; CPU-scale and
+    paper-scale files of a body, or MjSpec and original-code environments, stay apart.
     """
-    merged: dict[str, dict[str, Any]] = {}
+    merged: dict[tuple[str, str, str], dict[str, Any]] = {}
     for res in results:
         task = res["config"]["task"]
-        if task not in merged:
-            merged[task] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
-                            "wall_time_s": 0.0}
-        out = merged[task]
-        if res["config"].get("edits", "mjspec") != out["config"].get("edits", "mjspec"):
-            raise ValueError(f"{task}: results of environments with different edits "
-                             f"({res['config'].get('edits')} and "
-                             f"{out['config'].get('edits')}) cannot be merged")
+        key = (task, res["config"]["scale"], res["config"].get("edits", "mjspec"))
+        if key not in merged:
+            merged[key] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
+                           "wall_time_s": 0.0}
+        out = merged[key]
         have = {(r["method"], r["seed"]) for r in out["runs"]}
         twice = [k for k in ((r["method"], r["seed"]) for r in res["runs"]) if k in have]
         if twice:

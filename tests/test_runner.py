@@ -111,6 +111,11 @@ def test_merge_joins_files_of_one_task_and_refuses_duplicates(tmp_path, toy_data
     assert "less error" in render_table(merged)
     with pytest.raises(ValueError, match="more than one"):
         merge_results([a, a])
+    other_scale = run_experiment(ExperimentConfig(methods=("dr",), steps=20,
+                                                  **{**base, "scale": "cpu"}),
+                                 tmp_path / "c.json", progress=False)
+    assert [blk["config"]["scale"] for blk in merge_results([a, other_scale, b])] == [
+        "smoke", "cpu"]  # the same (method, seed) at two scales: two blocks, no error
     fig, ax = plt.subplots()
     plot_table(ax, merged)
     assert len(ax.patches) == 2
@@ -144,8 +149,9 @@ def test_original_edits_build_another_dataset_and_label_their_results(tmp_path, 
                        progress=False)
     assert "original edits" in render_table(b) and "original edits" not in render_table(a)
     assert a["runs"][0]["test_mse"] != b["runs"][0]["test_mse"]
-    with pytest.raises(ValueError, match="different edits"):
-        merge_results([a, b])
+    blocks = merge_results([a, b])  # two blocks, never one
+    assert [blk["config"].get("edits") for blk in blocks] == ["mjspec", "original"]
+    assert [len(blk["runs"]) for blk in blocks] == [1, 1]
     with pytest.raises(ValueError, match="another configuration"):
         run_experiment(ExperimentConfig(**base, edits="original"), tmp_path / "a.json",
                        progress=False)
