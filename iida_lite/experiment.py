@@ -55,9 +55,6 @@ def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: i
     from iida_lite import __version__
 
     data_id = {k: train.meta.get(k) for k in ("family", "split", "seed", "config")}
-    if isinstance(data_id["config"], dict) and data_id["config"].get("edits") == "mjspec":
-        # the default edits: the same key as data built before the field existed
-        data_id["config"] = {k: v for k, v in data_id["config"].items() if k != "edits"}
     data_id["n"] = train.n_transitions
     fields = dataclasses.asdict(config)
     fields.pop("progress")  # a progress bar does not change the model

@@ -158,6 +158,15 @@ class MultiStepConfig:
     def with_edits(self, edits: str) -> MultiStepConfig:
         return replace(self, edits=edits)
 
+    def identity(self) -> dict:
+        """The fields that identify the data (cache keys, ``meta["config"]``): all of them,
+        except ``edits`` at its default, so data made before the field existed keep their
+        keys and the models trained on them."""
+        cfg = asdict(self)
+        if cfg["edits"] == "mjspec":
+            del cfg["edits"]
+        return cfg
+
     def n_paths(self, split: str) -> int:
         """Paths of ``split``; ``KeyError`` when the configuration does not build it."""
         for s, n in self.paths:
@@ -173,10 +182,7 @@ class MultiStepConfig:
 
         path = policy_path(self.body)
         policy_hash = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
-        cfg = asdict(self)
-        if cfg["edits"] == "mjspec":
-            del cfg["edits"]  # keys of data built before the field existed stay valid
-        blob = json.dumps({"cfg": cfg, "split": split, "format": FORMAT_VERSION,
+        blob = json.dumps({"cfg": self.identity(), "split": split, "format": FORMAT_VERSION,
                            "version": __version__, "policy": policy_hash}, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -246,7 +252,7 @@ def build_split(config: MultiStepConfig, split: str, progress: bool = False,
         coverage={k: v for k, v in cov.items() if not k.startswith("state_")},
         policy_command=load_policy(config.body).info.get("command", ""),
         collect_seconds=round(t1 - t0, 3), relabel_seconds=round(t2 - t1, 3),
-        config=asdict(config))
+        config=config.identity())
 
 
 def cache_path(config: MultiStepConfig, split: str):
