@@ -179,6 +179,8 @@ def load_open_loop(path) -> dict:
 def plot_open_loop(ax, res: dict) -> None:
     """Open-loop MSE against the number of chained steps, one fixed colour per method: the mean
     over seeds, the band between the best and worst seed; log scale."""
+    from matplotlib.ticker import MaxNLocator
+
     from iida_lite.style import method_color, method_label
 
     k = np.arange(1, res["config"]["horizon"] + 1)
@@ -190,8 +192,6 @@ def plot_open_loop(ax, res: dict) -> None:
                 label=method_label(method))
         if len(arr) > 1:
             ax.fill_between(k, arr.min(0), arr.max(0), color=method_color(method), alpha=0.15)
-    from matplotlib.ticker import MaxNLocator
-
     n = max(len(v) for v in res["curves"].values())
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(yscale="log", xlabel="steps predicted open loop $k$",

@@ -403,6 +403,17 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return list(merged.values())
 
 
+def shipped_results(pattern: str = "table1-*.json",
+                    tasks: Sequence[str] | None = None) -> list[dict[str, Any]]:
+    """The results files shipped in ``data/results/`` whose names match ``pattern``, merged into
+    blocks (``merge_results``), keeping the blocks of ``tasks`` (None: all)."""
+    from iida_lite.paths import DATA_DIR
+
+    files = sorted((DATA_DIR / "results").glob(pattern))
+    blocks = merge_results([load_results(p) for p in files])
+    return [b for b in blocks if tasks is None or b["config"]["task"] in tasks]
+
+
 def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
     """Bar chart of one task's results: mean test MSE over seeds with std error bars (one fixed
     colour per method), in the paper's scale; the paper's means as black diamonds."""

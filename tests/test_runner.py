@@ -169,3 +169,13 @@ def test_a_negative_reduction_reads_as_more_error():
 
     assert describe_change(0.81) == "81% less error"
     assert describe_change(-0.031) == "3% more error"
+
+
+def test_shipped_results_keep_scales_apart_and_filter_tasks():
+    from iida_lite.runner import shipped_results
+
+    bodies = shipped_results("table1-hopper-*.json", ("hopper",))
+    assert sorted(b["config"]["scale"] for b in bodies) == ["cpu", "paper"]
+    assert shipped_results("table1-hopper-*.json", ("swimmer",)) == []
+    (single,) = shipped_results("table1-slide_puck-*.json")  # the iMAML file joins its task
+    assert {r["method"] for r in single["runs"]} >= {"dr", "imaml"}

@@ -84,13 +84,12 @@ def floor_comparison(family: BodyFamily, dataset, nthread: int | None = None
         ``{"mjspec": floor dict, "original": floor dict}`` (keys ``floor``, ``delta_ms``,
         ``share``; original units). ``mjspec`` equals ``context_free_floor(dataset)``.
     """
-    from iida_lite.relabel import relabel, spread_floor
+    from iida_lite.relabel import context_free_floor, relabel, spread_floor
 
     if dataset.params is None:
         raise ValueError("the dataset has no environment parameters")
-    m = dataset.n_transitions // dataset.n_envs
-    first = np.flatnonzero(dataset.env_ids == 0)[:m]
+    ours = context_free_floor(dataset)  # the split's own next states: nothing to simulate
+    first = np.flatnonzero(dataset.env_ids == 0)
     s, a = dataset.states[first], dataset.actions[first]
-    ours = relabel(family, family.build_models(dataset.params), s, a, nthread=nthread)
     orig = relabel(family, original_code_models(family, dataset.params), s, a, nthread=nthread)
-    return {"mjspec": spread_floor(ours, s), "original": spread_floor(orig, s)}
+    return {"mjspec": ours, "original": spread_floor(orig, s)}
