@@ -28,10 +28,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_training import synthetic_dataset  # noqa: E402
 
-from iida_lite.context import ContextDataset  # noqa: E402
-from iida_lite.imaml import IMAMLModel  # noqa: E402
-from iida_lite.models import make_model  # noqa: E402
-from iida_lite.training import resolve_device  # noqa: E402
+from iida_lite.data.context import ContextDataset  # noqa: E402
+from iida_lite.models.imaml import IMAMLModel  # noqa: E402
+from iida_lite.models.registry import make_model  # noqa: E402
+from iida_lite.train.loop import resolve_device  # noqa: E402
 
 
 def synthetic_family(state_dim: int, action_dim: int) -> ContextDataset:

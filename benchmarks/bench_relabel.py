@@ -21,8 +21,9 @@ import time
 
 import numpy as np
 
-from iida_lite.envs.bodies import BODIES, get_body
-from iida_lite.relabel import random_transitions, relabel, relabel_loop
+from iida_lite.data.relabel import random_transitions, relabel, relabel_loop
+from iida_lite.envs.bodies import get_body
+from iida_lite.envs.registry import BODIES
 
 
 def compare(name: str, n_envs: int, n_transitions: int, nthread: int, seed: int) -> dict:
@@ -50,7 +51,7 @@ def build_full(name: str, nthread: int, seed: int, fraction: float) -> float:
     """Build the paper-scale sets of ``name`` (no cache); print and return the full seconds."""
     from dataclasses import replace
 
-    from iida_lite.multistep_data import MultiStepConfig, build_split
+    from iida_lite.data.multi_step import MultiStepConfig, build_split
 
     cfg = MultiStepConfig.paper(name, seed)
     if fraction < 1.0:

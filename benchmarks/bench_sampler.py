@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from iida_lite import context
-from iida_lite.context import ContextDataset
+from iida_lite.data import context
+from iida_lite.data.context import ContextDataset
 
 
 def dataset(per_env: int, n_envs: int = 10) -> ContextDataset:

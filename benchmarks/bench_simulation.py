@@ -18,8 +18,8 @@ import time
 
 import numpy as np
 
+from iida_lite.data.ribbons import make_ribbon_split
 from iida_lite.envs import SingleStepTask, get_task
-from iida_lite.ribbons import make_ribbon_split
 
 FULL_SCALE: dict[str, dict[str, tuple[int, int]]] = {
     "slide_puck": {"train": (1000, 10), "val": (100, 10), "test": (100, 10)},

@@ -19,9 +19,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_training import time_to_quality  # noqa: E402
 
-from iida_lite.datasets import DatasetConfig, build_datasets  # noqa: E402
-from iida_lite.models import make_model  # noqa: E402
-from iida_lite.training import TrainConfig, fit  # noqa: E402
+from iida_lite.data.single_step import DatasetConfig, build_datasets  # noqa: E402
+from iida_lite.models.registry import make_model  # noqa: E402
+from iida_lite.train.loop import TrainConfig, fit  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.models import make_model
-from iida_lite.training import TrainConfig, fit, resolve_device
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.registry import make_model
+from iida_lite.train.loop import TrainConfig, fit, resolve_device
 
 #: (label, registry name, overrides) of the benchmarked models; paper sizes by default
 MODELS: tuple[tuple[str, str, dict[str, Any]], ...] = (

@@ -16,9 +16,15 @@ import sys
 import time
 from pathlib import Path
 
+# Each command imports the MuJoCo- and model-heavy rooms it needs inside its function, so
+# that `--help` and argument errors do not wait for them.
+from iida_lite.envs.registry import ALL_TASKS, BODIES, SINGLE_STEP_TASKS
+from iida_lite.experiments import paper
+from iida_lite.experiments.scales import SCALES
+
 
 def _datasets(args: argparse.Namespace) -> int:
-    from iida_lite.datasets import DatasetConfig, build_datasets
+    from iida_lite.data.single_step import DatasetConfig, build_datasets
 
     cfg = DatasetConfig.for_mode(args.task, args.scale == "smoke", args.seed)
     start = time.perf_counter()
@@ -29,14 +35,22 @@ def _datasets(args: argparse.Namespace) -> int:
     return 0
 
 
-def _table1(args: argparse.Namespace) -> int:
-    from iida_lite.paths import results_dir
-    from iida_lite.runner import ExperimentConfig, render_table, run_experiment
+def table1_config(args: argparse.Namespace):
+    """The ``ExperimentConfig`` of parsed ``table1`` arguments."""
+    from iida_lite.experiments.scales import ExperimentConfig
 
-    cfg = ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
-                           scale=args.scale, n_context=args.n_context, steps=args.steps,
-                           device=args.device, overrides=_parse_overrides(args.override),
-                           edits=args.edits)
+    return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
+                            scale=args.scale, n_context=args.n_context, steps=args.steps,
+                            device=args.device, overrides=_parse_overrides(args.override),
+                            edits=args.edits)
+
+
+def _table1(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.results import render_table
+    from iida_lite.experiments.table1 import run_experiment
+    from iida_lite.paths import results_dir
+
+    cfg = table1_config(args)
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
@@ -67,7 +81,12 @@ def _parse_overrides(items: list[str]) -> tuple:
 
 
 def _latent(args: argparse.Namespace) -> int:
-    from iida_lite.latent_study import LatentStudyConfig, plot_study, render_study, run_study
+    from iida_lite.experiments.latent_study import (
+        LatentStudyConfig,
+        plot_study,
+        render_study,
+        run_study,
+    )
     from iida_lite.paths import results_dir
 
     cfg = LatentStudyConfig(task=args.task, scale=args.scale, seeds=tuple(args.seeds),
@@ -90,9 +109,10 @@ def _openloop(args: argparse.Namespace) -> int:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    from iida_lite.open_loop import plot_open_loop, run_open_loop_study
+    from iida_lite.analysis.open_loop import plot_open_loop
+    from iida_lite.experiments.open_loop_study import run_open_loop_study
+    from iida_lite.io import write_json
     from iida_lite.paths import results_dir
-    from iida_lite.runner import write_json
     from iida_lite.style import apply_style
 
     out = (Path(args.out) if args.out
@@ -113,23 +133,23 @@ def _openloop(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from iida_lite.runner import load_results, merge_results, render_table
+    from iida_lite.experiments.results import load_results, merge_results, render_table
 
     print(render_table(merge_results([load_results(p) for p in args.paths])))
     return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from iida_lite import paper
 
     parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    tasks = ["slide_puck", "push_box", "hopper", "swimmer", "humanoid"]
+    tasks = list(ALL_TASKS)
+    scales = list(SCALES)
 
     p = sub.add_parser("datasets", help="simulate (and cache) a single-step task's datasets")
-    p.add_argument("--task", choices=tasks[:2], default="slide_puck")
-    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
+    p.add_argument("--task", choices=list(SINGLE_STEP_TASKS), default="slide_puck")
+    p.add_argument("--scale", choices=scales, default="paper")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
     p.set_defaults(func=_datasets)
@@ -138,7 +158,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--task", choices=tasks, default="slide_puck")
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
+    p.add_argument("--scale", choices=scales, default="paper")
     p.add_argument("--n-context", type=int, default=None,
                    help="context points (default: 8 single-step, 128 multi-step)")
     p.add_argument("--steps", type=int, default=None, help="override gradient steps")
@@ -153,10 +173,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=_table1)
 
     p = sub.add_parser("latent", help="context-size sweep, self-consistency, probe, N grid "
-                                      "(notebook 08 in full)")
-    p.add_argument("--task", choices=tasks[:2], default="slide_puck")
+                                      "(notebook 09 in full)")
+    p.add_argument("--task", choices=list(SINGLE_STEP_TASKS), default="slide_puck")
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="paper")
+    p.add_argument("--scale", choices=scales, default="paper")
     p.add_argument("--steps", type=int, default=None,
                    help="training steps, as given to table1 (its models are reused)")
     p.add_argument("--variable-n", nargs="*", default=list(paper.IIDA), metavar="ENCODER",
@@ -170,16 +190,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("openloop", help="open-loop k-step error of every method on a body "
                                         "(reuses the table1 models)")
-    p.add_argument("--task", choices=tasks[2:], default="hopper")
+    p.add_argument("--task", choices=list(BODIES), default="hopper")
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
     p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=["smoke", "cpu", "paper"], default="cpu")
+    p.add_argument("--scale", choices=scales, default="cpu")
     p.add_argument("--horizon", type=int, default=20)
     p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
     p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
     p.set_defaults(func=_openloop)
+
+    sub.add_parser("policy", add_help=False,
+                   help="train a behaviour policy (python -m iida_lite policy --help)")
 
     p = sub.add_parser("show", help="print results files as a table beside the paper's "
                                     "(files of one task are joined)")
@@ -189,6 +212,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["policy"]:  # the behaviour-policy trainer parses its own arguments
+        from iida_lite.data.policy_training import main as policy_main
+
+        return policy_main(argv[1:])
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

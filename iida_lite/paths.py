@@ -34,12 +34,3 @@ def cache_dir() -> Path:
 def results_dir() -> Path:
     """Folder for experiment results files (created on first use)."""
     return _folder("IIDA_RESULTS", REPO_DIR / "results")
-
-
-def data_file(name: str) -> Path:
-    """Path of a file shipped in ``data/``; raises ``FileNotFoundError`` naming what exists."""
-    path = DATA_DIR / name
-    if not path.exists():
-        have = sorted(p.name for p in DATA_DIR.iterdir()) if DATA_DIR.exists() else []
-        raise FileNotFoundError(f"no file {name!r} in {DATA_DIR}; shipped files are: {have}")
-    return path

@@ -47,6 +47,18 @@ def method_label(name: str) -> str:
     return METHOD_LABELS.get(name, name)
 
 
+def variant_color(name: str) -> str | None:
+    """Colour of a method or of a variant label that starts with one ("iida-lstm (variable N)");
+    ``None`` for other names."""
+    return METHOD_COLORS.get(name, METHOD_COLORS.get(name.split(" ")[0]))
+
+
+def variant_label(name: str) -> str:
+    """Legend label; a variant "iida-lstm (variable N)" becomes "IIDA (LSTM), variable N"."""
+    base, _, variant = name.partition(" ")
+    return method_label(name) if not variant else f"{method_label(base)}, {variant.strip('()')}"
+
+
 def apply_style() -> None:
     """Apply the course's matplotlib defaults (readable fonts, light grid, tight layout)."""
     mpl.rcParams.update(

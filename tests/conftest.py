@@ -19,7 +19,8 @@ def one_torch_thread():
 def toy_data(monkeypatch):
     """Replace ``build_datasets`` by toy splits (``s' = s + k a``); returns the list of
     seeds whose datasets were built."""
-    import iida_lite.datasets as datasets_mod
+    import iida_lite.experiments.latent_study as latent_study_mod
+    import iida_lite.experiments.table1 as table1_mod
     from tests.test_experiment import toy_split
 
     calls = []
@@ -30,5 +31,6 @@ def toy_data(monkeypatch):
                 "val": toy_split(6, 12, cfg.seed + 10, "val"),
                 "test": toy_split(6, 12, cfg.seed + 20, "test")}
 
-    monkeypatch.setattr(datasets_mod, "build_datasets", fake_build)
+    for module in (table1_mod, latent_study_mod):  # where the runners look the builder up
+        monkeypatch.setattr(module, "build_datasets", fake_build)
     return calls

@@ -7,8 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from iida_lite.envs.bodies import BODIES, EXTENSIONS, get_body, gym_asset, size_signature
-from iida_lite.relabel import random_transitions, relabel
+from iida_lite.data.relabel import random_transitions, relabel
+from iida_lite.envs.bodies import get_body, gym_asset, size_signature
+from iida_lite.envs.registry import BODIES
 
 SENSITIVITY_TOL = 1e-5
 """Minimal max-abs change of the next state (state units: m, rad, m/s, rad/s) that a parameter at
@@ -54,7 +55,7 @@ def test_hopper_observation_clips_velocities_but_the_state_does_not():
     assert obs[7] == 10.0 and s[8] == 30.0
 
 
-@pytest.mark.parametrize("name", BODIES + EXTENSIONS)
+@pytest.mark.parametrize("name", BODIES)
 def test_every_parameter_changes_the_one_step_dynamics(name):
     """Nominal vs each parameter at its low and high end (others nominal): the next states of a
     fixed (s, a) differ by more than SENSITIVITY_TOL; ends equal to the nominal value (Hopper's
@@ -79,7 +80,7 @@ def test_every_parameter_changes_the_one_step_dynamics(name):
             assert delta > SENSITIVITY_TOL, f"{name}.{pname} at {end}: max |ds'| = {delta:.2e}"
 
 
-@pytest.mark.parametrize("name", BODIES + EXTENSIONS)
+@pytest.mark.parametrize("name", BODIES)
 def test_building_and_stepping_is_bit_identical_twice(name):
     f = get_body(name)
     rng = np.random.default_rng(3)
@@ -187,31 +188,3 @@ def test_health_rules_follow_gymnasium_v5():
     z[:, 2] = [1.4, 0.9, 2.1]
     assert hum.healthy(z).tolist() == [True, False, False]
     assert get_body("swimmer").healthy(np.zeros((2, 10))).all()
-
-
-def test_swimmer_segment_lengths_move_the_joints_and_keep_the_mass():
-    ext, base = get_body("swimmer_segments"), get_body("swimmer")
-    nominal = ext.build_model(ext.space.nominal())
-    for field in ("body_mass", "body_inertia", "body_pos", "geom_size"):
-        np.testing.assert_allclose(getattr(nominal, field), getattr(base.nominal_model, field))
-    p = ext.space.from_dict({"mid_length": 1.2, "back_length": 0.8})
-    m = ext.build_model(p)
-    np.testing.assert_allclose(m.body("back").pos, [-1.2, 0.0, 0.0])
-    np.testing.assert_allclose(m.body_mass, nominal.body_mass)  # same mass, spread out
-    assert m.geom_size[m.body("mid").geomadr[0], 1] == pytest.approx(0.6)  # half-length
-    assert m.body("mid").inertia.max() > nominal.body("mid").inertia.max()
-    assert m.body("back").inertia.max() < nominal.body("back").inertia.max()
-
-
-def test_extension_builds_a_relabelled_dataset_with_the_swimmers_policy(tmp_path, monkeypatch):
-    from iida_lite.multistep_data import MultiStepConfig, build_multistep
-
-    monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
-    cfg = MultiStepConfig.smoke("swimmer_segments")
-    assert cfg.paths == MultiStepConfig.smoke("swimmer").paths
-    data = build_multistep(cfg, progress=False)
-    train = data["train"]
-    assert train.params.shape[1] == 9 and "mid_length" in train.param_names
-    # the same (s, a) give different s' in environments of different lengths
-    m = train.n_transitions // train.n_envs
-    assert np.abs(train.next_states[:m] - train.next_states[m:2 * m]).max() > 1e-4

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from iida_lite.context import FORMAT_VERSION, ContextDataset
+from iida_lite.data.context import FORMAT_VERSION, ContextDataset
 
 
 def toy(n_envs=6, per_env=12, seed=0):
@@ -121,7 +121,7 @@ def test_damaged_or_foreign_files_are_refused(tmp_path):
 def test_large_environments_draw_distinct_uniform_contexts_by_rejection():
     """Above LARGE_ENV transitions the sampler switches to rejection: still the query's own
     environment, never the query, no repeats, and every member equally likely."""
-    from iida_lite.context import LARGE_ENV
+    from iida_lite.data.context import LARGE_ENV
     m = LARGE_ENV + 808
     rng = np.random.default_rng(0)
     ids = np.repeat([0, 1], m)

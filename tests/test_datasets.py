@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from iida_lite.datasets import DatasetConfig, build_datasets
+from iida_lite.data.ribbons import SPLITS, make_ribbon_split
+from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs import get_task
-from iida_lite.ribbons import SPLITS, make_ribbon_split
 
 TINY = (("train", 4, 3), ("val", 2, 3), ("test", 2, 3))
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from iida_lite.encoder import LSTMEncoder, MeanEncoder, TransformerEncoder
+from iida_lite.models.encoders import LSTMEncoder, MeanEncoder, TransformerEncoder
 
 C = 5  # context width of ds=2, da=1
 LATENT = 8

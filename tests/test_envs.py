@@ -12,16 +12,16 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from iida_lite.envs import (  # noqa: E402
+    SINGLE_STEP_TASKS,
     STATUS_NOT_STOPPED,
     STATUS_OFF_TABLE,
     STATUS_OK,
     STATUS_START_OVERLAP,
-    TASKS,
     SimResult,
     get_task,
 )
-from iida_lite.envs.base import GRAVITY, tilted_gravity, yaw_from_quat  # noqa: E402
 from iida_lite.envs.render import RenderUnavailableError  # noqa: E402
+from iida_lite.envs.scene import GRAVITY, tilted_gravity, yaw_from_quat  # noqa: E402
 
 POSITION_TOL = 1e-3
 """A varied parameter must move the end position by more than this (m) at both range ends."""
@@ -55,8 +55,8 @@ def _sampled_batch(task, n_env, k, seed):
 
 # ----------------------------------------------------------------------------- registry
 def test_registry_names_and_unknown_task():
-    assert TASKS == ("slide_puck", "push_box")
-    for name in TASKS:
+    assert SINGLE_STEP_TASKS == ("slide_puck", "push_box")
+    for name in SINGLE_STEP_TASKS:
         task = get_task(name)
         assert task.name == name
         assert get_task(name) is task
@@ -64,7 +64,7 @@ def test_registry_names_and_unknown_task():
         get_task("hopper")
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_interface_shapes_and_sampling(name):
     task = get_task(name)
     ds, da = task.state_dim, task.action_dim
@@ -80,7 +80,7 @@ def test_interface_shapes_and_sampling(name):
     assert task.space.dim == {"slide_puck": 8, "push_box": 5}[name]
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_full_physics_state_layout(name):
     """The batched path writes qpos at FULLPHYSICS offset 1 (after time), qvel after it."""
     task = get_task(name)
@@ -99,7 +99,7 @@ def test_full_physics_state_layout(name):
 
 
 # ----------------------------------------------------------------------------- sensitivity
-@pytest.fixture(scope="module", params=TASKS)
+@pytest.fixture(scope="module", params=SINGLE_STEP_TASKS)
 def sensitivity(request):
     """End positions for the nominal parameters and each parameter at its low and high end."""
     task = get_task(request.param)
@@ -190,7 +190,7 @@ def test_tilt_rotates_gravity():
 
 
 # ----------------------------------------------------------------------------- determinism
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_batched_equals_loop_and_is_deterministic(name):
     task = get_task(name)
     params, states, actions = _sampled_batch(task, 3, 3, seed=7)
@@ -216,7 +216,7 @@ def test_chunking_does_not_change_results(monkeypatch):
     np.testing.assert_array_equal(reference.duration_s, chunked.duration_s)
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_trajectory_ends_at_next_state(name):
     task = get_task(name)
     params, states, actions = _sampled_batch(task, 1, 1, seed=11)
@@ -242,7 +242,7 @@ def _forbid_simulation(monkeypatch, task):
     monkeypatch.setattr(task, "build_model", fail)
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_bad_inputs_raise_before_simulating(name, monkeypatch):
     task = get_task(name)
     params, states, actions = _sampled_batch(task, 2, 2, seed=0)
@@ -344,7 +344,7 @@ def test_yaw_observation_round_trip():
 
 
 # ----------------------------------------------------------------------------- rendering
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_render_frame(name):
     task = get_task(name)
     params, states, actions = _sampled_batch(task, 1, 1, seed=2)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from iida_lite.context import ContextDataset
-from iida_lite.experiment import compare, format_table, train_method
-from iida_lite.training import TrainConfig
+from iida_lite.data.context import ContextDataset
+from iida_lite.train.cached import compare, format_table, train_method
+from iida_lite.train.loop import TrainConfig
 
 
 def toy_split(n_envs, per_env, seed, split):

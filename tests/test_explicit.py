@@ -1,13 +1,14 @@
-"""Explicit identification (oracle) and the two-stage OSI variant."""
+"""Explicit identification (oracle): the true parameters as extra inputs."""
 
 import numpy as np
 import pytest
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.explicit import ExplicitIDModel, OSIModel, osi_param_mse
-from iida_lite.models import make_model
-from iida_lite.training import TrainConfig, evaluate, fit, load_model, save_model
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.explicit import ExplicitIDModel
+from iida_lite.models.registry import make_model
+from iida_lite.train.checkpoints import load_model, save_model
+from iida_lite.train.loop import TrainConfig, evaluate, fit
 
 
 def toy(n_envs, per_env, seed, with_params=True):
@@ -36,7 +37,7 @@ def data():
 def trained(data):
     train, val = data
     out = {}
-    for name in ("dr", "explicit", "osi"):
+    for name in ("dr", "explicit"):
         model = make_model(name, 1, 1, None if name == "dr" else 2, seed=0, hidden=(64, 64))
         fit(model, train, val, CFG)
         out[name] = model
@@ -58,33 +59,14 @@ def test_param_statistics_are_fitted_per_transition(trained, data):
     np.testing.assert_allclose(m.p_std.numpy(), [p[:, 0].std(), 1.0], rtol=1e-5)
 
 
-def test_osi_identifies_the_parameter_and_predicts_without_params(trained, data):
-    _, val = data
-    osi = trained["osi"]
-    mse = osi_param_mse(osi, val, 8)
-    assert mse.shape == (2,) and mse[0] < 0.2  # in units of the train std: 1.0 = guessing
-    batch = val.make_batch(np.arange(16), 8, np.random.default_rng(0))
-    with torch.no_grad():
-        with_p = osi(batch.s, batch.a, batch.context, batch.params)
-        without = osi(batch.s, batch.a, batch.context)
-    torch.testing.assert_close(with_p, without)
-    assert evaluate(osi, val, 8) < 0.5 * evaluate(trained["dr"], val, 8)
-    with torch.no_grad():
-        k_hat = osi.identify(batch.context)[:, 0]
-    assert float((k_hat - batch.params[:, 0]).abs().mean()) < 0.2
-
-
 def test_missing_params_are_clear_errors(trained, data):
     ex = trained["explicit"]
     bare_train, bare_val = toy(4, 20, 2, with_params=False), toy(2, 20, 3, with_params=False)
-    for name in ("explicit", "osi"):
-        with pytest.raises(ValueError, match=r"needs the true environment parameters.*params="):
-            fit(make_model(name, 1, 1, 2), bare_train, bare_val, CFG.replace(steps=1))
+    with pytest.raises(ValueError, match=r"needs the true environment parameters.*params="):
+        fit(make_model("explicit", 1, 1, 2), bare_train, bare_val, CFG.replace(steps=1))
     batch = bare_val.make_batch(np.arange(4), 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match=r"needs batch.params.*from_arrays"):
         ex(batch.s, batch.a, batch.context, batch.params)
-    with pytest.raises(ValueError, match=r"needs batch.params"):
-        trained["osi"].loss(batch)
     _, val = data
     good = val.make_batch(np.arange(4), 2, np.random.default_rng(0))
     with pytest.raises(ValueError, match=r"params must have shape \(4, 2\)"):
@@ -92,9 +74,8 @@ def test_missing_params_are_clear_errors(trained, data):
 
 
 def test_param_dim_is_required():
-    for name in ("explicit", "osi"):
-        with pytest.raises(ValueError, match="param_dim"):
-            make_model(name, 1, 1)
+    with pytest.raises(ValueError, match="param_dim"):
+        make_model("explicit", 1, 1)
     assert isinstance(make_model("explicit", 3, 2, param_dim=4), ExplicitIDModel)
 
 
@@ -104,12 +85,11 @@ def test_dataset_with_the_wrong_number_of_params_is_refused(data):
         fit(make_model("explicit", 1, 1, 3), train, val, CFG.replace(steps=1))
 
 
-@pytest.mark.parametrize("name", ["explicit", "osi"])
-def test_save_load_round_trip(name, trained, data, tmp_path):
+def test_save_load_round_trip(trained, data, tmp_path):
+    name = "explicit"
     _, val = data
     model = trained[name]
     back = load_model(save_model(model, tmp_path / f"{name}.pt"))
     assert type(back) is type(model) and back.param_dim == 2
     torch.testing.assert_close(back.p_std, model.p_std)
     assert evaluate(back, val, 8) == pytest.approx(evaluate(model, val, 8), rel=1e-6)
-    assert isinstance(back, OSIModel) == (name == "osi")

@@ -6,8 +6,8 @@ import sys
 import numpy as np
 import pytest
 
-from iida_lite.family import Parameter, ParameterSpace
-from iida_lite.ribbons import SPLITS, make_ribbon_split, split_counts
+from iida_lite.data.ribbons import SPLITS, make_ribbon_split, split_counts
+from iida_lite.envs.family import Parameter, ParameterSpace
 
 SPACE = ParameterSpace((
     Parameter("mass", 0.15, 0.4, "kg"),
@@ -48,8 +48,8 @@ def test_every_coordinate_of_a_sample_lies_in_its_split(name):
 
 
 def test_split_is_reproducible_across_processes():
-    code = ("from iida_lite.family import Parameter, ParameterSpace;"
-            "from iida_lite.ribbons import make_ribbon_split;"
+    code = ("from iida_lite.envs.family import Parameter, ParameterSpace;"
+            "from iida_lite.data.ribbons import make_ribbon_split;"
             "s = ParameterSpace((Parameter('a', 0, 1, '-'), Parameter('b', -1, 1, '-')));"
             "print(make_ribbon_split(s, seed=11).assignment.tolist());"
             "print(make_ribbon_split(s, seed=11).sample('test', 3, 5).tolist())")

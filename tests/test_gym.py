@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from gymnasium.utils.env_checker import check_env  # noqa: E402
 
-from iida_lite.envs import GYM_IDS, TASKS, get_task, register_gym_envs  # noqa: E402
+from iida_lite.envs import GYM_IDS, SINGLE_STEP_TASKS, get_task, register_gym_envs  # noqa: E402
 from iida_lite.envs.gym_env import OneStepEnv  # noqa: E402
 from iida_lite.envs.render import RenderUnavailableError  # noqa: E402
 
@@ -41,7 +41,7 @@ def test_registration_is_idempotent():
         assert gymnasium.make(env_id).unwrapped.task.name == name
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_reset_step_with_options(name):
     task = get_task(name)
     env = OneStepEnv(name)
@@ -87,7 +87,7 @@ def test_reset_defaults_and_errors():
         env.step(np.array([0.0, 5.0]))
 
 
-@pytest.mark.parametrize("name", TASKS)
+@pytest.mark.parametrize("name", SINGLE_STEP_TASKS)
 def test_rgb_array_render(name):
     env = OneStepEnv(name, render_mode="rgb_array")
     env.reset(seed=0)

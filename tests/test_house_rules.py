@@ -12,8 +12,8 @@ import pytest
 ROOT = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 COURSE = ["00_welcome", "01_mdp_families", "02_context_datasets", "03_average_pooling",
-          "04_rnn_encoder", "05_transformer_encoder", "06_baselines", "07_multistep_mujoco",
-          "08_latent_analysis", "09_robot_sliding"]
+          "04_rnn_encoder", "05_transformer_encoder", "06_baselines", "07_multistep_bodies",
+          "08_multistep_models", "09_latent_analysis", "10_robot_sliding"]
 TEMPLATE = ["you will learn", "prerequisites", "expected cpu runtime", "your turn", "summary",
             "references"]
 
@@ -70,6 +70,38 @@ def test_ruff_is_clean():
     ruff = shutil.which("ruff")
     if ruff is None:
         pytest.fail("ruff is not installed; pip install -r requirements.txt")
-    out = subprocess.run([ruff, "check", "iida_lite", "tests", "benchmarks", "scripts"],
+    out = subprocess.run([ruff, "check", "iida_lite", "tests", "benchmarks", "scripts",
+                          "notebooks"],
                          cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+SUBPACKAGES = {"envs", "data", "models", "robot", "train", "planning", "analysis", "experiments",
+               "course"}
+
+
+def package_modules_named(nb) -> set[str]:
+    """The ``iida_lite`` modules and subpackages a notebook's import lines name: the module of
+    ``from M import ...`` (and a subpackage imported from the root), or ``import M``."""
+    import ast
+
+    named = set()
+    for cell in nb["cells"]:
+        if cell["cell_type"] != "code":
+            continue
+        for node in ast.walk(ast.parse(cell["source"])):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("iida_lite"):
+                named.add(node.module)
+                if node.module == "iida_lite":
+                    named |= {f"iida_lite.{a.name}" for a in node.names if a.name in SUBPACKAGES}
+            elif isinstance(node, ast.Import):
+                named |= {a.name for a in node.names if a.name.startswith("iida_lite")}
+    return named
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_notebook_imports_a_handful_of_package_modules(path):
+    named = package_modules_named(load(path))
+    assert len(named) <= 5, f"{path.name} imports {len(named)} iida_lite modules: {sorted(named)}"
+    internal = {m for m in named if m.count(".") >= 2}
+    assert not internal, f"{path.name} imports internals {sorted(internal)}; import the room"

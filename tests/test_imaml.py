@@ -5,8 +5,8 @@ import pytest
 import torch
 from torch.func import functional_call, grad, hessian
 
-from iida_lite.context import ContextBatch, ContextDataset
-from iida_lite.imaml import (
+from iida_lite.data.context import ContextBatch, ContextDataset
+from iida_lite.models.imaml import (
     IMAMLConfig,
     IMAMLModel,
     conjugate_gradient,
@@ -14,8 +14,9 @@ from iida_lite.imaml import (
     inner_adapt,
     map_tasks,
 )
-from iida_lite.models import make_model, model_fields
-from iida_lite.training import TrainConfig, evaluate, fit, load_model, save_model
+from iida_lite.models.registry import make_model, model_fields
+from iida_lite.train.checkpoints import load_model, save_model
+from iida_lite.train.loop import TrainConfig, evaluate, fit
 
 F64 = torch.float64
 
@@ -241,13 +242,11 @@ def test_prediction_adapts_only_with_context():
         m(batch.s, batch.a, None)
 
 
-def test_inner_adam_runs_and_fields_are_checked():
-    m = tiny_model(inner_optimizer="adam", cg_steps=3)
-    assert torch.isfinite(model_grad(m, random_batch())).all()
+def test_fields_are_checked():
     fields = model_fields("imaml")
     assert fields["hidden"] == (512, 512) and fields["inner_steps"] == 16
     assert fields["inner_lr"] == 1e-3 and fields["lam"] == 2.0 and fields["cg_steps"] == 5
-    for bad, match in (({"lam": 0.0}, "lam"), ({"inner_optimizer": "rmsprop"}, "sgd"),
+    for bad, match in (({"lam": 0.0}, "lam"),
                        ({"cg_steps": 0}, "cg_steps"), ({"hidden": ()}, "hidden")):
         with pytest.raises(ValueError, match=match):
             IMAMLConfig(**bad)

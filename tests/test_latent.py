@@ -4,8 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.latent import (
+from iida_lite.analysis.latent import (
     chance_level,
     collect_latents,
     context_size_sweep,
@@ -13,9 +12,10 @@ from iida_lite.latent import (
     linear_probe,
     neighbour_success,
     self_consistency,
-    self_consistency_solution,
 )
-from iida_lite.models import make_model
+from iida_lite.course.solutions import self_consistency as self_consistency_solution
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.registry import make_model
 
 
 def small_dataset(n_envs=6, per_env=5, seed=0):
@@ -171,8 +171,10 @@ def test_train_test_grid_probe_encoder_and_explorer(tmp_path, monkeypatch):
     import matplotlib
 
     matplotlib.use("Agg")
-    from iida_lite.latent import latent_explorer, probe_encoder, train_test_grid
-    from iida_lite.training import TrainConfig
+    from iida_lite.analysis.latent import probe_encoder
+    from iida_lite.analysis.latent_plots import latent_explorer
+    from iida_lite.experiments.latent_study import train_test_grid
+    from iida_lite.train.loop import TrainConfig
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
     data = {"train": small_dataset(8, 5, seed=0), "val": small_dataset(4, 5, seed=1),
@@ -196,8 +198,7 @@ def test_train_test_grid_probe_encoder_and_explorer(tmp_path, monkeypatch):
 
 
 def test_exercise_check_accepts_the_reference_and_rejects_self_matches():
-    import iida_lite.exercises_latent  # noqa: F401  (registers the check)
-    from iida_lite.exercises import ExerciseError, check
+    from iida_lite.course.exercises import ExerciseError, check
 
     assert check("self-consistency", self_consistency_solution)
 

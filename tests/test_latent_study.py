@@ -1,10 +1,10 @@
-"""The latent study (notebook 08 in full): configuration checks, results file, resume, report."""
+"""The latent study (notebook 09 in full): configuration checks, results file, resume, report."""
 
 import matplotlib
 import numpy as np
 import pytest
 
-from iida_lite.latent_study import (
+from iida_lite.experiments.latent_study import (
     LatentStudyConfig,
     contact_frictions,
     load_study,

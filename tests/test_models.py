@@ -6,17 +6,11 @@ import numpy as np
 import pytest
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.dynamics import DynamicsMLP, Normalizer
-from iida_lite.encoder import MeanEncoder
-from iida_lite.models import (
-    MODEL_REGISTRY,
-    DRModel,
-    IIDAModel,
-    make_model,
-    model_fields,
-    register_model,
-)
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.dynamics import DynamicsMLP, Normalizer
+from iida_lite.models.encoders import MeanEncoder
+from iida_lite.models.iida import DRModel, IIDAModel
+from iida_lite.models.registry import MODEL_REGISTRY, make_model, model_fields, register_model
 
 DS, DA = 2, 1
 SMALL = {

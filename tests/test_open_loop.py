@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import torch
 
+from iida_lite.analysis.open_loop import open_loop_error, true_rollouts
+from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.envs.bodies import get_body
-from iida_lite.models import make_model
-from iida_lite.multistep_data import MultiStepConfig, build_multistep
-from iida_lite.open_loop import open_loop_error, true_rollouts
+from iida_lite.models.registry import make_model
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +56,7 @@ def test_an_oracle_has_no_open_loop_error_and_a_model_has_some(swimmer):
 
 
 def test_open_loop_needs_paths_and_params(swimmer):
-    from iida_lite.context import ContextDataset
+    from iida_lite.data.context import ContextDataset
 
     flat = ContextDataset.from_arrays(swimmer.states, swimmer.actions, swimmer.next_states,
                                       swimmer.env_ids)
@@ -71,8 +71,11 @@ def test_open_loop_study_reuses_the_table1_models_and_plots(tmp_path, monkeypatc
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from iida_lite.open_loop import load_open_loop, plot_open_loop, run_open_loop_study
-    from iida_lite.runner import ExperimentConfig, run_experiment, write_json
+    from iida_lite.analysis.open_loop import plot_open_loop
+    from iida_lite.experiments.open_loop_study import load_open_loop, run_open_loop_study
+    from iida_lite.experiments.scales import ExperimentConfig
+    from iida_lite.experiments.table1 import run_experiment
+    from iida_lite.io import write_json
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     with pytest.raises(ValueError, match="multi-step body"):

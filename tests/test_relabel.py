@@ -3,9 +3,10 @@
 import numpy as np
 import pytest
 
-from iida_lite.envs.bodies import BODIES, get_body
-from iida_lite.policies import collect_paths, coverage, load_policy
-from iida_lite.relabel import random_transitions, relabel, relabel_loop
+from iida_lite.data.policies import collect_paths, coverage, load_policy
+from iida_lite.data.relabel import random_transitions, relabel, relabel_loop
+from iida_lite.envs.bodies import get_body
+from iida_lite.envs.registry import BODIES
 
 
 @pytest.mark.parametrize("name", BODIES)
@@ -62,7 +63,7 @@ def test_the_shipped_policy_does_its_job(name):
     """Hopper and Swimmer move forward; the Humanoid's LQR policy keeps it standing."""
     f = get_body(name)
     policy = load_policy(name)
-    assert policy.info["command"].startswith(f"python -m iida_lite.policies --body {name}")
+    assert policy.info["command"].startswith(f"python -m iida_lite policy --body {name}")
     paths = collect_paths(f, policy, 3, seed=0, max_steps=40)
     cov = coverage(f, paths)
     assert cov["n_transitions"] == paths.lengths.sum() == len(paths.states)
@@ -75,8 +76,8 @@ def test_the_shipped_policy_does_its_job(name):
 
 def test_multistep_smoke_build_has_the_paper_structure_and_is_cached(tmp_path, monkeypatch):
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
-    from iida_lite.multistep_data import MultiStepConfig, build_multistep
-    from iida_lite.ribbons import make_ribbon_split, split_index
+    from iida_lite.data.multi_step import MultiStepConfig, build_multistep
+    from iida_lite.data.ribbons import make_ribbon_split, split_index
 
     cfg = MultiStepConfig("swimmer", (("train", 2), ("test", 1)), envs_per_split=3, max_steps=8)
     data = build_multistep(cfg, progress=False)
@@ -102,7 +103,7 @@ def test_multistep_smoke_build_has_the_paper_structure_and_is_cached(tmp_path, m
 
 
 def test_multistep_config_validates():
-    from iida_lite.multistep_data import MultiStepConfig
+    from iida_lite.data.multi_step import MultiStepConfig
 
     with pytest.raises(KeyError, match="hopper"):
         MultiStepConfig.paper("ant")
@@ -116,8 +117,8 @@ def test_multistep_config_validates():
 
 
 def test_relabel_step_exercise_accepts_the_solution_and_rejects_one_mj_step():
-    from iida_lite.exercises import _CHECKS, ExerciseError
-    from iida_lite.exercises_multistep import relabel_step
+    from iida_lite.course.exercises import _CHECKS, ExerciseError
+    from iida_lite.course.solutions import relabel_step
 
     _CHECKS["relabel-step"](relabel_step)
 
@@ -135,8 +136,8 @@ def test_relabel_step_exercise_accepts_the_solution_and_rejects_one_mj_step():
 
 
 def test_context_free_floor_is_the_variance_across_environments():
-    from iida_lite.context import ContextDataset
-    from iida_lite.relabel import context_free_floor
+    from iida_lite.analysis.floors import context_free_floor
+    from iida_lite.data.context import ContextDataset
 
     rng = np.random.default_rng(0)
     k = np.array([0.5, 1.0, 2.0])  # s' = s + k_e a, the same (s, a) in every environment
@@ -159,8 +160,8 @@ def test_context_free_floor_is_the_variance_across_environments():
 def test_the_original_codes_runtime_edits_reproduce_its_known_defects():
     """Runtime ``geom_size`` edits change nothing on the contact-free Swimmer (exactly), runtime
     ``body_mass`` edits keep the nominal inertia, and MjSpec edits change both."""
+    from iida_lite.analysis.floors import spread_floor
     from iida_lite.envs.original_edits import original_code_models
-    from iida_lite.relabel import spread_floor
 
     f = get_body("swimmer")
     rng = np.random.default_rng(2)
@@ -201,5 +202,5 @@ def test_original_code_edits_refuse_bodies_and_parameters_they_do_not_cover():
     with pytest.raises(ValueError):
         original_code_models(f, bad)
     with pytest.raises(ValueError, match="E >= 2"):
-        from iida_lite.relabel import spread_floor
+        from iida_lite.analysis.floors import spread_floor
         spread_floor(np.zeros((1, 3, 2)), np.zeros((3, 2)))

@@ -5,15 +5,16 @@ import json
 import numpy as np
 import pytest
 
-from iida_lite.runner import (
-    ExperimentConfig,
+from iida_lite.experiments.results import (
     best_reduction,
     load_results,
     merge_results,
     plot_table,
     render_table,
-    run_experiment,
 )
+from iida_lite.experiments.scales import ExperimentConfig
+from iida_lite.experiments.table1 import run_experiment
+from iida_lite.paths import DATA_DIR
 
 
 def test_results_are_written_per_run_and_resumed(tmp_path, toy_data):
@@ -64,7 +65,7 @@ def test_more_seeds_and_methods_extend_a_results_file(tmp_path, toy_data):
 def test_bad_names_fail_at_once():
     with pytest.raises(KeyError, match="allowed"):
         ExperimentConfig(methods=("dr", "pearl"))
-    with pytest.raises(KeyError, match="knows"):
+    with pytest.raises(KeyError, match="allowed"):
         ExperimentConfig(task="cartpole")
     with pytest.raises(ValueError, match="scale"):
         ExperimentConfig(scale="huge")
@@ -125,7 +126,7 @@ def test_merge_joins_files_of_one_task_and_refuses_duplicates(tmp_path, toy_data
 def test_original_edits_build_another_dataset_and_label_their_results(tmp_path, monkeypatch):
     """``edits="original"`` keeps the (s, a) of the split and changes only s'; its results say so
     and never merge with MjSpec results; bad combinations fail before any work."""
-    from iida_lite.multistep_data import MultiStepConfig, build_multistep
+    from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     cfg = MultiStepConfig.smoke("swimmer")
@@ -165,17 +166,45 @@ def test_original_edits_build_another_dataset_and_label_their_results(tmp_path, 
 
 
 def test_a_negative_reduction_reads_as_more_error():
-    from iida_lite.runner import describe_change
+    from iida_lite.experiments.results import describe_change
 
     assert describe_change(0.81) == "81% less error"
     assert describe_change(-0.031) == "3% more error"
 
 
 def test_shipped_results_keep_scales_apart_and_filter_tasks():
-    from iida_lite.runner import shipped_results
+    from iida_lite.experiments.results import shipped_results
 
     bodies = shipped_results("table1-hopper-*.json", ("hopper",))
     assert sorted(b["config"]["scale"] for b in bodies) == ["cpu", "paper"]
     assert shipped_results("table1-hopper-*.json", ("swimmer",)) == []
     (single,) = shipped_results("table1-slide_puck-*.json")  # the iMAML file joins its task
     assert {r["method"] for r in single["runs"]} >= {"dr", "imaml"}
+
+
+SHIPPED_TABLE1 = sorted((DATA_DIR / "results").glob("table1-*.json")) + sorted(
+    (DATA_DIR / "results").glob("edits-*.json"))
+
+
+@pytest.mark.parametrize("path", SHIPPED_TABLE1, ids=lambda p: p.name)
+def test_a_shipped_results_files_command_finds_its_runs_done(path, tmp_path, monkeypatch):
+    """Re-running the command a shipped file records trains and simulates nothing and leaves the
+    file as it is (the package layout may move code, never invalidate results)."""
+    import shlex
+
+    import iida_lite.experiments.table1 as table1_mod
+    from iida_lite.__main__ import build_parser, table1_config
+
+    command = load_results(path)["command"].split(" (")[0]  # some add a note in brackets
+    argv = shlex.split(command)[3:]  # drop "python -m iida_lite"
+    args = build_parser().parse_args(argv)
+    copy = tmp_path / path.name
+    copy.write_bytes(path.read_bytes())
+
+    def no_work(*a, **k):
+        raise AssertionError(f"{path.name}: its own command did work again")
+
+    monkeypatch.setattr(table1_mod, "train_method", no_work)
+    monkeypatch.setattr(table1_mod, "task_datasets", no_work)
+    table1_mod.run_experiment(table1_config(args), copy, progress=False)
+    assert copy.read_bytes() == path.read_bytes()

@@ -6,8 +6,9 @@ import sys
 import pytest
 
 import iida_lite
-from iida_lite import exercises, paths, style
-from iida_lite.notebook import smoke_mode
+from iida_lite import paths, style
+from iida_lite.course import exercises, solutions
+from iida_lite.course.setup import smoke_mode
 
 
 def test_version_and_import_from_anywhere(tmp_path):
@@ -46,8 +47,6 @@ def test_paths_are_package_relative(tmp_path, monkeypatch):
     assert paths.DATA_DIR.is_absolute() and paths.DATA_DIR.parent == paths.PACKAGE_DIR.parent
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "c"))
     assert paths.cache_dir() == tmp_path / "c" and (tmp_path / "c").is_dir()
-    with pytest.raises(FileNotFoundError, match="shipped files"):
-        paths.data_file("no_such_file.json")
 
 
 def test_every_method_has_a_colour():
@@ -70,8 +69,7 @@ def test_exercise_checks_accept_the_reference_and_reject_wrong_answers(capsys):
 def test_ribbon_exercise_check_rejects_plain_uniform_sampling():
     import numpy as np
 
-    assert exercises.check("ribbon-sample", __import__("iida_lite.solutions").solutions
-                           .ribbon_sample)
+    assert exercises.check("ribbon-sample", solutions.ribbon_sample)
     with pytest.raises(exercises.ExerciseError, match="outside"):
         exercises.check("ribbon-sample",
                         lambda allowed, nr, lo, hi, n, rng: rng.uniform(lo, hi, n))
@@ -81,7 +79,7 @@ def test_ribbon_exercise_check_rejects_plain_uniform_sampling():
 
 
 def test_every_exercise_has_a_reference_solution_that_passes(capsys):
-    from iida_lite import solutions
+    from iida_lite.course import solutions
 
     for name in exercises._CHECKS:
         fn = getattr(solutions, name.replace("-", "_"), None)
@@ -103,6 +101,7 @@ def test_wrong_answers_are_rejected_for_every_exercise():
         "relabel-step": lambda model, state, action, frame_skip: state,
         "conjugate-gradient": lambda matvec, b, steps: b,
         "self-consistency": lambda z, labels: 1.0,
+        "context-free-floor": lambda nxt: float(nxt.var(axis=1).mean()),
     }
     assert set(wrong) == set(exercises._CHECKS)
     for name, fn in wrong.items():

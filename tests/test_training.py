@@ -8,18 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from iida_lite.context import ContextDataset
-from iida_lite.models import make_model
-from iida_lite.training import (
-    TrainConfig,
-    evaluate,
-    fit,
-    load_checkpoint,
-    load_model,
-    per_env_mse,
-    per_transition_mse,
-    save_model,
-)
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.registry import make_model
+from iida_lite.train.checkpoints import load_checkpoint, load_model, save_model
+from iida_lite.train.loop import TrainConfig, evaluate, fit, per_env_mse, per_transition_mse
 
 SMALL = {"hidden": (32, 32), "encoder_hidden": 32}
 

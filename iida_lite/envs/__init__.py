@@ -12,12 +12,12 @@ imported yet.
 
 from __future__ import annotations
 
+# ruff: noqa: E402  (MuJoCo may be imported only after the rendering backend is chosen)
 import os
-import sys
 
-if "MUJOCO_GL" not in os.environ and not os.environ.get("DISPLAY") and "mujoco" not in sys.modules:
-    os.environ["MUJOCO_GL"] = "egl"
-    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+from iida_lite.gl import configure_rendering
+
+configure_rendering()
 
 try:
     import mujoco  # noqa: F401
@@ -29,7 +29,12 @@ except Exception as exc:  # a MUJOCO_GL backend whose GL library is missing brea
         "MUJOCO_GL=osmesa (Debian/Ubuntu), or unset MUJOCO_GL if you do not render."
     ) from exc
 
-from iida_lite.envs.base import (  # noqa: E402
+from iida_lite.envs.bodies import BodyFamily, get_body
+from iida_lite.envs.push_box import PushBox
+from iida_lite.envs.registry import ALL_TASKS, BODIES, SINGLE_STEP_TASKS, task_kind
+from iida_lite.envs.render import RenderUnavailableError
+from iida_lite.envs.slide_puck import SlidePuck
+from iida_lite.envs.task import (
     STATUS_NAMES,
     STATUS_NOT_STOPPED,
     STATUS_OFF_TABLE,
@@ -38,11 +43,6 @@ from iida_lite.envs.base import (  # noqa: E402
     SimResult,
     SingleStepTask,
 )
-from iida_lite.envs.push_box import PushBox  # noqa: E402
-from iida_lite.envs.slide_puck import SlidePuck  # noqa: E402
-
-TASKS: tuple[str, ...] = ("slide_puck", "push_box")
-"""Names accepted by ``get_task``."""
 
 _TASK_CLASSES: dict[str, type[SingleStepTask]] = {"slide_puck": SlidePuck, "push_box": PushBox}
 _INSTANCES: dict[str, SingleStepTask] = {}
@@ -57,7 +57,7 @@ GYM_IDS: dict[str, str] = {
 def get_task(name: str) -> SingleStepTask:
     """The task called ``name`` (one shared instance per name); ``KeyError`` lists the names."""
     if name not in _TASK_CLASSES:
-        raise KeyError(f"unknown task {name!r}; allowed: {list(TASKS)}")
+        raise KeyError(f"unknown task {name!r}; allowed: {list(SINGLE_STEP_TASKS)}")
     if name not in _INSTANCES:
         _INSTANCES[name] = _TASK_CLASSES[name]()
     return _INSTANCES[name]
@@ -69,20 +69,29 @@ def register_gym_envs() -> None:
 
     for task_name, env_id in GYM_IDS.items():
         if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point="iida_lite.envs.gym_env:OneStepEnv",
-                               kwargs={"task": task_name})
+            gymnasium.register(
+                id=env_id,
+                entry_point="iida_lite.envs.gym_env:OneStepEnv",
+                kwargs={"task": task_name},
+            )
 
 
 register_gym_envs()
 
 __all__ = [
+    "ALL_TASKS",
+    "BODIES",
+    "BodyFamily",
+    "RenderUnavailableError",
+    "SINGLE_STEP_TASKS",
+    "get_body",
+    "task_kind",
     "GYM_IDS",
     "STATUS_NAMES",
     "STATUS_NOT_STOPPED",
     "STATUS_OFF_TABLE",
     "STATUS_OK",
     "STATUS_START_OVERLAP",
-    "TASKS",
     "PushBox",
     "SimResult",
     "SingleStepTask",

@@ -5,9 +5,9 @@ Each family loads the standard model that ships with Gymnasium
 template for a parameter vector ``e`` and recompiles it (``build_model``). Compilation derives
 masses, inertias, body COMs and subtree masses from the geoms (``inertiafromgeom``), so every
 derived quantity is consistent -- unlike runtime edits of ``body_mass`` or ``geom_size``, whose
-inertia goes stale (see ``shared/reference/mujoco_and_sim.md`` section 3). Edits only change values
-(mass, density, size, fromto, pos), never add or remove elements, so all models of a family share
-one size signature and can share one ``mujoco.rollout`` batch.
+inertia goes stale (``iida_lite.envs.original_edits`` rebuilds those edits to measure them).
+Edits only change values (mass, density, size, fromto, pos), never add or remove elements, so all
+models of a family share one size signature and can share one ``mujoco.rollout`` batch.
 
 **State.** ``s`` is the raw physical state ``qpos ⊕ qvel`` (``state_dim = nq + nv``; float64 in
 simulation), never Gymnasium's observation, which clips (Hopper ``qvel`` to ±10) and drops the
@@ -63,7 +63,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from iida_lite.family import Parameter, ParameterSpace
+from iida_lite.envs.family import Parameter, ParameterSpace
 
 BODIES: tuple[str, ...] = ("hopper", "swimmer", "humanoid")
 """Names accepted by ``get_body``."""
@@ -227,11 +227,6 @@ class BodyFamily(abc.ABC):
             raise ValueError(f"{self.name}: params must have shape (E, {self.space.dim}); got "
                              f"{arr.shape}")
         return [self.build_model(row) for row in arr]
-
-    def spec_xml(self, params: np.ndarray | Sequence[float]) -> str:
-        """MJCF text of the edited model (e.g. for Gymnasium's ``xml_file``)."""
-        self.build_model(params)
-        return self._spec.to_xml()
 
     # ----------------------------------------------------------------- states
     def validate_states(self, states: Any) -> np.ndarray:
@@ -443,41 +438,6 @@ class SwimmerFamily(BodyFamily):
         return s[..., 2:]
 
 
-class SwimmerSegmentFamily(SwimmerFamily):
-    """Extension, not in the paper: the Swimmer with its **true segment lengths** varied too.
-
-    The paper's Swimmer "lengths" are capsule radii (``SwimmerFamily``). Here three more
-    parameters, ``torso_length``, ``mid_length`` and ``back_length`` (m; our range: Gymnasium's
-    1 m ± 20 %), set each capsule's ``fromto`` and move the next segment's joint to the new end of
-    the previous capsule (the torso capsule keeps its front end at ``x = 1.5`` m of the torso
-    frame; the first joint stays at ``x = 0.5``). Masses stay as set (geom mass), so a longer
-    segment spreads the same mass: the inertia, the fluid-drag box and the lever arms of both
-    motors change. The Swimmer has no contacts, so relabelling paths of the nominal body with
-    other lengths is physically consistent. (For the Hopper it would not be: a state of the
-    nominal body fixes the torso height, so longer legs would start inside the floor; true
-    Hopper lengths need paths collected on each body, which the relabelling recipe avoids.)
-
-    Registered as ``get_body("swimmer_segments")``; it uses the Swimmer's behaviour policy.
-    """
-
-    name = "swimmer_segments"
-    policy_body = "swimmer"
-
-    def _make_space(self, model: mujoco.MjModel) -> ParameterSpace:
-        lengths = tuple(Parameter(f"{k}_length", 0.8, 1.2, "m",
-                                  f"length of the {k} capsule (the next joint moves with its end)",
-                                  1.0) for k in self.segments)
-        return ParameterSpace(super()._make_space(model).params + lengths)
-
-    def _apply(self, spec: mujoco.MjSpec, p: dict[str, float]) -> None:
-        super()._apply(spec, p)
-        lt, lm, lb = (p[f"{k}_length"] for k in self.segments)
-        spec.body("torso").geoms[0].fromto = [0.5 + lt, 0.0, 0.0, 0.5, 0.0, 0.0]
-        spec.body("mid").geoms[0].fromto = [0.0, 0.0, 0.0, -lm, 0.0, 0.0]
-        spec.body("back").pos = [-lm, 0.0, 0.0]
-        spec.body("back").geoms[0].fromto = [0.0, 0.0, 0.0, -lb, 0.0, 0.0]
-
-
 # ===================================================================== Humanoid
 _LEG_BODIES = ("thigh", "shin", "foot")
 
@@ -573,18 +533,14 @@ class HumanoidFamily(BodyFamily):
 
 # ===================================================================== registry
 _CLASSES: dict[str, type[BodyFamily]] = {"hopper": HopperFamily, "swimmer": SwimmerFamily,
-                                         "humanoid": HumanoidFamily,
-                                         "swimmer_segments": SwimmerSegmentFamily}
-EXTENSIONS: tuple[str, ...] = ("swimmer_segments",)
-"""Families beyond the paper, also accepted by ``get_body`` (not part of Table I)."""
+                                         "humanoid": HumanoidFamily}
 _INSTANCES: dict[str, BodyFamily] = {}
 
 
 def get_body(name: str) -> BodyFamily:
     """The family called ``name`` (one shared instance); ``KeyError`` lists the allowed names."""
     if name not in _CLASSES:
-        raise KeyError(f"unknown body {name!r}; allowed: {list(BODIES)}, extensions: "
-                       f"{list(EXTENSIONS)}")
+        raise KeyError(f"unknown body {name!r}; allowed: {list(BODIES)}")
     if name not in _INSTANCES:
         _INSTANCES[name] = _CLASSES[name]()
     return _INSTANCES[name]

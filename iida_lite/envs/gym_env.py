@@ -22,7 +22,8 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from iida_lite.envs.base import STATUS_NAMES, SingleStepTask
+from iida_lite.envs import get_task
+from iida_lite.envs.task import STATUS_NAMES, SingleStepTask
 
 OBS_MARGIN = 0.5
 """Observation-space margin (in the observation's units) beyond the task's state bounds, so that
@@ -54,8 +55,6 @@ class OneStepEnv(gymnasium.Env):
     def __init__(self, task: str | SingleStepTask = "slide_puck",
                  render_mode: str | None = None) -> None:
         if isinstance(task, str):
-            from iida_lite.envs import get_task
-
             task = get_task(task)
         if not isinstance(task, SingleStepTask):
             raise TypeError(f"task must be a task name or a SingleStepTask, got {type(task)}")

@@ -15,7 +15,7 @@ derives from the geometry:
 
 ``iida_lite.envs.bodies`` edits through ``MjSpec`` and recompiles instead, so mass, inertia and
 drag follow the geometry. This module rebuilds the original edits, only to measure what they did
-to the data (notebook 07: they make Swimmer environments differ several times more than
+to the data (notebook 08: they make Swimmer environments differ several times more than
 physically consistent edits do, which is part of why the paper's Swimmer gains so much from
 context). Never use these models to make data sets.
 """
@@ -69,27 +69,3 @@ def original_code_models(family: BodyFamily, params: np.ndarray) -> list[mujoco.
         mujoco.mj_setConst(model, mujoco.MjData(model))
         models.append(model)
     return models
-
-
-def floor_comparison(family: BodyFamily, dataset, nthread: int | None = None
-                     ) -> dict[str, dict[str, float]]:
-    """The context-free floor (``relabel.spread_floor``) of one relabelled split, recomputed
-    with the split's own ``(s, a)`` and parameters under both kinds of edit.
-
-    Args:
-        family: ``get_body("hopper")`` or ``get_body("swimmer")``.
-        dataset: a relabelled ``ContextDataset`` of that body (``multistep_data``), with params.
-
-    Returns:
-        ``{"mjspec": floor dict, "original": floor dict}`` (keys ``floor``, ``delta_ms``,
-        ``share``; original units). ``mjspec`` equals ``context_free_floor(dataset)``.
-    """
-    from iida_lite.relabel import context_free_floor, relabel, spread_floor
-
-    if dataset.params is None:
-        raise ValueError("the dataset has no environment parameters")
-    ours = context_free_floor(dataset)  # the split's own next states: nothing to simulate
-    first = np.flatnonzero(dataset.env_ids == 0)
-    s, a = dataset.states[first], dataset.actions[first]
-    orig = relabel(family, original_code_models(family, dataset.params), s, a, nthread=nthread)
-    return {"mjspec": ours, "original": spread_floor(orig, s)}

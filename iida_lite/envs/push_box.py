@@ -55,14 +55,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from iida_lite.envs.base import (
-    SingleStepTask,
+from iida_lite.envs.family import Parameter, ParameterSpace
+from iida_lite.envs.scene import (
     SpecTemplate,
     add_scene_dressing,
     add_velocity_pusher,
+    new_spec,
     yaw_from_quat,
 )
-from iida_lite.family import Parameter, ParameterSpace
+from iida_lite.envs.task import SingleStepTask
 
 BOX_HALF = 0.1
 """Half-size of the cubic box, m."""
@@ -152,12 +153,7 @@ class PushBox(SingleStepTask):
 
     # ------------------------------------------------------------------ scene
     def _build_template(self) -> SpecTemplate:
-        spec = mujoco.MjSpec()
-        spec.modelname = "push_box"
-        opt = spec.option
-        opt.timestep = self.dt
-        opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-        opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
+        spec = new_spec("push_box", self.dt, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
         add_scene_dressing(spec, self.table_half_extent)
         box_body = spec.worldbody.add_body(name="box", pos=[0, 0, BOX_HALF])
         box_body.add_freejoint(name="box_free")

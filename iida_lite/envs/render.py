@@ -91,18 +91,3 @@ def render_frame(model: mujoco.MjModel, data: mujoco.MjData, width: int = 480, h
     """
     with OffscreenRenderer(model, width, height) as renderer:
         return renderer.frame(data, camera)
-
-
-def rendering_available() -> tuple[bool, str]:
-    """``(True, "")`` when a tiny scene renders, else ``(False, reason)`` (for skipping tests)."""
-    spec = mujoco.MjSpec()
-    spec.worldbody.add_light(pos=[0, 0, 1])
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.1, 0, 0])
-    model = spec.compile()
-    data = mujoco.MjData(model)
-    mujoco.mj_forward(model, data)
-    try:
-        render_frame(model, data, 32, 24)
-    except RenderUnavailableError as exc:
-        return False, str(exc)
-    return True, ""

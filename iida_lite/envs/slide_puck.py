@@ -57,14 +57,15 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from iida_lite.envs.base import (
-    SingleStepTask,
+from iida_lite.envs.family import Parameter, ParameterSpace
+from iida_lite.envs.scene import (
     SpecTemplate,
     add_scene_dressing,
     add_velocity_pusher,
+    new_spec,
     tilted_gravity,
 )
-from iida_lite.family import Parameter, ParameterSpace
+from iida_lite.envs.task import SingleStepTask
 
 PUCK_RADIUS = 0.025
 """Puck radius, m."""
@@ -134,13 +135,8 @@ class SlidePuck(SingleStepTask):
 
     # ------------------------------------------------------------------ scene
     def _build_template(self) -> SpecTemplate:
-        spec = mujoco.MjSpec()
-        spec.modelname = "slide_puck"
-        opt = spec.option
-        opt.timestep = self.dt
-        opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
-        opt.cone = mujoco.mjtCone.mjCONE_ELLIPTIC
-        opt.density = AIR_DENSITY
+        spec = new_spec("slide_puck", self.dt, mujoco.mjtIntegrator.mjINT_EULER)
+        spec.option.density = AIR_DENSITY
         table = add_scene_dressing(spec, self.table_half_extent)
         table.name = "table"
         puck_body = spec.worldbody.add_body(name="puck", pos=[0, 0, PUCK_HALF_HEIGHT])

@@ -1,0 +1,80 @@
+"""iida_lite.analysis.floors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from iida_lite.data.relabel import relabel
+from iida_lite.envs.bodies import BodyFamily
+from iida_lite.envs.original_edits import original_code_models
+
+
+def context_free_floor(dataset) -> dict[str, float]:
+    """How much of a relabelled dataset's next state only the environment explains.
+
+    In a relabelled split every environment sees the same ``(s, a)`` and only ``s'`` differs.
+    The best prediction a model *without* context can make for one ``(s, a)`` is the mean of
+    ``s'`` over the split's environments, so its error can never fall below
+
+        floor = mean over (s, a) and state dims of Var_e[s'_e(s, a)]
+
+    (original units, the same average as the tables' MSE); an oracle that knows ``e`` can reach
+    0. A body whose floor is small next to the models' errors has little to gain from context.
+
+    Args:
+        dataset: a relabelled ``ContextDataset`` (rows environment by environment, the same
+            ``(s, a)`` in every environment's block, as ``multistep_data`` builds them).
+
+    Returns:
+        ``{"floor": float, "delta_ms": mean squared s' - s (the scale of the targets),
+        "share": floor / delta_ms}``.
+    """
+    n_env = dataset.n_envs
+    if n_env < 2 or dataset.n_transitions % n_env:
+        raise ValueError(f"need >= 2 environments with equal blocks; got {n_env} environments "
+                         f"and {dataset.n_transitions} transitions")
+    m = dataset.n_transitions // n_env
+    order = np.argsort(dataset.env_ids, kind="stable")
+    s = dataset.states[order].reshape(n_env, m, -1)
+    a = dataset.actions[order].reshape(n_env, m, -1)
+    if not (np.array_equal(s, np.broadcast_to(s[:1], s.shape))
+            and np.array_equal(a, np.broadcast_to(a[:1], a.shape))):
+        raise ValueError("not a relabelled dataset: the environments' blocks hold different "
+                         "(s, a); the floor needs the same inputs in every environment")
+    return spread_floor(dataset.next_states[order].reshape(n_env, m, -1), s[0])
+
+
+def spread_floor(next_states: np.ndarray, states: np.ndarray) -> dict[str, float]:
+    """``context_free_floor`` of relabelled arrays: ``next_states (E, M, ds)`` of the ``M``
+    transitions starting at ``states (M, ds)`` under ``E`` environments (e.g. ``relabel``'s
+    output); same keys and units."""
+    nxt = np.asarray(next_states, dtype=np.float64)
+    s = np.asarray(states, dtype=np.float64)
+    if nxt.ndim != 3 or nxt.shape[0] < 2 or s.shape != nxt.shape[1:]:
+        raise ValueError(f"need next_states (E >= 2, M, ds) and states (M, ds); got "
+                         f"{nxt.shape} and {s.shape}")
+    floor = float(nxt.var(axis=0).mean())
+    delta = float(((nxt - s) ** 2).mean())
+    return {"floor": floor, "delta_ms": delta, "share": floor / delta if delta > 0 else 0.0}
+
+
+def floor_comparison(family: BodyFamily, dataset, nthread: int | None = None
+                     ) -> dict[str, dict[str, float]]:
+    """The context-free floor (``relabel.spread_floor``) of one relabelled split, recomputed
+    with the split's own ``(s, a)`` and parameters under both kinds of edit.
+
+    Args:
+        family: ``get_body("hopper")`` or ``get_body("swimmer")``.
+        dataset: a relabelled ``ContextDataset`` of that body (``multistep_data``), with params.
+
+    Returns:
+        ``{"mjspec": floor dict, "original": floor dict}`` (keys ``floor``, ``delta_ms``,
+        ``share``; original units). ``mjspec`` equals ``context_free_floor(dataset)``.
+    """
+    if dataset.params is None:
+        raise ValueError("the dataset has no environment parameters")
+    ours = context_free_floor(dataset)  # the split's own next states: nothing to simulate
+    first = np.flatnonzero(dataset.env_ids == 0)
+    s, a = dataset.states[first], dataset.actions[first]
+    orig = relabel(family, original_code_models(family, dataset.params), s, a, nthread=nthread)
+    return {"mjspec": ours, "original": spread_floor(orig, s)}

@@ -1,0 +1,186 @@
+"""iida_lite.analysis.latent_plots."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from iida_lite.analysis.latent import collect_latents, embed, self_consistency
+from iida_lite.data.context import ContextDataset
+from iida_lite.style import variant_color, variant_label
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from iida_lite.models.dynamics import DynamicsModel
+
+# ---------------------------------------------------------------------- plots
+def plot_embedding(ax: Axes, xy: np.ndarray, colour_values: Any, label: str,
+                   categorical: bool | None = None, axis_name: str = "t-SNE") -> Any:
+    """Scatter a 2-D map coloured by ``colour_values`` (``(n,)``): environment ids (discrete
+    colours) or a parameter (viridis + colour bar labelled ``label``, e.g. ``"mass [kg]"``)."""
+    c = np.asarray(colour_values)
+    if categorical is None:
+        categorical = np.issubdtype(c.dtype, np.integer)
+    if categorical:
+        import matplotlib
+        from matplotlib.colors import BoundaryNorm, ListedColormap
+
+        groups, idx = np.unique(c, return_inverse=True)
+        k = min(len(groups), 20)  # 20 distinct colours, then they repeat
+        cmap = ListedColormap([matplotlib.colormaps["tab20"](i) for i in range(k)])
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=idx % k, cmap=cmap,
+                        norm=BoundaryNorm(np.arange(k + 1) - 0.5, k), s=12, alpha=0.85,
+                        linewidths=0)
+        more = "" if len(groups) <= k else f", colours repeat after {k}"
+        bar = ax.figure.colorbar(sc, ax=ax, label=f"{label} ({len(groups)}{more})",
+                                 ticks=range(0, k, max(1, k // 10)))
+        bar.ax.set_yticklabels([str(groups[i]) for i in range(0, k, max(1, k // 10))])
+    else:
+        sc = ax.scatter(xy[:, 0], xy[:, 1], c=c.astype(float), cmap="viridis", s=12,
+                        alpha=0.85, linewidths=0)
+        ax.figure.colorbar(sc, ax=ax, label=label)
+    ax.set(xlabel=f"{axis_name} 1 (arbitrary units)", ylabel=f"{axis_name} 2 (arbitrary units)")
+    return sc
+
+
+def plot_sweep(ax: Axes, curves: Mapping[str, Any], sizes: Sequence[int],
+               ylabel: str = "test MSE (m²)", scale: float = 1.0,
+               chance: float | None = None, title: str | None = None) -> None:
+    """One line per model of a quantity against the context size ``N`` (symlog x axis, so
+    ``N = 0`` shows); ``scale`` divides the values; ``chance`` draws a dashed chance line."""
+    for name, values in curves.items():
+        ax.plot(list(sizes), np.asarray(values, dtype=float) / scale, "o-" if " " not in name
+                else "s--", color=variant_color(name), label=variant_label(name))
+    if chance is not None:
+        ax.axhline(chance, color="0.4", ls="--", lw=1, label=f"chance ({chance:.3f})")
+    ax.set_xscale("symlog", base=2, linthresh=1)
+    ax.set_xticks(list(sizes), [str(n) for n in sizes])
+    ax.set(xlabel="context size N (points)", ylabel=ylabel)
+    if title:
+        ax.set_title(title)
+    ax.legend(fontsize=8)
+
+
+def plot_probe(ax: Axes, scores: Mapping[str, Mapping[Any, float]],
+               floor: Mapping[str, Mapping[Any, float]] | None = None) -> None:
+    """Bars of probe R^2 per parameter (one group per parameter, one bar per encoder); the
+    floor of each encoder (``{encoder: {parameter: R^2}}``, random init) as black ticks."""
+    names = list(next(iter(scores.values())))
+    x = np.arange(len(names))
+    width = 0.8 / len(scores)
+    for k, (enc, r2) in enumerate(scores.items()):
+        pos = x + (k - (len(scores) - 1) / 2) * width
+        ax.bar(pos, [r2[n] for n in names], width, color=variant_color(enc),
+               label=variant_label(enc))
+        if floor is not None and enc in floor:
+            ax.scatter(pos, [floor[enc][n] for n in names], marker="_", s=120, color="k",
+                       zorder=3, label="random-init encoder (floor)" if k == 0 else None)
+    ax.axhline(0, color="0.3", lw=0.8)
+    ax.set_xticks(x, [str(n) for n in names], rotation=35, ha="right")
+    ax.set(ylabel="R² on test environments (-)", ylim=(max(-1.0, ax.get_ylim()[0]), 1.0))
+    ax.legend(fontsize=8)
+
+
+# ---------------------------------------------------------------------- explorer
+def draw_explorer(fig: Any, model: DynamicsModel, dataset: ContextDataset, n_context: int,
+                  env: int = 0, n_envs: int = 10, n_sets: int = 10, seed: int = 0,
+                  title: str = "") -> None:
+    """Two panels on ``fig``: the PCA latent map of ``n_envs`` environments at context size
+    ``n_context`` (``env`` highlighted) and one prediction of ``env``'s first transition."""
+    fig.clear()
+    ax_map, ax_pred = fig.subplots(1, 2)
+    envs = np.unique(np.r_[np.arange(min(n_envs, dataset.n_envs)), env])
+    n = min(n_context, int(dataset.env_counts()[envs].min()) - 1)
+    z, lab = collect_latents(model, dataset, n, n_sets, envs, seed)
+    xy = embed(z, "pca", seed) if np.ptp(z, axis=0).max() > 1e-9 else np.zeros((len(z), 2))
+    plot_embedding(ax_map, xy, lab, "environment", axis_name="PCA")
+    ax_map.scatter(*xy[lab == env].T, s=60, facecolors="none", edgecolors="k",
+                   label=f"env {env}")
+    ax_map.set_title(f"{variant_label(title)}: latents at N={n}, SC={self_consistency(z, lab):.2f}",
+                     fontsize=10)
+    query = np.flatnonzero(dataset.env_ids == env)[:1]
+    batch = dataset.make_batch(query, n, np.random.default_rng(seed), str(model.device))
+    s = batch.s[0].cpu().numpy()[:2]
+    true_d = (batch.s_next[0].cpu().numpy()[:2] - s) * 100  # cm
+    pred_d = (model.predict(batch)[0].cpu().numpy()[:2] - s) * 100
+    off = dataset.state_dim + dataset.action_dim  # s' starts after [s, a]
+    for p in batch.context[0].cpu().numpy():  # what the context showed: its displacements
+        ax_pred.annotate("", (p[off:off + 2] - p[:2]) * 100, (0, 0),
+                         arrowprops={"arrowstyle": "->", "color": "0.75"})
+    ax_pred.plot([0, true_d[0]], [0, true_d[1]], "k-", lw=2, label="true")
+    ax_pred.plot([0, pred_d[0]], [0, pred_d[1]], "--", color=variant_color(model.name) or "C0",
+                 lw=2, label=f"predicted (N={n})")
+    ax_pred.plot([], [], color="0.75", label="context pushes")
+    names = [nm.split(" [")[0] for nm in dataset.meta.get("state_names") or ["x", "y"]]
+    lim = 1.1 * max(1e-3, np.abs(np.r_[true_d, pred_d]).max(),
+                    *[np.abs((p[off:off + 2] - p[:2]) * 100).max()
+                      for p in batch.context[0].cpu().numpy()])
+    ax_pred.set(xlim=(-lim, lim), ylim=(-lim, lim), aspect="equal",
+                xlabel=f"displacement {names[0]} (cm)", ylabel=f"displacement {names[1]} (cm)",
+                title=f"env {env}, one slide: error {np.linalg.norm(pred_d - true_d):.1f} cm")
+    ax_pred.legend(fontsize=7)
+
+
+def latent_explorer(models: Mapping[str, Mapping[str, DynamicsModel]],
+                    datasets: Mapping[str, ContextDataset], n_context: int = 8,
+                    interactive: bool | None = None) -> Any:
+    """Explore latents: choose task, encoder, context size ``N`` and environment.
+
+    Args:
+        models: ``{task: {encoder name: IIDA model}}``.
+        datasets: ``{task: ContextDataset}`` (test environments) with the same keys.
+        n_context: the default ``N``.
+        interactive: add ipywidgets controls (default: when ipywidgets can be imported).
+
+    First draws a static figure for the first task and encoder (works anywhere, also without a
+    browser), then, when possible, widgets that redraw it. Returns the widget box, or the
+    static figure.
+    """
+    import matplotlib.pyplot as plt
+
+    if not models or set(models) - set(datasets):
+        raise ValueError(f"models and datasets need the same tasks; got {sorted(models)} and "
+                         f"{sorted(datasets)}")
+    task = next(iter(models))
+    enc = next(iter(models[task]))
+    fig = plt.figure(figsize=(10, 4.2))
+    draw_explorer(fig, models[task][enc], datasets[task], n_context, title=enc)
+    plt.show()
+    if interactive is False:
+        return fig
+    try:
+        import ipywidgets as w
+        from IPython.display import display
+    except ImportError:
+        return fig
+    most = max(int(d.env_counts().min()) - 1 for d in datasets.values())
+    t = w.Dropdown(options=list(models), value=task, description="task")
+    e = w.Dropdown(options=list(models[task]), value=enc, description="encoder")
+    n = w.IntSlider(value=n_context, min=0, max=most, description="N")
+    env = w.IntSlider(value=0, min=0, max=datasets[task].n_envs - 1, description="env")
+    out = w.Output()
+
+    def redraw(*_: Any) -> None:
+        with out:
+            out.clear_output(wait=True)
+            f = plt.figure(figsize=(10, 4.2))
+            draw_explorer(f, models[t.value][e.value], datasets[t.value], n.value, env.value,
+                          title=e.value)
+            plt.show()
+
+    def new_task(_: Any) -> None:
+        with e.hold_trait_notifications(), env.hold_trait_notifications():
+            e.options = list(models[t.value])
+            env.value = min(env.value, datasets[t.value].n_envs - 1)
+            env.max = datasets[t.value].n_envs - 1
+        redraw()
+
+    t.observe(new_task, names="value")
+    for ctl in (e, n, env):
+        ctl.observe(redraw, names="value")
+    box = w.VBox([w.HBox([t, e]), w.HBox([n, env]), out])
+    display(box)
+    return box

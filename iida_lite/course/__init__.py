@@ -1,0 +1,24 @@
+"""Course helpers: the notebook setup, the figure style, and the exercise checks.
+
+The reference answers live in ``iida_lite.course.solutions``, which this package never imports
+at load time (a teacher may delete it from a student copy)."""
+
+from __future__ import annotations
+
+from iida_lite.course.exercises import ExerciseError, check
+from iida_lite.course.setup import NotebookConfig, environment_report, notebook_setup, smoke_mode
+from iida_lite.style import METHOD_COLORS, SPLIT_COLORS, apply_style, method_color, method_label
+
+__all__ = [
+    "ExerciseError",
+    "METHOD_COLORS",
+    "NotebookConfig",
+    "SPLIT_COLORS",
+    "apply_style",
+    "check",
+    "environment_report",
+    "method_color",
+    "method_label",
+    "notebook_setup",
+    "smoke_mode",
+]

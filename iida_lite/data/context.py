@@ -1,0 +1,448 @@
+"""Context-aware datasets: transitions ``(s, a, s')`` grouped by the environment they came from.
+
+IIDA never sees the environment parameters ``e``; it sees *context points*: other transitions of
+the same environment. ``ContextDataset`` stores the transitions of many environments, and its
+sampler returns, for every query transition, ``N`` context transitions of the same environment.
+
+Shapes (``M`` transitions, ``E`` environments, ``ds`` state dim, ``da`` action dim):
+
+* ``states``, ``next_states``: ``(M, ds)`` float32, in the task's physical units;
+* ``actions``: ``(M, da)`` float32;
+* ``env_ids``: ``(M,)`` int64 in ``[0, E)``;
+* ``params``: ``(E, dp)`` float64 true parameters (for analysis and Explicit ID only), or None.
+
+A context point is the concatenation ``[s, a, s']`` of width ``2 * ds + da``.
+"""
+
+from __future__ import annotations
+
+import json
+import zipfile
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from iida_lite.io import atomic_path, json_default
+
+FORMAT_VERSION = 1
+#: Environments with more transitions than this draw contexts by rejection (``_distinct_draws``).
+LARGE_ENV = 4096
+
+
+@dataclass(frozen=True)
+class ContextBatch:
+    """A batch of query transitions, each with ``N`` context points from its own environment.
+
+    Attributes (torch tensors on one device; ``B`` queries, ``N`` context points):
+        s: ``(B, ds)`` query states.
+        a: ``(B, da)`` query actions.
+        s_next: ``(B, ds)`` query next states (the targets).
+        context: ``(B, N, 2*ds + da)`` context points ``[s_i, a_i, s'_i]``; ``N`` may be 0.
+        env_ids: ``(B,)`` environment of each query.
+        params: ``(B, dp)`` true parameters of each query's environment, or None.
+    """
+
+    s: torch.Tensor
+    a: torch.Tensor
+    s_next: torch.Tensor
+    context: torch.Tensor
+    env_ids: torch.Tensor
+    params: torch.Tensor | None = None
+
+    @property
+    def n_context(self) -> int:
+        return int(self.context.shape[1])
+
+    def __len__(self) -> int:
+        return int(self.s.shape[0])
+
+
+def _as_2d(name: str, arr: Any, dtype: Any) -> np.ndarray:
+    out = np.asarray(arr, dtype=dtype)
+    if out.ndim == 1:
+        out = out[:, None]
+    if out.ndim != 2:
+        raise ValueError(f"{name} must have shape (M, d); got shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        rows = np.flatnonzero(~np.all(np.isfinite(out), axis=1))
+        raise ValueError(f"{name} contains NaN or inf in {rows.size} row(s), first rows "
+                         f"{rows[:5].tolist()}")
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class ContextDataset:
+    """Transitions of many environments; see the module docstring for shapes.
+
+    Build one with ``ContextDataset.from_arrays`` (validates everything) or ``load``.
+    ``meta`` carries ``family``, ``split``, ``seed``, ``state_names``, ``action_names`` and any
+    build configuration.
+    """
+
+    states: np.ndarray
+    actions: np.ndarray
+    next_states: np.ndarray
+    env_ids: np.ndarray
+    params: np.ndarray | None = None
+    param_names: tuple[str, ...] | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+    _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def from_arrays(
+        cls,
+        states: Any,
+        actions: Any,
+        next_states: Any,
+        env_ids: Any,
+        params: Any = None,
+        param_names: Any = None,
+        **meta: Any,
+    ) -> ContextDataset:
+        """Validate arrays and build a dataset.
+
+        Args:
+            states, next_states: ``(M, ds)``.
+            actions: ``(M, da)``.
+            env_ids: ``(M,)`` integer labels (any values; relabelled to ``0..E-1`` in order of
+                first appearance after sorting).
+            params: per environment ``(E, dp)`` (row k belongs to the k-th sorted label) or per
+                transition ``(M, dp)`` (must be constant within an environment); optional.
+            param_names: ``dp`` names, required when ``params`` is given.
+            **meta: stored with the dataset (``family``, ``split``, ``seed``, ...).
+        """
+        s = _as_2d("states", states, np.float32)
+        a = _as_2d("actions", actions, np.float32)
+        s2 = _as_2d("next_states", next_states, np.float32)
+        ids = np.asarray(env_ids)
+        if ids.ndim != 1 or not np.issubdtype(ids.dtype, np.integer):
+            raise ValueError(f"env_ids must be a 1-D integer array; got dtype {ids.dtype}, "
+                             f"shape {ids.shape}")
+        m = s.shape[0]
+        for name, arr in (("actions", a), ("next_states", s2), ("env_ids", ids)):
+            if arr.shape[0] != m:
+                raise ValueError(f"{name} has {arr.shape[0]} rows but states has {m}; every "
+                                 "array needs one row per transition")
+        if s2.shape[1] != s.shape[1]:
+            raise ValueError(f"next_states width {s2.shape[1]} != states width {s.shape[1]}")
+        if m == 0:
+            raise ValueError("a ContextDataset needs at least one transition")
+        labels, dense = np.unique(ids, return_inverse=True)
+        p = None
+        names = None
+        if params is not None:
+            p = _as_2d("params", params, np.float64)
+            if p.shape[0] == m and m != labels.size:
+                per_env = np.zeros((labels.size, p.shape[1]))
+                per_env[dense] = p
+                if not np.allclose(per_env[dense], p):
+                    raise ValueError("per-transition params differ within an environment")
+                p = per_env
+            if p.shape[0] != labels.size:
+                raise ValueError(f"params must have one row per environment ({labels.size}) or "
+                                 f"per transition ({m}); got {p.shape[0]} rows")
+            if param_names is None or len(param_names) != p.shape[1]:
+                raise ValueError(f"param_names must name the {p.shape[1]} parameter columns; "
+                                 f"got {param_names}")
+            names = tuple(str(n) for n in param_names)
+        elif param_names is not None:
+            names = tuple(str(n) for n in param_names)
+        return cls(s, a, s2, dense.astype(np.int64), p, names, dict(meta))
+
+    # ------------------------------------------------------------------ basic facts
+    @property
+    def n_transitions(self) -> int:
+        return int(self.states.shape[0])
+
+    @property
+    def n_envs(self) -> int:
+        return int(self.env_ids.max()) + 1
+
+    @property
+    def state_dim(self) -> int:
+        return int(self.states.shape[1])
+
+    @property
+    def action_dim(self) -> int:
+        return int(self.actions.shape[1])
+
+    @property
+    def context_dim(self) -> int:
+        """Width of one context point ``[s, a, s']``."""
+        return 2 * self.state_dim + self.action_dim
+
+    def __len__(self) -> int:
+        return self.n_transitions
+
+    def __repr__(self) -> str:
+        fam = self.meta.get("family", "?")
+        split = self.meta.get("split", "?")
+        return (f"ContextDataset(family={fam}, split={split}, envs={self.n_envs}, "
+                f"transitions={self.n_transitions}, state_dim={self.state_dim}, "
+                f"action_dim={self.action_dim}, params={self.param_names})")
+
+    def env_counts(self) -> np.ndarray:
+        """Transitions per environment, shape ``(E,)``."""
+        return np.bincount(self.env_ids, minlength=self.n_envs)
+
+    def points(self) -> np.ndarray:
+        """All transitions as context points ``[s, a, s']``, shape ``(M, 2*ds + da)``."""
+        return np.concatenate([self.states, self.actions, self.next_states], axis=1)
+
+    def subset_envs(self, envs: Any) -> ContextDataset:
+        """The dataset restricted to some environments (relabelled ``0..k-1`` in given order)."""
+        envs = np.asarray(envs, dtype=np.int64)
+        if envs.size and (envs.min() < 0 or envs.max() >= self.n_envs):
+            raise ValueError(f"environment ids must lie in [0, {self.n_envs}); got {envs}")
+        remap = np.full(self.n_envs, -1)
+        remap[envs] = np.arange(envs.size)
+        keep = remap[self.env_ids] >= 0
+        p = None if self.params is None else self.params[envs]
+        return ContextDataset(self.states[keep], self.actions[keep], self.next_states[keep],
+                              remap[self.env_ids[keep]], p, self.param_names, dict(self.meta))
+
+    # ------------------------------------------------------------------ sampling
+    def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(order, offsets, counts): transitions sorted by env, start and size of each env."""
+        if "index" not in self._cache:
+            order = np.argsort(self.env_ids, kind="stable")
+            counts = self.env_counts()
+            offsets = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            pos = np.empty(self.n_transitions, dtype=np.int64)
+            pos[order] = np.arange(self.n_transitions) - offsets[self.env_ids[order]]
+            self._cache["index"] = (order, offsets, counts, pos)
+        return self._cache["index"][:3]
+
+    def _tensors(self, device: str | torch.device) -> dict[str, torch.Tensor]:
+        key = f"tensors:{device}"
+        if key not in self._cache:
+            t = {
+                "s": torch.as_tensor(self.states, device=device),
+                "a": torch.as_tensor(self.actions, device=device),
+                "s_next": torch.as_tensor(self.next_states, device=device),
+                "points": torch.as_tensor(self.points(), device=device),
+                "env_ids": torch.as_tensor(self.env_ids, device=device),
+            }
+            if self.params is not None:
+                t["params"] = torch.as_tensor(self.params, dtype=torch.float32, device=device)
+            self._cache[key] = t
+        return self._cache[key]
+
+    def context_indices(
+        self,
+        query: np.ndarray,
+        n_context: int,
+        rng: np.random.Generator,
+        exclude_query: bool = True,
+        replace: bool = False,
+    ) -> np.ndarray:
+        """Indices of ``n_context`` context transitions for every query, shape ``(B, N)``.
+
+        Context points come from the query's own environment. By default they are drawn without
+        replacement and the query itself is excluded (so the target never leaks into the
+        context). ``replace=True, exclude_query=False`` reproduces the original code's sampler.
+
+        Without replacement, the default draw gives every member of the environment a random key
+        and keeps the ``N`` smallest: ``O(B * M)`` work for ``M`` transitions per environment.
+        Above ``LARGE_ENV`` transitions (only the paper-scale multi-step sets: 5 000 to 80 000
+        per environment) and for ``4 N <= M``, repeated draws are redrawn instead
+        (``_distinct_draws``, ``O(B * N)``): the same distribution, a different random stream,
+        so every smaller data set (CPU scale: at most 4 000) keeps its exact old samples.
+
+        Raises ``ValueError`` when an environment has too few transitions.
+        """
+        query = np.asarray(query, dtype=np.int64)
+        order, offsets, counts = self._index()
+        pos_in_env = self._cache["index"][3]
+        env = self.env_ids[query]
+        avail = counts[env] - (1 if exclude_query else 0)
+        if n_context < 0:
+            raise ValueError(f"n_context must be >= 0, got {n_context}")
+        if n_context == 0:
+            return np.zeros((query.size, 0), dtype=np.int64)
+        if not replace and np.any(avail < n_context):
+            worst = int(env[np.argmin(avail)])
+            raise ValueError(f"environment {worst} has {int(counts[worst])} transitions; cannot "
+                             f"draw {n_context} context points without replacement"
+                             f"{' excluding the query' if exclude_query else ''}. Use fewer "
+                             "context points or replace=True")
+        if replace:
+            if np.any(avail < 1):
+                raise ValueError("an environment has no transition other than the query")
+            local = (rng.random((query.size, n_context)) * avail[:, None]).astype(np.int64)
+            if exclude_query:
+                local += local >= pos_in_env[query][:, None]
+        elif int(counts[env].max()) > LARGE_ENV and 4 * n_context <= int(avail.min()):
+            local = _distinct_draws(avail, n_context, rng)
+            if exclude_query:
+                local += local >= pos_in_env[query][:, None]
+        else:
+            width = int(counts[env].max())
+            keys = rng.random((query.size, width))
+            keys[np.arange(width)[None, :] >= counts[env][:, None]] = np.inf
+            if exclude_query:
+                keys[np.arange(query.size), pos_in_env[query]] = np.inf
+            local = np.argpartition(keys, n_context - 1, axis=1)[:, :n_context]
+            # argpartition leaves the first N in arbitrary but deterministic order: shuffle them
+            # by their keys so the LSTM sees a random order
+            local = np.take_along_axis(
+                local, np.argsort(np.take_along_axis(keys, local, 1), 1), 1)
+        return order[offsets[env][:, None] + local]
+
+    def make_batch(
+        self,
+        query: np.ndarray,
+        n_context: int,
+        rng: np.random.Generator,
+        device: str | torch.device = "cpu",
+        exclude_query: bool = True,
+        replace: bool = False,
+    ) -> ContextBatch:
+        """The ``ContextBatch`` of the given query indices with ``n_context`` points each."""
+        query = np.asarray(query, dtype=np.int64)
+        ctx = self.context_indices(query, n_context, rng, exclude_query, replace)
+        t = self._tensors(device)
+        q = torch.as_tensor(query, device=device)
+        c = torch.as_tensor(ctx, device=device)
+        return ContextBatch(
+            s=t["s"][q],
+            a=t["a"][q],
+            s_next=t["s_next"][q],
+            context=t["points"][c],
+            env_ids=t["env_ids"][q],
+            params=t["params"][t["env_ids"][q]] if "params" in t else None,
+        )
+
+    def sample_batch(
+        self,
+        batch_size: int,
+        n_context: int | tuple[int, int],
+        rng: np.random.Generator,
+        device: str | torch.device = "cpu",
+        exclude_query: bool = True,
+        replace: bool = False,
+    ) -> ContextBatch:
+        """A random batch of queries (uniform over transitions), each with its context.
+
+        ``n_context`` is an int, or a ``(low, high)`` pair from which one ``N`` is drawn
+        uniformly (inclusive) for the whole batch: variable-N training.
+        """
+        n = draw_n_context(n_context, rng)
+        query = rng.integers(0, self.n_transitions, size=batch_size)
+        return self.make_batch(query, n, rng, device, exclude_query, replace)
+
+    def iter_batches(
+        self,
+        batch_size: int,
+        n_context: int,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+        exclude_query: bool = True,
+        replace: bool = False,
+    ) -> Iterator[ContextBatch]:
+        """One full pass over every transition as a query, in order, with fresh contexts drawn
+        from a generator seeded by ``seed`` (evaluation: reproducible under the seed)."""
+        rng = np.random.default_rng(seed)
+        for start in range(0, self.n_transitions, batch_size):
+            query = np.arange(start, min(start + batch_size, self.n_transitions))
+            yield self.make_batch(query, n_context, rng, device, exclude_query, replace)
+
+    def env_context(self, env: int, n_context: int, n_sets: int,
+                    rng: np.random.Generator) -> np.ndarray:
+        """``n_sets`` random context sets of one environment, shape ``(n_sets, N, 2*ds+da)``,
+        each drawn without replacement (for latent analyses)."""
+        if not 0 <= env < self.n_envs:
+            raise ValueError(f"env must lie in [0, {self.n_envs}); got {env}")
+        members = np.flatnonzero(self.env_ids == env)
+        if n_context > members.size:
+            raise ValueError(f"environment {env} has {members.size} transitions; asked for "
+                             f"{n_context} context points")
+        pts = self.points()
+        idx = np.stack([rng.permutation(members)[:n_context] for _ in range(n_sets)])
+        return pts[idx]
+
+    # ------------------------------------------------------------------ persistence
+    def save(self, path: str | Path) -> Path:
+        """Write an ``.npz`` (atomically: a crash never leaves a half-written file)."""
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_suffix(".npz")
+        path.parent.mkdir(parents=True, exist_ok=True)
+        header = {
+            "format_version": FORMAT_VERSION,
+            "param_names": list(self.param_names) if self.param_names else None,
+            "meta": self.meta,
+        }
+        arrays = {"states": self.states, "actions": self.actions,
+                  "next_states": self.next_states, "env_ids": self.env_ids}
+        if self.params is not None:
+            arrays["params"] = self.params
+        with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, header=np.array(json.dumps(header, default=json_default)), **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> ContextDataset:
+        """Read a file written by ``save``; refuses other versions and damaged files."""
+        path = Path(path)
+        if not path.exists():
+            raise FileNotFoundError(f"no dataset file at {path}")
+        try:
+            with np.load(path, allow_pickle=False) as f:
+                header = json.loads(str(f["header"]))
+                arrays = {k: f[k] for k in f.files if k != "header"}
+        except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError) as err:
+            raise ValueError(f"{path} is not a readable iida-lite dataset (truncated or not an "
+                             f"npz written by ContextDataset.save): {err}") from err
+        version = header.get("format_version")
+        if version != FORMAT_VERSION:
+            raise ValueError(f"{path} has dataset format version {version}; this iida-lite "
+                             f"reads version {FORMAT_VERSION}. Rebuild the dataset.")
+        missing = {"states", "actions", "next_states", "env_ids"} - set(arrays)
+        if missing:
+            raise ValueError(f"{path} lacks arrays {sorted(missing)}")
+        return cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
+                               arrays["env_ids"], arrays.get("params"), header["param_names"],
+                               **header["meta"])
+
+
+def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+    """Rows of ``n`` distinct integers, row ``i`` uniform without replacement from
+    ``[0, avail[i])``, in random order; shape ``(len(avail), n)``. Needs ``n <= avail``.
+
+    Every entry is drawn with replacement; then, round by round, each repeated value keeps one
+    entry and the others are drawn again. The procedure treats all values alike, so the set of a
+    row is uniform over the ``n``-subsets; a final random permutation makes the order uniform
+    too. With ``4 n <= avail`` fewer than ``n / 8`` entries of a row repeat on average, so a few
+    rounds suffice.
+    """
+    avail = np.asarray(avail, dtype=np.int64)
+    out = (rng.random((avail.size, n)) * avail[:, None]).astype(np.int64)
+    while True:
+        order = np.argsort(out, axis=1)
+        srt = np.take_along_axis(out, order, 1)
+        rows, cols = np.nonzero(srt[:, 1:] == srt[:, :-1])
+        if rows.size == 0:
+            break
+        cols = order[rows, cols + 1]
+        out[rows, cols] = (rng.random(rows.size) * avail[rows]).astype(np.int64)
+    return np.take_along_axis(out, np.argsort(rng.random(out.shape), axis=1), 1)
+
+
+def draw_n_context(n_context: int | tuple[int, int], rng: np.random.Generator) -> int:
+    """An int ``N``; a ``(low, high)`` pair draws one uniformly from ``low..high``."""
+    if isinstance(n_context, tuple | list):
+        lo, hi = (int(v) for v in n_context)
+        if not 0 <= lo <= hi:
+            raise ValueError(f"n_context range must satisfy 0 <= low <= high; got {n_context}")
+        return int(rng.integers(lo, hi + 1))
+    n = int(n_context)
+    if n < 0:
+        raise ValueError(f"n_context must be >= 0, got {n_context}")
+    return n
+

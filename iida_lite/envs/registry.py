@@ -1,0 +1,29 @@
+"""Every task of the course by name, and what kind of task it is (the one list of task names).
+
+* ``"single_step"`` -- one push, one transition per simulation (``iida_lite.envs.get_task``):
+  Slide Puck and Push Box (paper §V-A).
+* ``"body"`` -- a multi-step MuJoCo locomotion family (``iida_lite.envs.bodies.get_body``):
+  Hopper, Swimmer, Humanoid (paper §V-B).
+"""
+
+from __future__ import annotations
+
+SINGLE_STEP_TASKS: tuple[str, ...] = ("slide_puck", "push_box")
+"""Names of the single-step tasks."""
+
+BODIES: tuple[str, ...] = ("hopper", "swimmer", "humanoid")
+"""Names of the multi-step body families."""
+
+TASK_KINDS: dict[str, str] = {**{t: "single_step" for t in SINGLE_STEP_TASKS},
+                              **{b: "body" for b in BODIES}}
+"""``{task name: "single_step" | "body"}`` for every task of Table I."""
+
+ALL_TASKS: tuple[str, ...] = SINGLE_STEP_TASKS + BODIES
+"""Every task name, in Table I's order."""
+
+
+def task_kind(name: str) -> str:
+    """``"single_step"`` or ``"body"``; ``KeyError`` (listing the names) for an unknown task."""
+    if name not in TASK_KINDS:
+        raise KeyError(f"unknown task {name!r}; allowed: {list(ALL_TASKS)}")
+    return TASK_KINDS[name]

@@ -1,0 +1,55 @@
+"""Experiments: the scale tables, Table I, the latent and open-loop studies, their results
+files, and the paper's own numbers (``paper``) printed beside ours."""
+
+from __future__ import annotations
+
+from iida_lite.experiments import paper  # noqa: I001  (the paper's numbers, a module)
+from iida_lite.experiments.latent_study import (
+    LatentStudyConfig,
+    load_study,
+    plot_study,
+    render_study,
+    run_study,
+    train_test_grid,
+)
+from iida_lite.experiments.open_loop_study import load_open_loop, run_open_loop_study
+from iida_lite.experiments.results import (
+    best_reduction,
+    describe_change,
+    load_results,
+    merge_results,
+    plot_table,
+    render_table,
+    shipped_files,
+    shipped_results,
+    summarize,
+)
+from iida_lite.experiments.scales import SCALES, ExperimentConfig
+from iida_lite.experiments.table1 import run_experiment, task_datasets
+from iida_lite.paths import results_dir
+
+__all__ = [
+    "train_test_grid",
+    "results_dir",
+    "ExperimentConfig",
+    "LatentStudyConfig",
+    "SCALES",
+    "best_reduction",
+    "describe_change",
+    "load_open_loop",
+    "load_results",
+    "load_study",
+    "merge_results",
+    "paper",
+    "plot_study",
+    "plot_table",
+    "render_study",
+    "render_table",
+    "run_experiment",
+    "run_open_loop_study",
+    "run_study",
+    "shipped_files",
+    "shipped_results",
+    "summarize",
+    "task_datasets",
+]

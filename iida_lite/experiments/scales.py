@@ -1,0 +1,168 @@
+"""iida_lite.experiments.scales."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+from iida_lite.data.multi_step import EDITS
+from iida_lite.envs.registry import ALL_TASKS, BODIES
+from iida_lite.experiments import paper
+from iida_lite.models.registry import MODEL_REGISTRY
+from iida_lite.train.loop import TrainConfig
+
+SCALES = ("smoke", "cpu", "paper")
+
+#: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
+#: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
+#: 15000 epochs).
+PAPER_TRAINING: dict[str, dict[str, Any]] = {
+    "slide_puck": {"steps": 64000, "lr_decay_step": 32000, "eval_every": 1000},
+    "push_box": {"steps": 40000, "lr_decay_step": 30000, "eval_every": 1000},
+    # multi-step bodies: the original trained 30 / 4 / 4 "epochs" of one step per transition
+    # (millions of steps); we use a fixed budget with the same x0.1 decay near the end
+    "hopper": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+    "swimmer": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+    "humanoid": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+}
+#: Context points at train and test time (paper: 8 single-step, 128 multi-step); smoke-mode
+#: multi-step data has as few as 40 transitions per environment, so smoke uses 32 there.
+PAPER_N_CONTEXT: dict[str, int] = {"slide_puck": 8, "push_box": 8, "hopper": 128,
+                                   "swimmer": 128, "humanoid": 128}
+SMOKE_N_CONTEXT: dict[str, int] = {**PAPER_N_CONTEXT, "hopper": 32, "swimmer": 32,
+                                   "humanoid": 32}
+SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
+#: The CPU scale: the largest runs that finish on 2 CPU cores in about an hour per table block.
+#: Single-step tasks: the paper's data, 10 000 steps (x0.1 LR at 5 000). Multi-step bodies: the
+#: ``MultiStepConfig.cpu`` data (20/5/5 paths of <= 200 steps, Humanoid 10/3/3; 10 environments
+#: per split), N = 32 context points, 2 000 steps (x0.1 LR at 1 500). Paper scale stays one flag
+#: away (``--scale paper``) and runs unchanged on a GPU.
+CPU_TRAINING: dict[str, dict[str, Any]] = {
+    **{t: {"steps": 10000, "lr_decay_step": 5000, "eval_every": 1000}
+       for t in ("slide_puck", "push_box")},
+    **{b: {"steps": 2000, "lr_decay_step": 1500, "eval_every": 250}
+       for b in ("hopper", "swimmer", "humanoid")},
+}
+CPU_N_CONTEXT: dict[str, int] = SMOKE_N_CONTEXT
+#: CPU-scale iMAML: the 128-wide network and 16-task meta-batches of the smoke scale, 1 000
+#: meta-steps on single-step tasks, 300 on the bodies (whose inner loops see 32 points).
+CPU_METHOD: dict[str, dict[str, Any]] = {
+    "imaml": {"overrides": {"hidden": (128, 128)},
+              "train": {"steps": 1000, "lr_decay_step": 500, "eval_every": 500,
+                        "batch_size": 16},
+              "train_bodies": {"steps": 300, "lr_decay_step": 225, "eval_every": 100,
+                               "batch_size": 16}},
+}
+#: Smoke-mode model and training changes. iMAML adapts a weight copy per task, ~100x the cost of
+#: an IIDA step at the paper's sizes on a CPU: smoke mode uses 16 tasks per meta-batch, a 128-wide
+#: network and 100 steps (stated wherever its numbers are shown); ``steps`` does not override it.
+SMOKE_METHOD: dict[str, dict[str, Any]] = {
+    "imaml": {"overrides": {"hidden": (128, 128)},
+              "train": {"steps": 100, "batch_size": 16, "eval_every": 50}},
+}
+#: Paper-scale training changes per method: iMAML meta-batches of 16 tasks (the paper does not
+#: state its meta-batch; 16 is the iMAML authors' script default).
+PAPER_METHOD: dict[str, dict[str, Any]] = {"imaml": {"train": {"batch_size": 16}}}
+#: Method-specific learning rates (paper: iMAML's outer LR 2.5e-3; everything else 1e-3).
+METHOD_LR: dict[str, float] = {"imaml": 2.5e-3}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    """One Table I experiment on one task.
+
+    Attributes:
+        task: single-step task name (``"slide_puck"``, ``"push_box"``).
+        methods: model registry names.
+        seeds: data and training seeds (the paper: 3).
+        scale: ``"smoke"`` (small data, short training), ``"cpu"`` (the largest runs that
+            fit 2 CPU cores, see ``CPU_TRAINING``) or ``"paper"`` (the paper's data sizes and
+            training lengths).
+        n_context: context points at training and test time; None: the task's default
+            (paper: 8 single-step, 128 multi-step; smoke multi-step: 32).
+        steps: override the number of gradient steps (None: the scale's default).
+        device: ``"auto"``, ``"cpu"`` or ``"cuda"``.
+        overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
+        edits: multi-step bodies only: ``"mjspec"`` (ours) or ``"original"`` (Hopper and
+            Swimmer environments edited as the original code did, ``envs.original_edits``).
+    """
+
+    task: str = "slide_puck"
+    methods: tuple[str, ...] = paper.METHODS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    scale: str = "paper"
+    n_context: int | None = None
+    steps: int | None = None
+    device: str = "auto"
+    overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
+    edits: str = "mjspec"
+
+    def __post_init__(self) -> None:
+        if self.scale not in SCALES:
+            raise ValueError(f"unknown scale {self.scale!r}; allowed: {list(SCALES)}")
+        if self.task not in ALL_TASKS:
+            raise KeyError(f"unknown task {self.task!r}; allowed: {list(ALL_TASKS)}")
+        unknown = [m for m in self.methods if m not in MODEL_REGISTRY]
+        if unknown:
+            raise KeyError(f"unknown method(s) {unknown}; allowed: {sorted(MODEL_REGISTRY)}")
+        if not self.methods or not self.seeds:
+            raise ValueError("need at least one method and one seed")
+        if self.edits not in EDITS:
+            raise ValueError(f"unknown edits {self.edits!r}; allowed: {list(EDITS)}")
+        if self.edits != "mjspec" and self.task not in BODIES:
+            raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
+                             f"{self.task!r}")
+        if self.steps is not None and self.steps < 1:
+            raise ValueError(f"steps must be a positive int or None, got {self.steps}")
+        if self.n_context is not None and self.n_context < 0:
+            raise ValueError(f"n_context must be >= 0 or None, got {self.n_context}")
+        object.__setattr__(self, "methods", tuple(self.methods))
+        object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+
+    @property
+    def context_size(self) -> int:
+        """``n_context``, or the task's default at this scale."""
+        if self.n_context is not None:
+            return self.n_context
+        table = {"smoke": SMOKE_N_CONTEXT, "cpu": CPU_N_CONTEXT}.get(self.scale,
+                                                                      PAPER_N_CONTEXT)
+        return table[self.task]
+
+    def method_overrides(self, method: str) -> dict[str, Any]:
+        """Model fields of ``method``: the scale's defaults, then ``overrides``."""
+        table = {"smoke": SMOKE_METHOD, "cpu": CPU_METHOD}.get(self.scale, {})
+        out = dict(table.get(method, {}).get("overrides", {}))
+        out.update(dict(dict(self.overrides).get(method, ())))
+        return out
+
+    def train_config(self, method: str, seed: int) -> TrainConfig:
+        """The ``TrainConfig`` of one run.
+
+        ``steps`` overrides every method's steps except where the scale fixes a method's own
+        (smoke and CPU iMAML)."""
+        if self.scale == "paper":
+            t = dict(PAPER_TRAINING[self.task])
+            t.update(PAPER_METHOD.get(method, {}).get("train", {}))
+            own = {}
+        elif self.scale == "cpu":
+            t = dict(CPU_TRAINING[self.task])
+            own = CPU_METHOD.get(method, {}).get(
+                "train_bodies" if self.task in BODIES else "train", {})
+            t.update(own)
+        else:
+            t = dict(SMOKE_TRAINING)
+            own = SMOKE_METHOD.get(method, {}).get("train", {})
+            t.update(own)
+        decay = ({"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
+                 if "lr_decay_step" in t else {})
+        if self.steps is not None and "steps" not in own:
+            t["steps"] = self.steps
+            if decay and decay["lr_decay_step"] >= self.steps:
+                decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
+        return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
+                           seed=seed, device=self.device, **t, **decay)
+
+    def to_json(self) -> dict[str, Any]:
+        return json.loads(json.dumps(dataclasses.asdict(self)))

@@ -1,0 +1,133 @@
+"""Train a method on a task's datasets, evaluate it on test, and cache the trained model.
+
+Notebooks compare methods with ``compare(...)``; each (method, overrides, training config, seed,
+dataset) combination is trained once and saved in the cache (``cache_dir()/models``), so a
+notebook run twice, or a later notebook that needs the same model, loads it instead of training.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from iida_lite import __version__
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.dynamics import DynamicsModel
+from iida_lite.models.registry import make_model
+from iida_lite.paths import cache_dir
+from iida_lite.train.checkpoints import load_model, save_model
+from iida_lite.train.loop import TrainConfig, evaluate, evaluation_seed, fit, resolve_device
+
+
+@dataclass(frozen=True)
+class Trained:
+    """A trained model and what we know about its training.
+
+    Attributes:
+        method: registry name (``"dr"``, ``"iida-mean"``...).
+        seed: training seed (weights and batches).
+        model: the model at its best-validation checkpoint, eval mode.
+        history: ``step``, ``train_loss``, ``val_mse``, ``time_s`` lists from ``fit``.
+        best_val_mse: validation MSE of the kept checkpoint (original units).
+        wall_time_s: training wall time (of the run that produced the cached file).
+    """
+
+    method: str
+    seed: int
+    model: DynamicsModel
+    history: dict[str, list[float]]
+    best_val_mse: float
+    wall_time_s: float
+
+
+def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
+         train: ContextDataset) -> str:
+    data_id = {k: train.meta.get(k) for k in ("family", "split", "seed", "config")}
+    data_id["n"] = train.n_transitions
+    fields = dataclasses.asdict(config)
+    fields.pop("progress")  # a progress bar does not change the model
+    fields["device"] = str(resolve_device(config.device))
+    blob = json.dumps({"m": method, "o": dict(overrides), "c": fields,
+                       "s": seed, "d": data_id, "v": __version__}, sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
+                 seed: int = 0, overrides: Mapping[str, Any] | None = None,
+                 cache: bool = True) -> Trained:
+    """Train ``method`` (weights and batches seeded by ``seed``), or load it from the cache."""
+    overrides = dict(overrides or {})
+    config = config.replace(seed=seed)
+    path = cache_dir() / "models" / f"{method}-{_key(method, overrides, config, seed, train)}.pt"
+    if cache and path.exists():
+        try:
+            model = load_model(path, device=config.device)
+            extra = model.checkpoint_extra
+            return Trained(method, seed, model, extra["history"], extra["best_val_mse"],
+                           extra["wall_time_s"])
+        except (ValueError, KeyError, TypeError):
+            pass  # unreadable or stale: train again
+    model = make_model(method, train.state_dim, train.action_dim,
+                       None if train.params is None else train.params.shape[1], seed=seed,
+                       **overrides)
+    result = fit(model, train, val, config)
+    if cache:
+        save_model(result.model, path, extra={"history": result.history,
+                                               "best_val_mse": result.best_val_mse,
+                                               "wall_time_s": result.wall_time_s})
+    return Trained(method, seed, result.model, result.history, result.best_val_mse,
+                   result.wall_time_s)
+
+
+def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
+            datasets: Mapping[str, ContextDataset], config: TrainConfig,
+            seeds: Sequence[int] = (0,), n_context: int | None = None,
+            cache: bool = True) -> tuple[dict[str, np.ndarray], dict[str, list[Trained]]]:
+    """Train every method on every seed and evaluate on ``datasets["test"]``.
+
+    Args:
+        methods: names, or ``{label: {"method": name, **overrides}}`` to compare variants.
+        datasets: ``{"train", "val", "test"}`` ContextDatasets of one task.
+        config: training configuration (its seed is replaced by each seed).
+        seeds: training seeds (the paper reports 3).
+        n_context: context size at test time (default: ``config.n_context``).
+
+    Returns:
+        ``(test_mse, trained)``: ``{label: array (len(seeds),)}`` test MSE in original units,
+        and ``{label: [Trained per seed]}``.
+    """
+    for split in ("train", "val", "test"):
+        if split not in datasets:
+            raise KeyError(f"datasets needs a {split!r} split; got {sorted(datasets)}")
+    if not isinstance(methods, Mapping):
+        methods = {m: {"method": m} for m in methods}
+    n_test = config.n_context if n_context is None else n_context
+    mse: dict[str, np.ndarray] = {}
+    trained: dict[str, list[Trained]] = {}
+    for label, spec in methods.items():
+        spec = dict(spec)
+        method = spec.pop("method", label)
+        runs = [train_method(method, datasets["train"], datasets["val"], config, s, spec, cache)
+                for s in seeds]
+        trained[label] = runs
+        mse[label] = np.array([evaluate(r.model, datasets["test"], n_test,
+                                        seed=evaluation_seed(r.seed)) for r in runs])
+    return mse, trained
+
+
+def format_table(mse: Mapping[str, np.ndarray], scale: float = 1.0, unit: str = "") -> str:
+    """``label  mean ± std`` rows (MSE divided by ``scale``), best first marked with ``*``."""
+    best = min(mse, key=lambda k: float(np.mean(mse[k])))
+    what = " ".join(x for x in (f"x{scale:g}" if scale != 1 else "", unit) if x)
+    rows = [f"{'method':<22} test MSE" + (f" ({what})" if what else "")]
+    for label, v in mse.items():
+        mark = "*" if label == best else " "
+        rows.append(f"{label:<22}{mark} {np.mean(v) / scale:8.3f} ± {np.std(v) / scale:.3f}"
+                    f"   (n={len(v)})")
+    return "\n".join(rows)

@@ -1,0 +1,392 @@
+"""Training and evaluation of every model, and saving/loading trained models.
+
+* ``TrainConfig`` -- a frozen description of one training run (paper defaults: Adam 1e-3,
+  batch 64, 8 context points).
+* ``fit(model, train, val, config) -> TrainResult`` -- end-to-end gradient descent on the
+  model's ``loss`` (normalised-target MSE), validation MSE every ``eval_every`` steps, and the
+  best-validation weights loaded back at the end (paper: "we test on the model with the best
+  validation loss").
+* ``evaluate(model, dataset, n_context)`` -- MSE in the original units over every transition and
+  state dimension (the quantity of the paper's tables), with reproducible contexts.
+* ``save_model`` / ``load_model`` -- checkpoints that rebuild the model through ``make_model``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from iida_lite.checks import is_int as _is_int
+from iida_lite.checks import is_num as _is_num
+from iida_lite.data.context import ContextDataset
+from iida_lite.models.dynamics import DynamicsModel
+
+# ---------------------------------------------------------------------- configuration
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        steps: total gradient steps.
+        lr: Adam learning rate (paper: 1e-3).
+        batch_size: query transitions per step (paper: 64).
+        eval_every: validate every this many steps (and always after the last step).
+        n_context: context points per query (paper: 8 single-step, 128 multi-step, 4 robot).
+        variable_n: draw ``N`` uniformly from ``n_context_range`` for every batch (CNP-style
+            training across context sizes, including the no-context vector when low is 0).
+        n_context_range: ``(low, high)`` inclusive; default ``(0, n_context)`` when
+            ``variable_n``; only allowed with ``variable_n=True``.
+        eval_n_context: ``N`` used for validation; default ``n_context``.
+        exclude_query: never put the query in its own context (the original code could).
+        replace_context: draw context points with replacement (the original code's sampler).
+        seed: seeds the batch sampler and torch's RNG (dropout) -- same seed, same run.
+        eval_seed: seed of the validation contexts (fixed so evaluations are comparable).
+        device: ``"auto"`` (cuda if available, else cpu), ``"cpu"``, ``"cuda"``, ``"cuda:1"``.
+        lr_decay_gamma, lr_decay_step: multiply the learning rate by gamma every ``step``
+            gradient steps (StepLR); both or neither (default: no decay).
+        grad_clip: clip the global gradient norm to this value (default: none).
+        progress: show a tqdm progress bar.
+        max_seconds: stop after this wall time (then validate once more); default: no limit.
+        target_val_mse: stop as soon as a validation MSE is at or below this (time-to-quality).
+        eval_batch_size: queries per evaluation batch.
+    """
+
+    steps: int = 2000
+    lr: float = 1e-3
+    batch_size: int = 64
+    eval_every: int = 100
+    n_context: int = 8
+    variable_n: bool = False
+    n_context_range: tuple[int, int] | None = None
+    eval_n_context: int | None = None
+    exclude_query: bool = True
+    replace_context: bool = False
+    seed: int = 0
+    eval_seed: int = 0
+    device: str = "auto"
+    lr_decay_gamma: float | None = None
+    lr_decay_step: int | None = None
+    grad_clip: float | None = None
+    progress: bool = False
+    max_seconds: float | None = None
+    target_val_mse: float | None = None
+    eval_batch_size: int = 1024
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # numpy scalars -> Python (checkpoints store plain)
+            v = getattr(self, f.name)
+            if isinstance(v, np.generic) and not isinstance(v, np.bool_):
+                object.__setattr__(self, f.name, v.item())
+        for name in ("steps", "batch_size", "eval_every", "eval_batch_size"):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 1:
+                raise ValueError(f"TrainConfig.{name} must be a positive int; got {v!r}")
+        for name in ("n_context", "seed", "eval_seed"):
+            v = getattr(self, name)
+            if not _is_int(v) or v < 0:
+                raise ValueError(f"TrainConfig.{name} must be an int >= 0; got {v!r}")
+        if self.eval_n_context is not None and (not _is_int(self.eval_n_context)
+                                                or self.eval_n_context < 0):
+            raise ValueError(f"TrainConfig.eval_n_context must be None or an int >= 0; got "
+                             f"{self.eval_n_context!r}")
+        if not _is_num(self.lr) or self.lr <= 0:
+            raise ValueError(f"TrainConfig.lr must be a positive number; got {self.lr!r}")
+        for name in ("variable_n", "exclude_query", "replace_context", "progress"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"TrainConfig.{name} must be True or False; got "
+                                 f"{getattr(self, name)!r}")
+        self._check_range()
+        if (self.lr_decay_gamma is None) != (self.lr_decay_step is None):
+            raise ValueError("set both TrainConfig.lr_decay_gamma and lr_decay_step (StepLR), or "
+                             "neither")
+        if self.lr_decay_gamma is not None:
+            if not _is_num(self.lr_decay_gamma) or not 0 < self.lr_decay_gamma <= 1:
+                raise ValueError(f"TrainConfig.lr_decay_gamma must lie in (0, 1]; got "
+                                 f"{self.lr_decay_gamma!r}")
+            if not _is_int(self.lr_decay_step) or self.lr_decay_step < 1:
+                raise ValueError(f"TrainConfig.lr_decay_step must be a positive int; got "
+                                 f"{self.lr_decay_step!r}")
+        for name in ("grad_clip", "max_seconds"):
+            v = getattr(self, name)
+            if v is not None and (not _is_num(v) or v <= 0):
+                raise ValueError(f"TrainConfig.{name} must be None or a positive number; got "
+                                 f"{v!r}")
+        if self.target_val_mse is not None and (not _is_num(self.target_val_mse)
+                                                or self.target_val_mse < 0):
+            raise ValueError(f"TrainConfig.target_val_mse must be None or a number >= 0; got "
+                             f"{self.target_val_mse!r}")
+        if not isinstance(self.device, str):
+            raise ValueError(f"TrainConfig.device must be a string like 'auto', 'cpu' or "
+                             f"'cuda'; got {self.device!r}")
+        resolve_device(self.device)  # fails early on a malformed device string
+
+    def _check_range(self) -> None:
+        rng = self.n_context_range
+        if rng is None:
+            return
+        if not self.variable_n:
+            raise ValueError("TrainConfig.n_context_range is only used with variable_n=True")
+        if (not isinstance(rng, tuple | list) or len(rng) != 2
+                or not all(_is_int(v) for v in rng) or not 0 <= rng[0] <= rng[1]):
+            raise ValueError(f"TrainConfig.n_context_range must be (low, high) ints with "
+                             f"0 <= low <= high; got {rng!r}")
+        object.__setattr__(self, "n_context_range", (int(rng[0]), int(rng[1])))
+
+    @property
+    def context_range(self) -> tuple[int, int]:
+        """Inclusive ``(low, high)`` of training ``N``: ``(n, n)`` unless ``variable_n``."""
+        if not self.variable_n:
+            return (self.n_context, self.n_context)
+        return self.n_context_range or (0, self.n_context)
+
+    @property
+    def train_n_context(self) -> int | tuple[int, int]:
+        """What the sampler gets: ``n_context``, or the range when ``variable_n``."""
+        return self.context_range if self.variable_n else self.n_context
+
+    @property
+    def val_n_context(self) -> int:
+        return self.n_context if self.eval_n_context is None else self.eval_n_context
+
+    def replace(self, **changes: Any) -> TrainConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+def resolve_device(device: str | torch.device = "auto") -> torch.device:
+    """``"auto"`` -> cuda when available, else cpu; anything else as ``torch.device``."""
+    if str(device) == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    try:
+        return torch.device(device)
+    except (RuntimeError, TypeError) as err:
+        raise ValueError(f"unknown device {device!r}; use 'auto', 'cpu', 'cuda' or "
+                         "'cuda:<index>'") from err
+
+
+def _fork_devices(device: torch.device) -> list[int]:
+    if device.type != "cuda":
+        return []
+    return [device.index if device.index is not None else torch.cuda.current_device()]
+
+
+# ---------------------------------------------------------------------- checks
+def check_data(model: DynamicsModel, dataset: ContextDataset, n_context: int,
+               exclude_query: bool = True, replace: bool = False, what: str = "dataset") -> None:
+    """Raise ``ValueError`` unless ``dataset`` fits the model and can give ``n_context`` points
+    to every query."""
+    if not isinstance(dataset, ContextDataset):
+        raise TypeError(f"{what} must be a ContextDataset; got {type(dataset).__name__}")
+    model.check_dataset(dataset, what)
+    if n_context == 0:
+        return
+    have = int(dataset.env_counts().min()) - (1 if exclude_query else 0)
+    need = 1 if replace else n_context
+    if have < need:
+        besides = " besides the query" if exclude_query else ""
+        how = "with replacement" if replace else "without replacement"
+        fix = "" if replace else " or replace_context=True"
+        raise ValueError(f"{what}: its smallest environment has {have} transition(s) available "
+                         f"as context{besides}; drawing {n_context} context points {how} needs "
+                         f"{need}. Use fewer context points{fix}")
+
+
+# ---------------------------------------------------------------------- evaluation
+def per_transition_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int,
+                       seed: int = 0, batch_size: int = 1024, exclude_query: bool = True,
+                       replace: bool = False) -> np.ndarray:
+    """Squared error of every transition, averaged over state dims, original units, ``(M,)``.
+
+    Every transition is a query once (``dataset.iter_batches``), with contexts drawn from a
+    generator seeded by ``seed``: the same call gives the same number. Uses ``model.predict``
+    (eval mode, no gradients; models whose inference needs gradients override ``predict``).
+    """
+    check_data(model, dataset, n_context, exclude_query, replace)
+    errs = []
+    for batch in dataset.iter_batches(batch_size, n_context, seed, str(model.device),
+                                      exclude_query, replace):
+        pred = model.predict(batch)
+        errs.append(((pred.double() - batch.s_next.double()) ** 2).mean(dim=1))
+    return torch.cat(errs).cpu().numpy()
+
+
+def evaluation_seed(training_seed: int) -> int:
+    """Seed of the test-set context draws for a model trained with ``training_seed``: the one
+    rule every test MSE of the course uses (notebooks, Table I, studies)."""
+    return 1000 + int(training_seed)
+
+
+def evaluate(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
+             batch_size: int = 1024, exclude_query: bool = True, replace: bool = False) -> float:
+    """Mean squared error in original units over all transitions and state dims (as the
+    paper's tables); contexts of ``n_context`` points, reproducible under ``seed``."""
+    return float(per_transition_mse(model, dataset, n_context, seed, batch_size, exclude_query,
+                                    replace).mean())
+
+
+def per_env_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
+                batch_size: int = 1024, exclude_query: bool = True,
+                replace: bool = False) -> np.ndarray:
+    """MSE (original units) of every environment, ``(E,)``; same contexts as ``evaluate``."""
+    err = per_transition_mse(model, dataset, n_context, seed, batch_size, exclude_query, replace)
+    return np.bincount(dataset.env_ids, weights=err, minlength=dataset.n_envs) / np.maximum(
+        dataset.env_counts(), 1)
+
+
+# ---------------------------------------------------------------------- training
+@dataclass(frozen=True)
+class TrainResult:
+    """What ``fit`` returns.
+
+    Attributes:
+        model: the trained model, holding the best-validation weights, in eval mode.
+        history: lists with one entry per evaluation: ``step``, ``train_loss`` (mean training
+            loss since the previous evaluation, normalised space), ``val_mse`` (original
+            units), ``time_s`` (wall seconds since the start of ``fit``), ``lr``.
+        best_step: step of the best validation MSE.
+        best_val_mse: that MSE, original units.
+        wall_time_s: total wall time of ``fit``.
+        config: the ``TrainConfig`` used.
+        steps_done: gradient steps taken.
+        stop_reason: ``"steps"``, ``"max_seconds"`` or ``"target_val_mse"``.
+    """
+
+    model: DynamicsModel = field(repr=False)
+    history: dict[str, list[float]] = field(repr=False)
+    best_step: int
+    best_val_mse: float
+    wall_time_s: float
+    config: TrainConfig = field(repr=False)
+    steps_done: int = 0
+    stop_reason: str = "steps"
+
+    def time_to(self, val_mse: float) -> float | None:
+        """Wall seconds until validation MSE first reached ``val_mse`` (None if never)."""
+        for t, v in zip(self.history["time_s"], self.history["val_mse"], strict=True):
+            if v <= val_mse:
+                return t
+        return None
+
+
+def _make_optimizer(params: list[torch.nn.Parameter], lr: float,
+                    device: torch.device) -> torch.optim.Optimizer:
+    """Adam; the fused kernel on cpu/cuda (same algorithm, ~1.5x faster for these small nets)."""
+    fused = device.type in ("cpu", "cuda") and all(p.is_floating_point() for p in params)
+    return torch.optim.Adam(params, lr=lr, fused=fused or None)
+
+
+def _make_scheduler(opt: torch.optim.Optimizer, config: TrainConfig):
+    if config.lr_decay_gamma is None:
+        return None
+    return torch.optim.lr_scheduler.StepLR(opt, step_size=config.lr_decay_step,
+                                           gamma=config.lr_decay_gamma)
+
+
+def fit(model: DynamicsModel, train: ContextDataset, val: ContextDataset,
+        config: TrainConfig | None = None) -> TrainResult:
+    """Train ``model`` end-to-end on ``train``, select on ``val``.
+
+    Steps: check that both datasets fit the model and the context sizes; move the model to the
+    device; fit the normaliser on ``train`` only; then ``config.steps`` Adam steps on
+    ``model.loss`` of random batches (tensor ops only), validating with ``evaluate`` every
+    ``eval_every`` steps and at the end. The best-validation ``state_dict`` is loaded back into
+    ``model`` before returning. Deterministic under ``config.seed`` (the sampler's generator and
+    torch's RNG, forked so the caller's global RNG is untouched) for a given initial model.
+
+    Returns:
+        ``TrainResult``; ``model`` is trained in place and returned in eval mode.
+    """
+    config = TrainConfig() if config is None else config
+    if not isinstance(model, DynamicsModel):
+        raise TypeError(f"model must be a DynamicsModel (see make_model); got "
+                        f"{type(model).__name__}")
+    n_max = config.context_range[1]
+    check_data(model, train, n_max, config.exclude_query, config.replace_context, "train")
+    check_data(model, val, config.val_n_context, config.exclude_query, config.replace_context,
+               "val")
+    device = resolve_device(config.device)
+    model.to(device)
+    model.fit_normalizer(train)
+    with torch.random.fork_rng(devices=_fork_devices(device)):
+        torch.manual_seed(config.seed)
+        result = _train_loop(model, train, val, config, device)
+    model.train_config = config
+    return result
+
+
+def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset,
+                config: TrainConfig, device: torch.device) -> TrainResult:
+    t0 = time.perf_counter()
+    params = [p for p in model.parameters() if p.requires_grad]
+    opt = _make_optimizer(params, config.lr, device)
+    sched = _make_scheduler(opt, config)
+    rng = np.random.default_rng(config.seed)
+    history: dict[str, list[float]] = {k: [] for k in ("step", "train_loss", "val_mse",
+                                                        "time_s", "lr")}
+    best = (math.inf, 0, None)  # (val_mse, step, state_dict)
+    running, count, step, stop_reason = torch.zeros((), device=device), 0, 0, "steps"
+    bar = tqdm(total=config.steps, disable=not config.progress, desc=model.name)
+
+    def validate() -> float:
+        nonlocal running, count, best
+        val_mse = evaluate(model, val, config.val_n_context, config.eval_seed,
+                           config.eval_batch_size, config.exclude_query, config.replace_context)
+        history["step"].append(step)
+        history["train_loss"].append(float(running) / count if count else math.nan)
+        history["val_mse"].append(val_mse)
+        history["time_s"].append(time.perf_counter() - t0)
+        history["lr"].append(opt.param_groups[0]["lr"])
+        running, count = torch.zeros((), device=device), 0
+        if val_mse < best[0]:
+            state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+            best = (val_mse, step, state)
+        bar.set_postfix(loss=history["train_loss"][-1], val=val_mse, refresh=False)
+        return val_mse
+
+    model.train()
+    while step < config.steps:
+        batch = train.sample_batch(config.batch_size, config.train_n_context, rng, str(device),
+                                   config.exclude_query, config.replace_context)
+        loss = model.loss(batch)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        if config.grad_clip is not None:
+            torch.nn.utils.clip_grad_norm_(params, config.grad_clip)
+        opt.step()
+        if sched is not None:
+            sched.step()
+        running += loss.detach()
+        count += 1
+        step += 1
+        bar.update(1)
+        out_of_time = (config.max_seconds is not None
+                       and time.perf_counter() - t0 >= config.max_seconds)
+        if step % config.eval_every == 0 or step == config.steps or out_of_time:
+            val_mse = validate()
+            if config.target_val_mse is not None and val_mse <= config.target_val_mse:
+                stop_reason = "target_val_mse"
+                break
+            if out_of_time:
+                stop_reason = "max_seconds"
+                break
+    bar.close()
+    best_val, best_step, state = best
+    if state is not None:
+        model.load_state_dict(state)
+    model.eval()
+    if not math.isfinite(best_val):
+        raise RuntimeError(f"training {model.name!r} never produced a finite validation MSE "
+                           f"(history: {history['val_mse'][:5]}...); lower the learning rate "
+                           "or set grad_clip")
+    return TrainResult(model=model, history=history, best_step=best_step,
+                       best_val_mse=best_val, wall_time_s=time.perf_counter() - t0,
+                       config=config, steps_done=step, stop_reason=stop_reason)

@@ -1,0 +1,160 @@
+"""The package's rooms and the one direction of their imports (read from the source with ast).
+
+Rooms, lowest first: the helpers (``io``, ``checks``, ``paths``, ``style``, ``gl``) <- ``envs``
+<- ``data`` <- ``models`` and ``robot`` <- ``train`` <- ``planning`` <- ``analysis`` <-
+``experiments`` <- ``course`` and the command line. A module may import its own room and the
+rooms below it, never a room above; ``robot`` never imports ``models`` or ``train``; model
+modules never import the model registry; and no chain of imports returns to where it started.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PKG = Path(__file__).resolve().parent.parent / "iida_lite"
+
+RANK = {"helpers": 0, "envs": 1, "data": 2, "models": 3, "robot": 3, "train": 4,
+        "planning": 5, "analysis": 6, "experiments": 7, "course": 8, "cli": 9}
+HELPERS = {"io", "checks", "paths", "style", "gl"}
+
+
+def module_name(path: Path) -> str:
+    rel = path.relative_to(PKG.parent).with_suffix("")
+    parts = list(rel.parts)
+    if parts[-1] == "__init__":
+        parts = parts[:-1]
+    return ".".join(parts)
+
+
+def room(module: str) -> str:
+    parts = module.split(".")
+    if len(parts) == 1:
+        return "package"  # iida_lite/__init__.py: lazy re-exports only
+    if parts[1] == "__main__":
+        return "cli"
+    if parts[1] in HELPERS:
+        return "helpers"
+    return parts[1]
+
+
+def imports(path: Path) -> list[tuple[str, int, bool]]:
+    """``(imported iida_lite module, line, at module level)`` of every import in ``path``."""
+    tree = ast.parse(path.read_text())
+    top = {id(n) for n in tree.body}
+    for node in tree.body:  # `if TYPE_CHECKING:` blocks count as module level
+        if isinstance(node, ast.If):
+            top |= {id(n) for n in node.body}
+    out = []
+    modules = {module_name(p) for p in PKG.rglob("*.py")}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("iida_lite"):
+            for alias in node.names:
+                if node.module == "iida_lite" and alias.name == "__version__":
+                    continue  # the version constant: the package root imports nothing
+                # `from iida_lite.x import y` may name the module x.y
+                sub = f"{node.module}.{alias.name}"
+                out.append((sub if sub in modules else node.module, node.lineno,
+                            id(node) in top))
+        elif isinstance(node, ast.Import):
+            out += [(a.name, node.lineno, id(node) in top) for a in node.names
+                    if a.name.startswith("iida_lite")]
+    return out
+
+
+SOURCES = sorted(PKG.rglob("*.py"))
+GRAPH = {module_name(p): imports(p) for p in SOURCES}
+PATHS = {module_name(p): p for p in SOURCES}
+
+
+def test_every_module_lives_in_a_known_room():
+    for mod in GRAPH:
+        assert room(mod) in RANK or room(mod) == "package", f"{mod} is in no room of {RANK}"
+
+
+@pytest.mark.parametrize("path", SOURCES, ids=lambda p: module_name(p))
+def test_imports_point_down_the_layers(path):
+    mod = module_name(path)
+    here = room(mod)
+    if here == "package":
+        assert not GRAPH[mod], "iida_lite/__init__.py re-exports lazily and imports nothing"
+        return
+    for target, line, _ in GRAPH[mod]:
+        there = room(target)
+        assert there != "package", f"{mod}:{line} imports the package root; import the room"
+        if there == here:
+            continue
+        assert RANK[there] < RANK[here], (
+            f"{mod}:{line} imports {target}: room {here!r} may not import room {there!r} "
+            f"(order: {sorted(RANK, key=RANK.get)})")
+        if here == "robot":
+            assert there not in ("models", "train"), f"{mod}:{line}: robot imports {there}"
+
+
+def test_model_modules_never_import_the_registry():
+    for mod, deps in GRAPH.items():
+        if mod.startswith("iida_lite.models.") and mod != "iida_lite.models.registry":
+            assert "iida_lite.models.registry" not in {t for t, _, _ in deps}, mod
+
+
+def test_analysis_never_trains():
+    """Analysis reads trained models; it never imports a training entry point."""
+    training = {"fit", "train_method", "compare", "train_test_grid"}
+    for mod, path in PATHS.items():
+        if room(mod) != "analysis":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("iida_lite"):
+                names = {a.name for a in node.names} & training
+                assert not names, f"{mod}:{node.lineno} imports {names}: analysis never trains"
+
+
+def test_there_is_no_import_cycle():
+    """Module-level imports only: a function-local import runs after every module has loaded."""
+    graph = {m: sorted({t for t, _, top in deps if top and t in GRAPH and t != m})
+             for m, deps in GRAPH.items()}
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> None:
+        state[m] = 1
+        stack.append(m)
+        for t in graph[m]:
+            if state.get(t) == 1:
+                cycle = stack[stack.index(t):] + [t]
+                raise AssertionError("import cycle: " + " -> ".join(cycle))
+            if t not in state:
+                visit(t)
+        stack.pop()
+        state[m] = 2
+
+    for m in graph:
+        if m not in state:
+            visit(m)
+
+
+def test_a_cycle_and_an_upward_import_would_be_caught(tmp_path):
+    """The checks above can fail: the same reading finds an upward import in a made-up module."""
+    fake = tmp_path / "x.py"
+    fake.write_text("from iida_lite.experiments.results import render_table\n")
+    (target, line, top), = imports(fake)
+    assert target == "iida_lite.experiments.results" and top
+    assert RANK[room(target)] > RANK["envs"]
+
+
+def test_function_local_imports_of_the_package_say_why():
+    """A function-local import of a package module is allowed only with a comment on the line
+    or the line above saying why (a heavy optional dependency, or a command's lazy loading)."""
+    bad = []
+    for path in SOURCES:
+        lines = path.read_text().splitlines()
+        mod = module_name(path)
+        for target, line, top in GRAPH[mod]:
+            if top or room(mod) == "cli":
+                continue
+            here, above = lines[line - 1], lines[line - 2] if line >= 2 else ""
+            if "#" not in here and not above.strip().startswith("#"):
+                bad.append(f"{mod}:{line} -> {target}")
+    assert not bad, "function-local imports without a reason:\n" + "\n".join(bad)
