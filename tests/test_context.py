@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from iida_lite.data.context import FORMAT_VERSION, ContextDataset
+from iida_lite.data.context import FORMAT_VERSION, ContextDataset, ContextSampling
 
 
 def toy(n_envs=6, per_env=12, seed=0):
@@ -32,7 +32,7 @@ def test_labels_are_densified_and_params_follow():
 def test_context_comes_from_the_same_env_and_excludes_the_query(replace):
     d = toy()
     q = np.arange(d.n_transitions)
-    idx = d.context_indices(q, 8, np.random.default_rng(1), replace=replace)
+    idx = d.context_indices(q, 8, np.random.default_rng(1), ContextSampling(replace=replace))
     assert idx.shape == (q.size, 8)
     assert np.all(d.env_ids[idx] == d.env_ids[q][:, None])
     assert not np.any(idx == q[:, None])
@@ -42,7 +42,8 @@ def test_context_comes_from_the_same_env_and_excludes_the_query(replace):
 
 def test_query_may_be_included_when_asked():
     d = toy(n_envs=1, per_env=4)
-    idx = d.context_indices(np.zeros(200, int), 4, np.random.default_rng(0), exclude_query=False)
+    idx = d.context_indices(np.zeros(200, int), 4, np.random.default_rng(0),
+                            ContextSampling(exclude_query=False))
     assert np.all(np.sort(idx, 1) == np.arange(4))
 
 

@@ -7,7 +7,13 @@ with a behaviour policy and relabels them under every environment of a split.
 
 from __future__ import annotations
 
-from iida_lite.data.context import ContextBatch, ContextDataset, draw_n_context
+from iida_lite.data.context import (
+    DEFAULT_SAMPLING,
+    ContextBatch,
+    ContextDataset,
+    ContextSampling,
+    draw_n_context,
+)
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.policies import LinearPolicy, Paths, collect_paths, coverage, load_policy
 from iida_lite.data.relabel import random_transitions, relabel, relabel_loop
@@ -15,6 +21,8 @@ from iida_lite.data.ribbons import SPLITS, RibbonSplit, make_ribbon_split, split
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 
 __all__ = [
+    "DEFAULT_SAMPLING",
+    "ContextSampling",
     "ContextBatch",
     "ContextDataset",
     "DatasetConfig",

@@ -34,6 +34,37 @@ LARGE_ENV = 4096
 
 
 @dataclass(frozen=True)
+class ContextSampling:
+    """How the context points of a query are drawn from its environment (one value, passed as
+    one argument through sampling, evaluation and training).
+
+    Attributes:
+        exclude_query: never put the query itself in its own context (the default: its target
+            ``s'`` would leak into the context). The original code could.
+        replace: draw with replacement (the original code's sampler); the default draws
+            without replacement.
+    """
+
+    exclude_query: bool = True
+    replace: bool = False
+
+    def __post_init__(self) -> None:
+        for name in ("exclude_query", "replace"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"ContextSampling.{name} must be True or False; got "
+                                 f"{getattr(self, name)!r}")
+
+    @classmethod
+    def original(cls) -> ContextSampling:
+        """The original code's sampler: with replacement, the query allowed in its context."""
+        return cls(exclude_query=False, replace=True)
+
+
+DEFAULT_SAMPLING = ContextSampling()
+"""Without replacement, the query excluded."""
+
+
+@dataclass(frozen=True)
 class ContextBatch:
     """A batch of query transitions, each with ``N`` context points from its own environment.
 
@@ -238,14 +269,13 @@ class ContextDataset:
         query: np.ndarray,
         n_context: int,
         rng: np.random.Generator,
-        exclude_query: bool = True,
-        replace: bool = False,
+        sampling: ContextSampling = DEFAULT_SAMPLING,
     ) -> np.ndarray:
         """Indices of ``n_context`` context transitions for every query, shape ``(B, N)``.
 
         Context points come from the query's own environment. By default they are drawn without
         replacement and the query itself is excluded (so the target never leaks into the
-        context). ``replace=True, exclude_query=False`` reproduces the original code's sampler.
+        context); ``sampling=ContextSampling.original()`` reproduces the original code's sampler.
 
         Without replacement, the default draw gives every member of the environment a random key
         and keeps the ``N`` smallest: ``O(B * M)`` work for ``M`` transitions per environment.
@@ -257,6 +287,7 @@ class ContextDataset:
         Raises ``ValueError`` when an environment has too few transitions.
         """
         query = np.asarray(query, dtype=np.int64)
+        exclude_query, replace = sampling.exclude_query, sampling.replace
         order, offsets, counts = self._index()
         pos_in_env = self._cache["index"][3]
         env = self.env_ids[query]
@@ -270,7 +301,7 @@ class ContextDataset:
             raise ValueError(f"environment {worst} has {int(counts[worst])} transitions; cannot "
                              f"draw {n_context} context points without replacement"
                              f"{' excluding the query' if exclude_query else ''}. Use fewer "
-                             "context points or replace=True")
+                             "context points or ContextSampling(replace=True)")
         if replace:
             if np.any(avail < 1):
                 raise ValueError("an environment has no transition other than the query")
@@ -300,12 +331,11 @@ class ContextDataset:
         n_context: int,
         rng: np.random.Generator,
         device: str | torch.device = "cpu",
-        exclude_query: bool = True,
-        replace: bool = False,
+        sampling: ContextSampling = DEFAULT_SAMPLING,
     ) -> ContextBatch:
         """The ``ContextBatch`` of the given query indices with ``n_context`` points each."""
         query = np.asarray(query, dtype=np.int64)
-        ctx = self.context_indices(query, n_context, rng, exclude_query, replace)
+        ctx = self.context_indices(query, n_context, rng, sampling)
         t = self._tensors(device)
         q = torch.as_tensor(query, device=device)
         c = torch.as_tensor(ctx, device=device)
@@ -324,8 +354,7 @@ class ContextDataset:
         n_context: int | tuple[int, int],
         rng: np.random.Generator,
         device: str | torch.device = "cpu",
-        exclude_query: bool = True,
-        replace: bool = False,
+        sampling: ContextSampling = DEFAULT_SAMPLING,
     ) -> ContextBatch:
         """A random batch of queries (uniform over transitions), each with its context.
 
@@ -334,7 +363,7 @@ class ContextDataset:
         """
         n = draw_n_context(n_context, rng)
         query = rng.integers(0, self.n_transitions, size=batch_size)
-        return self.make_batch(query, n, rng, device, exclude_query, replace)
+        return self.make_batch(query, n, rng, device, sampling)
 
     def iter_batches(
         self,
@@ -342,15 +371,14 @@ class ContextDataset:
         n_context: int,
         seed: int = 0,
         device: str | torch.device = "cpu",
-        exclude_query: bool = True,
-        replace: bool = False,
+        sampling: ContextSampling = DEFAULT_SAMPLING,
     ) -> Iterator[ContextBatch]:
         """One full pass over every transition as a query, in order, with fresh contexts drawn
         from a generator seeded by ``seed`` (evaluation: reproducible under the seed)."""
         rng = np.random.default_rng(seed)
         for start in range(0, self.n_transitions, batch_size):
             query = np.arange(start, min(start + batch_size, self.n_transitions))
-            yield self.make_batch(query, n_context, rng, device, exclude_query, replace)
+            yield self.make_batch(query, n_context, rng, device, sampling)
 
     def env_context(self, env: int, n_context: int, n_sets: int,
                     rng: np.random.Generator) -> np.ndarray:

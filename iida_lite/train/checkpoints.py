@@ -8,6 +8,7 @@ from typing import Any
 
 import torch
 
+from iida_lite.data.context import ContextSampling
 from iida_lite.io import atomic_path
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
@@ -102,6 +103,9 @@ def load_model(path: str | Path, device: str | torch.device = "cpu") -> Dynamics
         raise ValueError(f"{path}: weights do not match model {spec['name']!r}: {err}") from err
     model.spec = spec
     if ckpt.get("config") is not None:
-        model.train_config = TrainConfig(**ckpt["config"])
+        fields = dict(ckpt["config"])
+        if isinstance(fields.get("sampling"), dict):
+            fields["sampling"] = ContextSampling(**fields["sampling"])
+        model.train_config = TrainConfig(**fields)
     model.checkpoint_extra = ckpt.get("extra")
     return model.to(resolve_device(device)).eval()

@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 
 from iida_lite.checks import is_int as _is_int
 from iida_lite.checks import is_num as _is_num
-from iida_lite.data.context import ContextDataset
+from iida_lite.data.context import DEFAULT_SAMPLING, ContextDataset, ContextSampling
 from iida_lite.models.dynamics import DynamicsModel
 
 # ---------------------------------------------------------------------- configuration
@@ -46,8 +46,8 @@ class TrainConfig:
         n_context_range: ``(low, high)`` inclusive; default ``(0, n_context)`` when
             ``variable_n``; only allowed with ``variable_n=True``.
         eval_n_context: ``N`` used for validation; default ``n_context``.
-        exclude_query: never put the query in its own context (the original code could).
-        replace_context: draw context points with replacement (the original code's sampler).
+        sampling: how context points are drawn (``ContextSampling``: the query excluded, without
+            replacement; ``ContextSampling.original()`` is the original code's sampler).
         seed: seeds the batch sampler and torch's RNG (dropout) -- same seed, same run.
         eval_seed: seed of the validation contexts (fixed so evaluations are comparable).
         device: ``"auto"`` (cuda if available, else cpu), ``"cpu"``, ``"cuda"``, ``"cuda:1"``.
@@ -68,8 +68,7 @@ class TrainConfig:
     variable_n: bool = False
     n_context_range: tuple[int, int] | None = None
     eval_n_context: int | None = None
-    exclude_query: bool = True
-    replace_context: bool = False
+    sampling: ContextSampling = DEFAULT_SAMPLING
     seed: int = 0
     eval_seed: int = 0
     device: str = "auto"
@@ -100,7 +99,10 @@ class TrainConfig:
                              f"{self.eval_n_context!r}")
         if not _is_num(self.lr) or self.lr <= 0:
             raise ValueError(f"TrainConfig.lr must be a positive number; got {self.lr!r}")
-        for name in ("variable_n", "exclude_query", "replace_context", "progress"):
+        if not isinstance(self.sampling, ContextSampling):
+            raise ValueError(f"TrainConfig.sampling must be a ContextSampling; got "
+                             f"{self.sampling!r}")
+        for name in ("variable_n", "progress"):
             if not isinstance(getattr(self, name), bool):
                 raise ValueError(f"TrainConfig.{name} must be True or False; got "
                                  f"{getattr(self, name)!r}")
@@ -181,7 +183,7 @@ def _fork_devices(device: torch.device) -> list[int]:
 
 # ---------------------------------------------------------------------- checks
 def check_data(model: DynamicsModel, dataset: ContextDataset, n_context: int,
-               exclude_query: bool = True, replace: bool = False, what: str = "dataset") -> None:
+               sampling: ContextSampling = DEFAULT_SAMPLING, what: str = "dataset") -> None:
     """Raise ``ValueError`` unless ``dataset`` fits the model and can give ``n_context`` points
     to every query."""
     if not isinstance(dataset, ContextDataset):
@@ -189,12 +191,13 @@ def check_data(model: DynamicsModel, dataset: ContextDataset, n_context: int,
     model.check_dataset(dataset, what)
     if n_context == 0:
         return
+    exclude_query, replace = sampling.exclude_query, sampling.replace
     have = int(dataset.env_counts().min()) - (1 if exclude_query else 0)
     need = 1 if replace else n_context
     if have < need:
         besides = " besides the query" if exclude_query else ""
         how = "with replacement" if replace else "without replacement"
-        fix = "" if replace else " or replace_context=True"
+        fix = "" if replace else " or ContextSampling(replace=True)"
         raise ValueError(f"{what}: its smallest environment has {have} transition(s) available "
                          f"as context{besides}; drawing {n_context} context points {how} needs "
                          f"{need}. Use fewer context points{fix}")
@@ -202,18 +205,17 @@ def check_data(model: DynamicsModel, dataset: ContextDataset, n_context: int,
 
 # ---------------------------------------------------------------------- evaluation
 def per_transition_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int,
-                       seed: int = 0, batch_size: int = 1024, exclude_query: bool = True,
-                       replace: bool = False) -> np.ndarray:
+                       seed: int = 0, batch_size: int = 1024,
+                       sampling: ContextSampling = DEFAULT_SAMPLING) -> np.ndarray:
     """Squared error of every transition, averaged over state dims, original units, ``(M,)``.
 
     Every transition is a query once (``dataset.iter_batches``), with contexts drawn from a
     generator seeded by ``seed``: the same call gives the same number. Uses ``model.predict``
     (eval mode, no gradients; models whose inference needs gradients override ``predict``).
     """
-    check_data(model, dataset, n_context, exclude_query, replace)
+    check_data(model, dataset, n_context, sampling)
     errs = []
-    for batch in dataset.iter_batches(batch_size, n_context, seed, str(model.device),
-                                      exclude_query, replace):
+    for batch in dataset.iter_batches(batch_size, n_context, seed, str(model.device), sampling):
         pred = model.predict(batch)
         errs.append(((pred.double() - batch.s_next.double()) ** 2).mean(dim=1))
     return torch.cat(errs).cpu().numpy()
@@ -226,18 +228,18 @@ def evaluation_seed(training_seed: int) -> int:
 
 
 def evaluate(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
-             batch_size: int = 1024, exclude_query: bool = True, replace: bool = False) -> float:
+             batch_size: int = 1024, sampling: ContextSampling = DEFAULT_SAMPLING) -> float:
     """Mean squared error in original units over all transitions and state dims (as the
     paper's tables); contexts of ``n_context`` points, reproducible under ``seed``."""
-    return float(per_transition_mse(model, dataset, n_context, seed, batch_size, exclude_query,
-                                    replace).mean())
+    return float(per_transition_mse(model, dataset, n_context, seed, batch_size,
+                                    sampling).mean())
 
 
 def per_env_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
-                batch_size: int = 1024, exclude_query: bool = True,
-                replace: bool = False) -> np.ndarray:
+                batch_size: int = 1024,
+                sampling: ContextSampling = DEFAULT_SAMPLING) -> np.ndarray:
     """MSE (original units) of every environment, ``(E,)``; same contexts as ``evaluate``."""
-    err = per_transition_mse(model, dataset, n_context, seed, batch_size, exclude_query, replace)
+    err = per_transition_mse(model, dataset, n_context, seed, batch_size, sampling)
     return np.bincount(dataset.env_ids, weights=err, minlength=dataset.n_envs) / np.maximum(
         dataset.env_counts(), 1)
 
@@ -310,8 +312,8 @@ def fit(model: DynamicsModel, train: ContextDataset, val: ContextDataset,
         raise TypeError(f"model must be a DynamicsModel (see make_model); got "
                         f"{type(model).__name__}")
     n_max = config.context_range[1]
-    check_data(model, train, n_max, config.exclude_query, config.replace_context, "train")
-    check_data(model, val, config.val_n_context, config.exclude_query, config.replace_context,
+    check_data(model, train, n_max, config.sampling, "train")
+    check_data(model, val, config.val_n_context, config.sampling,
                "val")
     device = resolve_device(config.device)
     model.to(device)
@@ -339,7 +341,7 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
     def validate() -> float:
         nonlocal running, count, best
         val_mse = evaluate(model, val, config.val_n_context, config.eval_seed,
-                           config.eval_batch_size, config.exclude_query, config.replace_context)
+                           config.eval_batch_size, config.sampling)
         history["step"].append(step)
         history["train_loss"].append(float(running) / count if count else math.nan)
         history["val_mse"].append(val_mse)
@@ -355,7 +357,7 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
     model.train()
     while step < config.steps:
         batch = train.sample_batch(config.batch_size, config.train_n_context, rng, str(device),
-                                   config.exclude_query, config.replace_context)
+                                   config.sampling)
         loss = model.loss(batch)
         opt.zero_grad(set_to_none=True)
         loss.backward()
