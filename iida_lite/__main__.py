@@ -87,6 +87,7 @@ def _latent(args: argparse.Namespace) -> int:
         render_study,
         run_study,
     )
+    from iida_lite.io import save_figure
     from iida_lite.paths import results_dir
 
     cfg = LatentStudyConfig(task=args.task, scale=args.scale, seeds=tuple(args.seeds),
@@ -97,7 +98,7 @@ def _latent(args: argparse.Namespace) -> int:
                     command="python -m iida_lite " + " ".join(sys.argv[1:]))
     print(render_study(res))
     fig = plot_study(res)
-    fig.savefig(out.with_suffix(".png"), dpi=120)
+    save_figure(fig, out.with_suffix(".png"))
     print(f"results: {out}\nfigure: {out.with_suffix('.png')}")
     return 0
 
@@ -111,7 +112,7 @@ def _openloop(args: argparse.Namespace) -> int:
 
     from iida_lite.analysis.open_loop import plot_open_loop
     from iida_lite.experiments.open_loop_study import run_open_loop_study
-    from iida_lite.io import write_json
+    from iida_lite.io import save_figure
     from iida_lite.paths import results_dir
     from iida_lite.style import apply_style
 
@@ -119,12 +120,12 @@ def _openloop(args: argparse.Namespace) -> int:
            else results_dir() / f"openloop-{args.task}-{args.scale}.json")
     res = run_open_loop_study(args.task, args.scale, tuple(args.seeds), tuple(args.methods),
                               args.horizon, args.n_starts, args.steps, args.device,
-                              command="python -m iida_lite " + " ".join(sys.argv[1:]))
-    write_json(out, res)
+                              command="python -m iida_lite " + " ".join(sys.argv[1:]),
+                              path=out)
     apply_style()
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_open_loop(ax, res)
-    fig.savefig(out.with_suffix(".png"), dpi=120)
+    save_figure(fig, out.with_suffix(".png"))
     for method, per_seed in res["curves"].items():
         mean = np.mean(per_seed, axis=0)
         print(f"{method:<18} k=1 {mean[0]:.3e}  k={len(mean)} {mean[-1]:.3e}")
@@ -220,8 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)
-    except (KeyError, ValueError, FileNotFoundError) as err:
-        print(f"error: {err}", file=sys.stderr)
+    except (KeyError, ValueError, OSError) as err:  # bad input: a message, not a traceback
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"error: {message}", file=sys.stderr)
         return 2
 
 

@@ -1,18 +1,25 @@
-"""Files the package writes and reads: atomic writes, JSON, and the versions every file records.
+"""Files the package writes and reads: atomic writes, locks, JSON, content digests, and the
+versions every file records.
 
 Every file of the course -- datasets, checkpoints, results, policies, figures -- is written
 through ``atomic_path``: the bytes go to a temporary file in the same folder, which is renamed
-over the target only when the write has finished, so a crash or a kill never leaves half a file,
-and a failed write removes its temporary file.
+over the target only when the write has finished, so a crash or a kill never leaves half a file.
+A failed write removes its temporary file; a killed writer's temporary file (its process is
+gone) is removed by the next write of the same target. ``update_json`` lets many processes
+share one file: under an exclusive lock it re-reads the file, applies a change, and writes it
+back, so no writer's change is lost.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
+import hashlib
 import json
 import os
 import platform
-from collections.abc import Iterator
+import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -21,23 +28,125 @@ import numpy as np
 from iida_lite import __version__
 
 
+def _temp_pattern(path: Path) -> str:
+    return f".{path.name}.tmp"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, owned by someone else
+        return True
+    return True
+
+
+def remove_stale_temps(path: str | Path) -> list[Path]:
+    """Remove the temporary files that killed writers of ``path`` left behind (their process no
+    longer exists on this machine); returns the removed paths."""
+    path = Path(path)
+    gone = []
+    if not path.parent.is_dir():
+        return gone
+    for tmp in path.parent.glob(_temp_pattern(path) + "*"):
+        suffix = tmp.name[len(_temp_pattern(path)):]
+        if suffix.isdigit() and not _pid_alive(int(suffix)):
+            with contextlib.suppress(FileNotFoundError):
+                tmp.unlink()
+                gone.append(tmp)
+    return gone
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | Path) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it over ``path`` once the block succeeds.
 
     The parent folder is created when missing. On any exception (``KeyboardInterrupt``
     included) the temporary file is removed and the exception propagates; ``path`` keeps its
-    old content.
+    old content. Temporary files of killed earlier writers are removed first.
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    remove_stale_temps(path)
+    tmp = path.with_name(f"{_temp_pattern(path)}{os.getpid()}")
     try:
         yield tmp
         os.replace(tmp, path)
     finally:
         if tmp.exists():
             tmp.unlink()
+
+
+@contextlib.contextmanager
+def locked(path: str | Path) -> Iterator[None]:
+    """Hold an exclusive lock for ``path`` (``flock`` on a ``.<name>.lock`` file beside it) for
+    the block. The kernel releases the lock when its holder dies, so a killed writer never
+    blocks the others."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path.with_name(f".{path.name}.lock"), os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+def update_json(path: str | Path, change: Callable[[Any], Any]) -> Any:
+    """Under ``locked(path)``: read ``path`` (``None`` when it does not exist), write
+    ``change(old)`` atomically, and return it. Many processes may update one file this way
+    without losing each other's changes."""
+    path = Path(path)
+    with locked(path):
+        old = json.loads(path.read_text()) if path.exists() else None
+        new = change(old)
+        write_json(path, new)
+    return new
+
+
+def check_writable(folder: str | Path, what: str) -> Path:
+    """Create ``folder`` if needed and prove that a file can be written there, before any long
+    work starts; ``PermissionError``/``NotADirectoryError`` with what to do otherwise."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(f"the {what} folder {folder} is a file, not a folder; point it "
+                                 "at a folder (or remove the file)")
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write-check-"):
+            pass
+    except OSError as err:
+        raise PermissionError(f"cannot write to the {what} folder {folder} ({err.strerror}); "
+                              "choose a writable folder before starting, nothing has been "
+                              "computed yet") from err
+    return folder
+
+
+def digest(*parts: bytes | np.ndarray | str) -> str:
+    """SHA-256 hex digest of byte strings, strings and arrays (an array contributes its dtype,
+    shape and bytes, so equal digests mean equal content)."""
+    h = hashlib.sha256()
+    for part in parts:
+        if isinstance(part, np.ndarray):
+            arr = np.ascontiguousarray(part)
+            h.update(f"{arr.dtype.str}{arr.shape}".encode())
+            h.update(arr.tobytes())
+        elif isinstance(part, str):
+            h.update(part.encode())
+        else:
+            h.update(part)
+        h.update(b"\0")
+    return h.hexdigest()
+
+
+def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
+    """``fig.savefig`` to ``path`` atomically (the format from the suffix, e.g. ``.png``)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=path.suffix.lstrip(".") or "png", dpi=dpi)
+    return path
 
 
 def json_default(obj: Any) -> Any:

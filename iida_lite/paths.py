@@ -21,8 +21,20 @@ DATA_DIR = REPO_DIR / "data"
 
 
 def _folder(env_var: str, default: Path) -> Path:
-    path = Path(os.environ.get(env_var, default)).expanduser()
-    path.mkdir(parents=True, exist_ok=True)
+    raw = os.environ.get(env_var)
+    if raw is not None and not raw.strip():
+        raise ValueError(f"{env_var} is set but empty; set it to a folder or unset it (default "
+                         f"{default})")
+    path = Path(raw if raw is not None else default).expanduser()
+    if path.exists() and not path.is_dir():
+        source = f"{env_var}={raw!r}" if raw is not None else "the default"
+        raise NotADirectoryError(f"{path} ({source}) is a file, not a folder; point {env_var} at "
+                                 "a folder")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise PermissionError(f"cannot create the folder {path} ({err.strerror}); set "
+                              f"{env_var} to a writable folder") from err
     return path
 
 

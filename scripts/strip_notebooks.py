@@ -15,7 +15,10 @@ import stat
 import sys
 from pathlib import Path
 
+from iida_lite.io import atomic_path
+
 ROOT = Path(__file__).resolve().parent.parent
+HOOK_MARK = "# installed by scripts/strip_notebooks.py"
 KERNELSPEC = {"display_name": "Python 3", "language": "python", "name": "python3"}
 
 
@@ -32,6 +35,20 @@ def strip(nb: dict) -> dict:
     return nb
 
 
+def install_hook(hook: Path) -> int:
+    """Write the pre-commit hook, unless a hook that this script did not install is there."""
+    if hook.exists() and HOOK_MARK not in hook.read_text(errors="replace"):
+        print(f"{hook} exists and was not installed by this script; not overwriting it. Add "
+              "`python scripts/strip_notebooks.py --check` to it yourself, or remove it first.")
+        return 1
+    with atomic_path(hook) as tmp:
+        tmp.write_text(f"#!/bin/sh\n{HOOK_MARK}\npython scripts/strip_notebooks.py --check || "
+                       "{\n  echo 'run: python scripts/strip_notebooks.py'; exit 1; }\n")
+        tmp.chmod(tmp.stat().st_mode | stat.S_IEXEC | stat.S_IXGRP | stat.S_IXOTH)
+    print(f"installed {hook}")
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[1])
     parser.add_argument("--check", action="store_true", help="only report, change nothing")
@@ -39,12 +56,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("paths", nargs="*", type=Path)
     args = parser.parse_args(argv)
     if args.install_hook:
-        hook = ROOT / ".git" / "hooks" / "pre-commit"
-        hook.write_text("#!/bin/sh\npython scripts/strip_notebooks.py --check || {\n"
-                        "  echo 'run: python scripts/strip_notebooks.py'; exit 1; }\n")
-        hook.chmod(hook.stat().st_mode | stat.S_IEXEC)
-        print(f"installed {hook}")
-        return 0
+        return install_hook(ROOT / ".git" / "hooks" / "pre-commit")
     paths = args.paths or sorted((ROOT / "notebooks").glob("*.ipynb"))
     dirty = []
     for path in paths:
@@ -54,7 +66,8 @@ def main(argv: list[str] | None = None) -> int:
         if json.loads(new) != nb:
             dirty.append(path)
             if not args.check:
-                path.write_text(new)
+                with atomic_path(path) as tmp:  # a crash never leaves half a notebook
+                    tmp.write_text(new)
     verb = "need stripping" if args.check else "stripped"
     for path in dirty:
         print(f"{verb}: {path}")

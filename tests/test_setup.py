@@ -17,7 +17,7 @@ def test_version_and_import_from_anywhere(tmp_path):
     assert out.stdout.strip() == iida_lite.__version__
 
 
-@pytest.mark.parametrize("value,expected", [("1", True), ("0", False), ("", False),
+@pytest.mark.parametrize("value,expected", [("1", True), ("0", False), ("no", False),
                                             ("true", True)])
 def test_smoke_flag(monkeypatch, value, expected):
     monkeypatch.setenv("IIDA_SMOKE", value)

@@ -197,12 +197,12 @@ def test_load_errors(tmp_path) -> None:
         load_model(tmp_path / "missing.pt")
     bad = tmp_path / "bad.pt"
     bad.write_bytes(b"not a checkpoint")
-    with pytest.raises(ValueError, match="not a readable iida-lite model checkpoint"):
+    with pytest.raises(ValueError, match="not an iida-lite model checkpoint"):
         load_model(bad)
     model = make_model("dr", 1, 1, hidden=(4,))
     path = save_model(model, tmp_path / "ok.pt")
     path.write_bytes(path.read_bytes()[:100])  # truncated
-    with pytest.raises(ValueError, match="not a readable"):
+    with pytest.raises(ValueError, match="does not match its digest"):
         load_model(path)
     torch.save({"something": 1}, tmp_path / "foreign.pt")
     with pytest.raises(ValueError, match="not an iida-lite model checkpoint"):

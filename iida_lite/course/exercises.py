@@ -56,6 +56,10 @@ def check(name: str, answer: Any) -> bool:
         print(f"Exercise '{name}': not attempted yet (answer is None). The reference solution "
               "passes the check; now write your own.")
         return False
+    if not callable(answer):
+        raise ExerciseError(f"exercise {name!r} checks your function (or class) itself: pass "
+                            f"it, e.g. check({name!r}, my_function); got the "
+                            f"{type(answer).__name__} {answer!r}")
     verdict = _CHECKS[name](answer)
     print(f"Exercise '{name}': correct. {verdict}")
     return True

@@ -18,6 +18,7 @@ from typing import TypeVar
 import numpy as np
 
 from iida_lite import __version__
+from iida_lite.checks import is_int
 from iida_lite.gl import configure_rendering
 from iida_lite.style import apply_style
 
@@ -29,9 +30,7 @@ _SMOKE_VALUES = {"1": True, "true": True, "yes": True, "0": False, "false": Fals
 def smoke_mode() -> bool:
     """Whether ``IIDA_SMOKE`` asks for smoke mode; an unknown value raises ``ValueError``."""
     raw = os.environ.get("IIDA_SMOKE", "0").strip().lower()
-    if raw == "":
-        return False
-    if raw not in _SMOKE_VALUES:
+    if raw not in _SMOKE_VALUES:  # an empty value too: it would silently mean paper scale
         raise ValueError(
             f"IIDA_SMOKE={os.environ['IIDA_SMOKE']!r} is not understood; use IIDA_SMOKE=1 for "
             "smoke mode (small and fast) or IIDA_SMOKE=0 (or unset) for the full experiment"
@@ -90,6 +89,9 @@ def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
     Returns:
         A frozen ``NotebookConfig``.
     """
+    if not is_int(seed):
+        raise ValueError(f"notebook_setup(seed=...) needs an int seed, e.g. seed=0; got "
+                         f"{seed!r} ({type(seed).__name__})")
     smoke = smoke_mode()  # fail on a bad IIDA_SMOKE before doing anything else
     backend = configure_rendering()
     missing = []

@@ -16,11 +16,17 @@ from iida_lite.data.context import (
 )
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.policies import LinearPolicy, Paths, collect_paths, coverage, load_policy
-from iida_lite.data.relabel import random_transitions, relabel, relabel_loop
+from iida_lite.data.relabel import (
+    SimulatorResetError,
+    random_transitions,
+    relabel,
+    relabel_loop,
+)
 from iida_lite.data.ribbons import SPLITS, RibbonSplit, make_ribbon_split, split_index
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 
 __all__ = [
+    "SimulatorResetError",
     "DEFAULT_SAMPLING",
     "ContextSampling",
     "ContextBatch",

@@ -17,8 +17,9 @@ A context point is the concatenation ``[s, a, s']`` of width ``2 * ds + da``.
 from __future__ import annotations
 
 import json
+import warnings
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,9 +27,10 @@ from typing import Any
 import numpy as np
 import torch
 
-from iida_lite.io import atomic_path, json_default
+from iida_lite.checks import is_int, positive_int
+from iida_lite.io import atomic_path, check_writable, digest, json_default
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 #: Environments with more transitions than this draw contexts by rejection (``_distinct_draws``).
 LARGE_ENV = 4096
 
@@ -217,6 +219,17 @@ class ContextDataset:
                 f"transitions={self.n_transitions}, state_dim={self.state_dim}, "
                 f"action_dim={self.action_dim}, params={self.param_names})")
 
+    def content_hash(self) -> str:
+        """SHA-256 of the data (states, actions, next states, environment ids, parameters and
+        their names; not ``meta``), computed once: equal hashes mean equal transitions, so the
+        model cache never confuses two datasets."""
+        if "content_hash" not in self._cache:
+            names = json.dumps(list(self.param_names) if self.param_names else None)
+            params = self.params if self.params is not None else np.zeros(0)
+            self._cache["content_hash"] = digest(self.states, self.actions, self.next_states,
+                                                 self.env_ids, params, names)
+        return self._cache["content_hash"]
+
     def env_counts(self) -> np.ndarray:
         """Transitions per environment, shape ``(E,)``."""
         return np.bincount(self.env_ids, minlength=self.n_envs)
@@ -227,9 +240,16 @@ class ContextDataset:
 
     def subset_envs(self, envs: Any) -> ContextDataset:
         """The dataset restricted to some environments (relabelled ``0..k-1`` in given order)."""
-        envs = np.asarray(envs, dtype=np.int64)
-        if envs.size and (envs.min() < 0 or envs.max() >= self.n_envs):
+        envs = np.asarray(envs)
+        if envs.ndim != 1 or envs.size == 0 or not np.issubdtype(envs.dtype, np.integer):
+            raise ValueError(f"envs must be a non-empty 1-D list of environment ids in "
+                             f"[0, {self.n_envs}); got {envs.tolist()}")
+        envs = envs.astype(np.int64)
+        if envs.min() < 0 or envs.max() >= self.n_envs:
             raise ValueError(f"environment ids must lie in [0, {self.n_envs}); got {envs}")
+        if np.unique(envs).size != envs.size:
+            raise ValueError(f"envs lists an environment twice ({envs.tolist()}); each may "
+                             "appear once")
         remap = np.full(self.n_envs, -1)
         remap[envs] = np.arange(envs.size)
         keep = remap[self.env_ids] >= 0
@@ -286,7 +306,8 @@ class ContextDataset:
 
         Raises ``ValueError`` when an environment has too few transitions.
         """
-        query = np.asarray(query, dtype=np.int64)
+        query = self._check_query(query)
+        n_context = self._check_n_context(n_context)
         exclude_query, replace = sampling.exclude_query, sampling.replace
         order, offsets, counts = self._index()
         pos_in_env = self._cache["index"][3]
@@ -325,6 +346,26 @@ class ContextDataset:
                 local, np.argsort(np.take_along_axis(keys, local, 1), 1), 1)
         return order[offsets[env][:, None] + local]
 
+    def _check_query(self, query: Any) -> np.ndarray:
+        """Query indices as int64; refuses non-integers and indices outside ``[0, M)`` (a
+        negative index would silently wrap to the last transitions)."""
+        q = np.asarray(query)
+        if q.size and not np.issubdtype(q.dtype, np.integer):
+            raise ValueError(f"query indices must be integers; got dtype {q.dtype}")
+        q = q.astype(np.int64).reshape(-1)
+        if q.size and (q.min() < 0 or q.max() >= self.n_transitions):
+            bad = q[(q < 0) | (q >= self.n_transitions)]
+            raise ValueError(f"query indices must lie in [0, {self.n_transitions}); got "
+                             f"{bad[:5].tolist()}")
+        return q
+
+    @staticmethod
+    def _check_n_context(n_context: Any) -> int:
+        if not is_int(n_context) or n_context < 0:
+            raise ValueError(f"n_context must be an int >= 0 (context points per query); got "
+                             f"{n_context!r}")
+        return int(n_context)
+
     def make_batch(
         self,
         query: np.ndarray,
@@ -334,7 +375,7 @@ class ContextDataset:
         sampling: ContextSampling = DEFAULT_SAMPLING,
     ) -> ContextBatch:
         """The ``ContextBatch`` of the given query indices with ``n_context`` points each."""
-        query = np.asarray(query, dtype=np.int64)
+        query = self._check_query(query)
         ctx = self.context_indices(query, n_context, rng, sampling)
         t = self._tensors(device)
         q = torch.as_tensor(query, device=device)
@@ -361,6 +402,7 @@ class ContextDataset:
         ``n_context`` is an int, or a ``(low, high)`` pair from which one ``N`` is drawn
         uniformly (inclusive) for the whole batch: variable-N training.
         """
+        batch_size = positive_int("batch_size", batch_size)
         n = draw_n_context(n_context, rng)
         query = rng.integers(0, self.n_transitions, size=batch_size)
         return self.make_batch(query, n, rng, device, sampling)
@@ -375,6 +417,7 @@ class ContextDataset:
     ) -> Iterator[ContextBatch]:
         """One full pass over every transition as a query, in order, with fresh contexts drawn
         from a generator seeded by ``seed`` (evaluation: reproducible under the seed)."""
+        batch_size = positive_int("batch_size", batch_size)
         rng = np.random.default_rng(seed)
         for start in range(0, self.n_transitions, batch_size):
             query = np.arange(start, min(start + batch_size, self.n_transitions))
@@ -410,8 +453,10 @@ class ContextDataset:
                   "next_states": self.next_states, "env_ids": self.env_ids}
         if self.params is not None:
             arrays["params"] = self.params
+        text = json.dumps(header, default=json_default)
+        check = digest(text, *(arrays[k] for k in sorted(arrays)))
         with atomic_path(path) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, header=np.array(json.dumps(header, default=json_default)), **arrays)
+            np.savez(fh, header=np.array(text), digest=np.array(check), **arrays)
         return path
 
     @classmethod
@@ -420,23 +465,61 @@ class ContextDataset:
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no dataset file at {path}")
+        rebuild = ("Delete it and rebuild the dataset (build_datasets / build_multistep "
+                   "simulate it again).")
         try:
             with np.load(path, allow_pickle=False) as f:
-                header = json.loads(str(f["header"]))
-                arrays = {k: f[k] for k in f.files if k != "header"}
-        except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError) as err:
-            raise ValueError(f"{path} is not a readable iida-lite dataset (truncated or not an "
-                             f"npz written by ContextDataset.save): {err}") from err
+                if not isinstance(f, np.lib.npyio.NpzFile):
+                    raise ValueError("it holds a single array, not an npz archive")
+                text = str(f["header"])
+                header = json.loads(text)
+                stored = str(f["digest"]) if "digest" in f.files else None
+                arrays = {k: f[k] for k in f.files if k not in ("header", "digest")}
+        except (zipfile.BadZipFile, EOFError, OSError, KeyError, ValueError, TypeError) as err:
+            raise ValueError(f"{path} is not a readable iida-lite dataset (truncated, damaged "
+                             f"or not written by ContextDataset.save: {err}). {rebuild}") from err
+        if not isinstance(header, dict) or not isinstance(header.get("meta"), dict) or (
+                "param_names" not in header):
+            raise ValueError(f"{path} has no dataset header (meta, param_names). {rebuild}")
         version = header.get("format_version")
         if version != FORMAT_VERSION:
             raise ValueError(f"{path} has dataset format version {version}; this iida-lite "
-                             f"reads version {FORMAT_VERSION}. Rebuild the dataset.")
+                             f"reads version {FORMAT_VERSION}. {rebuild}")
         missing = {"states", "actions", "next_states", "env_ids"} - set(arrays)
         if missing:
-            raise ValueError(f"{path} lacks arrays {sorted(missing)}")
+            raise ValueError(f"{path} lacks arrays {sorted(missing)}. {rebuild}")
+        if stored != digest(text, *(arrays[k] for k in sorted(arrays))):
+            raise ValueError(f"{path} does not match its content digest: the file was changed "
+                             f"or damaged after it was written. {rebuild}")
         return cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
                                arrays["env_ids"], arrays.get("params"), header["param_names"],
                                **header["meta"])
+
+
+def load_or_build(path: Path, build: Callable[[], ContextDataset], cache: bool = True,
+                  what: str = "dataset") -> ContextDataset:
+    """The dataset cached at ``path``, or ``build()`` saved there.
+
+    A damaged or old cache file is rebuilt (with a warning). The cache folder is checked for
+    writing *before* building, so an unwritable cache fails at once with nothing computed; a
+    write that still fails afterwards (a full disk, say) warns and returns the built dataset.
+    """
+    path = Path(path)
+    if cache and path.exists():
+        try:
+            return ContextDataset.load(path)
+        except ValueError as err:
+            warnings.warn(f"rebuilding {what}: {err}", stacklevel=3)
+    if cache:
+        check_writable(path.parent, "dataset cache (IIDA_CACHE)")
+    data = build()
+    if cache:
+        try:
+            data.save(path)
+        except OSError as err:
+            warnings.warn(f"could not write {path} ({err}); the {what} is kept in memory only",
+                          stacklevel=3)
+    return data
 
 
 def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
@@ -465,12 +548,10 @@ def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.n
 def draw_n_context(n_context: int | tuple[int, int], rng: np.random.Generator) -> int:
     """An int ``N``; a ``(low, high)`` pair draws one uniformly from ``low..high``."""
     if isinstance(n_context, tuple | list):
-        lo, hi = (int(v) for v in n_context)
-        if not 0 <= lo <= hi:
-            raise ValueError(f"n_context range must satisfy 0 <= low <= high; got {n_context}")
-        return int(rng.integers(lo, hi + 1))
-    n = int(n_context)
-    if n < 0:
-        raise ValueError(f"n_context must be >= 0, got {n_context}")
-    return n
+        if len(n_context) != 2 or not all(is_int(v) for v in n_context) or not (
+                0 <= n_context[0] <= n_context[1]):
+            raise ValueError(f"an n_context range must be (low, high) ints with 0 <= low <= "
+                             f"high; got {n_context!r}")
+        return int(rng.integers(n_context[0], n_context[1] + 1))
+    return ContextDataset._check_n_context(n_context)
 

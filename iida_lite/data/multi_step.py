@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from iida_lite import __version__
-from iida_lite.data.context import FORMAT_VERSION, ContextDataset
+from iida_lite.data.context import FORMAT_VERSION, ContextDataset, load_or_build
 from iida_lite.data.policies import (
     ACTION_NOISE,
     Paths,
@@ -261,18 +261,14 @@ def build_multistep(config: MultiStepConfig, progress: bool = True, cache: bool 
     """Build (or load from the cache) every split of ``config``; returns ``{split: dataset}``."""
     out = {}
     for split, n_paths in config.paths:
-        path = cache_path(config, split)
-        if cache and path.exists():
-            try:
-                out[split] = ContextDataset.load(path)
-                continue
-            except ValueError:
-                pass  # damaged or old file: rebuild below
-        if progress:
-            print(f"building {config.body} {split}: {n_paths} paths x {config.envs_per_split} "
-                  f"environments (<= {config.max_steps} steps per path)")
-        data = build_split(config, split, progress, nthread)
-        if cache:
-            data.save(path)
-        out[split] = data
+
+        def build(split=split, n_paths=n_paths) -> ContextDataset:
+            if progress:
+                print(f"building {config.body} {split}: {n_paths} paths x "
+                      f"{config.envs_per_split} environments (<= {config.max_steps} steps per "
+                      "path)")
+            return build_split(config, split, progress, nthread)
+
+        out[split] = load_or_build(cache_path(config, split), build, cache,
+                                   f"{config.body} {split} split")
     return out

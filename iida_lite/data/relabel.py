@@ -76,6 +76,11 @@ def relabel(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.nda
     Returns:
         ``(E, M, ds)`` float64 next states; ``[e, m]`` is transition ``m`` replayed under model
         ``e``.
+
+    Raises ``SimulatorResetError`` when MuJoCo reset any row during its step (its warning for
+    NaN, inf or huge accelerations, e.g. a state with qvel = 1e9): such a row's "next state"
+    would be the reset pose moved a little, finite but meaningless. Resets are found from the
+    simulated time, which a reset sets back to zero.
     """
     models, s, a = _check_inputs(family, models, states, actions)
     if chunk_rows < 1:
@@ -93,6 +98,8 @@ def relabel(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.nda
 
     from tqdm.auto import tqdm
 
+    dt = np.array([mdl.opt.timestep for mdl in models])
+    resets: list[tuple[int, int]] = []
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
     runner = mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0)
     bar = tqdm(total=total, desc=f"{family.name}: relabel", disable=not progress, leave=False)
@@ -103,11 +110,32 @@ def relabel(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.nda
             ctrl = a[t][:, None, :]  # (n, 1, nu): rollout tiles it over the k steps
             traj, _ = runner.rollout([models[e] for e in env], datas, x0[t], ctrl, nstep=k)
             out[env, t] = family.from_fullphysics(traj[:, -1])
+            bad = np.abs(traj[:, -1, 0] - k * dt[env]) > 0.5 * dt[env]  # time went back to 0
+            resets += list(zip(env[bad].tolist(), t[bad].tolist(), strict=True))
             bar.update(len(rows))
     finally:
         runner.close()
         bar.close()
+    if resets:
+        raise SimulatorResetError(family.name, resets, total)
     return out
+
+
+class SimulatorResetError(ValueError):
+    """MuJoCo reset the simulation while relabelling some rows (an unstable state).
+
+    Attributes:
+        rows: ``[(environment, transition), ...]`` of every reset row.
+    """
+
+    def __init__(self, body: str, rows: list[tuple[int, int]], total: int) -> None:
+        self.rows = rows
+        transitions = sorted({t for _, t in rows})
+        super().__init__(
+            f"{body}: MuJoCo reset the simulation in {len(rows)} of {total} relabelled rows "
+            f"(transitions {transitions[:8]}{' ...' if len(transitions) > 8 else ''}): their "
+            "states are unstable (NaN, inf or huge velocities or accelerations), so their next "
+            "states would be meaningless. Remove those states; relabelling refuses them.")
 
 
 def relabel_loop(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.ndarray,
@@ -116,10 +144,15 @@ def relabel_loop(family: BodyFamily, models: Sequence[mujoco.MjModel], states: n
     values."""
     models, s, a = _check_inputs(family, models, states, actions)
     out = np.empty((len(models), s.shape[0], family.state_dim))
+    resets = []
     for e, model in enumerate(models):
         data = mujoco.MjData(model)
         for t in range(s.shape[0]):
             out[e, t] = family.step_loop(model, s[t], a[t], data)
+            if abs(data.time - family.frame_skip * model.opt.timestep) > 0.5 * model.opt.timestep:
+                resets.append((e, t))
+    if resets:
+        raise SimulatorResetError(family.name, resets, len(models) * s.shape[0])
     return out
 
 

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from iida_lite import __version__
-from iida_lite.data.context import FORMAT_VERSION, ContextDataset
+from iida_lite.data.context import FORMAT_VERSION, ContextDataset, load_or_build
 from iida_lite.data.ribbons import SPLITS, make_ribbon_split, split_index
 from iida_lite.envs import get_task
 from iida_lite.paths import cache_dir
@@ -136,17 +136,12 @@ def build_datasets(config: DatasetConfig, progress: bool = True, cache: bool = T
     out = {}
     for split, n_envs, n_actions in config.sizes:
         path = cache_dir() / "datasets" / f"{config.task}-{split}-{config.key(split)}.npz"
-        if cache and path.exists():
-            try:
-                out[split] = ContextDataset.load(path)
-                continue
-            except ValueError:
-                pass  # damaged or old file: rebuild it below
-        if progress:
-            print(f"simulating {config.task} {split}: {n_envs} environments x {n_actions} "
-                  "actions")
-        data = simulate_split(config, split, n_envs, n_actions, progress, nthread)
-        if cache:
-            data.save(path)
-        out[split] = data
+
+        def build(split=split, n_envs=n_envs, n_actions=n_actions) -> ContextDataset:
+            if progress:
+                print(f"simulating {config.task} {split}: {n_envs} environments x "
+                      f"{n_actions} actions")
+            return simulate_split(config, split, n_envs, n_actions, progress, nthread)
+
+        out[split] = load_or_build(path, build, cache, f"{config.task} {split} split")
     return out

@@ -51,7 +51,7 @@ from iida_lite.envs.registry import SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import library_versions, read_json_file, write_json
+from iida_lite.io import check_writable, library_versions, read_json_file, write_json
 from iida_lite.style import method_label, variant_color
 from iida_lite.train.cached import train_method
 
@@ -276,7 +276,9 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
               progress: bool = True, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) the study, writing ``path`` after every seed and after the grid."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder; the study file needs a file name")
+    check_writable(path.parent, "results")
     if resume and path.exists():
         res = load_study(path)
         if res["config"] != config.to_json():
@@ -287,15 +289,15 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
                "command": command or " ".join(sys.argv), "config": config.to_json(),
                "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
                "n_context": config.experiment().context_size, "seeds": {}, "grid": None}
+    grid_seed = config.seeds[0]  # the grid is always the first seed's, resumed or not
     for seed in config.seeds:
-        if str(seed) in res["seeds"]:
-            continue
-        res["seeds"][str(seed)] = analyse_seed(config, seed, progress)
-        write_json(path, res)
-        if progress:
-            print(f"latent study {config.task} seed {seed}: "
-                  f"{res['seeds'][str(seed)]['wall_time_s']:.0f} s")
-        if config.grid_method and res["grid"] is None:
+        if str(seed) not in res["seeds"]:
+            res["seeds"][str(seed)] = analyse_seed(config, seed, progress)
+            write_json(path, res)
+            if progress:
+                print(f"latent study {config.task} seed {seed}: "
+                      f"{res['seeds'][str(seed)]['wall_time_s']:.0f} s")
+        if config.grid_method and res["grid"] is None and seed == grid_seed:
             res["grid"] = grid(config, seed, progress)
             write_json(path, res)
     return res

@@ -1,14 +1,19 @@
-"""iida_lite.experiments.open_loop_study."""
+"""The open-loop study: k-step error curves of every Table I method on a body's test split,
+written to a JSON file after every (seed, method) and resumed from it."""
 
 from __future__ import annotations
 
+import time
+from pathlib import Path
+
 from iida_lite.analysis.open_loop import open_loop_error
+from iida_lite.checks import is_int
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import library_versions, read_json_file
+from iida_lite.io import check_writable, library_versions, read_json_file, write_json
 from iida_lite.train.cached import train_method
 
 OPEN_LOOP_FORMAT = "iida-lite-open-loop"
@@ -18,7 +23,8 @@ OPEN_LOOP_VERSION = 1
 def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = (0, 1, 2),
                         methods: tuple[str, ...] | None = None, horizon: int = 20,
                         n_starts: int = 64, steps: int | None = None, device: str = "auto",
-                        progress: bool = True, command: str = "") -> dict:
+                        progress: bool = True, command: str = "",
+                        path: str | Path | None = None) -> dict:
     """Open-loop error curves of every Table I method on one body's test environments.
 
     The models are those of ``python -m iida_lite table1 --task body --scale scale`` (same
@@ -26,35 +32,71 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
     models are trained). For every seed and method: ``open_loop_error`` on the seed's test split
     with the run's context size, ``n_starts`` starts per test environment.
 
+    With ``path``, the file is written after every (seed, method) (its finished curves under
+    ``partial``) and an interrupted study resumes from it, computing exactly what is missing;
+    a file of other settings is refused.
+
     Returns ``{"format", "version", "command", "config", "versions", "curves", "wall_time_s"}``
     where ``curves[method]`` is a ``(n_seeds, horizon)`` list of MSEs (original units) after
     ``k = 1..horizon`` chained steps. Bad names and sizes raise before any work.
     """
-    import time
-
     if body not in BODIES:
         raise ValueError(f"open-loop curves need a multi-step body {list(BODIES)}, not {body!r}")
-    if horizon < 1 or n_starts < 1:
-        raise ValueError(f"horizon and n_starts must be >= 1; got {horizon}, {n_starts}")
+    if not is_int(horizon) or not is_int(n_starts) or horizon < 1 or n_starts < 1:
+        raise ValueError(f"horizon and n_starts must be ints >= 1; got {horizon!r}, "
+                         f"{n_starts!r}")
     cfg = ExperimentConfig(task=body, methods=tuple(methods or paper.METHODS),
                            seeds=tuple(seeds), scale=scale, steps=steps, device=device)
+    config = {**cfg.to_json(), "horizon": horizon, "n_starts": n_starts}
+    done: dict[str, list[float]] = {}
+    wall = 0.0
+    if path is not None:
+        path = Path(path)
+        if path.is_dir():
+            raise IsADirectoryError(f"{path} is a folder; the study file needs a file name")
+        check_writable(path.parent, "results")
+        if path.exists():
+            old = load_open_loop(path)
+            if old["config"] != config:
+                raise ValueError(f"{path} holds an open-loop study of other settings "
+                                 f"({old['config']}); use another path")
+            done = dict(old.get("partial", {}))
+            for m, rows in old.get("curves", {}).items():  # a finished (or version-1) file
+                for s, row in zip(old["config"]["seeds"], rows, strict=False):
+                    done.setdefault(f"{s}:{m}", row)
+            wall = float(old.get("wall_time_s", 0.0))
     t0 = time.perf_counter()
     family = get_body(body)
-    curves: dict[str, list[list[float]]] = {m: [] for m in cfg.methods}
+
+    def result(final: bool) -> dict:
+        out = {"format": OPEN_LOOP_FORMAT, "version": OPEN_LOOP_VERSION, "command": command,
+               "config": config, "versions": library_versions(),
+               "wall_time_s": round(wall + time.perf_counter() - t0, 1)}
+        if final:
+            out["curves"] = {m: [done[f"{s}:{m}"] for s in cfg.seeds] for m in cfg.methods}
+        else:
+            out["partial"] = dict(done)
+        return out
+
     for seed in cfg.seeds:
+        todo = [m for m in cfg.methods if f"{seed}:{m}" not in done]
+        if not todo:
+            continue
         data = task_datasets(body, scale, seed, progress)
-        for method in cfg.methods:
+        for method in todo:
             out = train_method(method, data["train"], data["val"],
                                cfg.train_config(method, seed).replace(progress=progress), seed,
                                cfg.method_overrides(method))
             err = open_loop_error(out.model, family, data["test"], horizon=horizon,
                                   n_starts=n_starts, n_context=cfg.context_size,
                                   seed=2000 + seed)
-            curves[method].append([float(v) for v in err])
-    return {"format": OPEN_LOOP_FORMAT, "version": OPEN_LOOP_VERSION, "command": command,
-            "config": {**cfg.to_json(), "horizon": horizon, "n_starts": n_starts},
-            "versions": library_versions(), "curves": curves,
-            "wall_time_s": round(time.perf_counter() - t0, 1)}
+            done[f"{seed}:{method}"] = [float(v) for v in err]
+            if path is not None:
+                write_json(path, result(final=False))
+    res = result(final=True)
+    if path is not None:
+        write_json(path, res)
+    return res
 
 
 def load_open_loop(path) -> dict:

@@ -1,19 +1,23 @@
-"""The experiment runner behind Table I: datasets -> training -> test MSE -> results file.
+"""Results files of Table I: their format, reading (with migration), merging, tables, plots.
 
-``run_experiment(ExperimentConfig(...), path)`` builds (or loads) the datasets of every seed,
-trains every method on every seed with model selection on validation, evaluates the kept
-best-validation checkpoint on test, and appends each finished run to a JSON results file at once
-(atomically). Interrupted runs resume: a (method, seed) already in the file is neither lost nor
-redone; a run with the same settings and more seeds or methods extends the file.
-``render_table`` prints mean ± std in the paper's scale beside the paper's numbers and the
-reduction of the best IIDA model's error against the best context-free baseline.
+A results file (format ``iida-lite-results``, version 2) is one JSON object:
 
-As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
-environments and actions.
+* ``config`` -- the ``ExperimentConfig`` (``to_json``); ``command``, ``versions``, ``created``,
+  ``updated``, ``wall_time_s`` and an optional ``note``;
+* ``runs`` -- one entry per finished (method, seed): ``method``, ``seed``, ``test_mse``,
+  ``best_val_mse``, ``best_step``, ``steps_done``, ``wall_time_s``, and ``metrics``, a dict
+  for further measures of the run (MSE at rest, per-split status counts, success rates...);
+* ``data`` -- ``{seed: {...}}`` facts about each seed's datasets (status counts per split).
+
+Version 1 files (no ``metrics``, no ``data``) load through ``migrate``; a file with two runs of
+one (method, seed), or without ``config`` or ``runs``, is refused with the reason. Paired
+per-seed comparisons are computed when a table is rendered, never stored.
 """
 
 from __future__ import annotations
 
+import json
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -21,21 +25,109 @@ from typing import Any
 import numpy as np
 
 from iida_lite.experiments import paper
-from iida_lite.io import read_json_file
+from iida_lite.experiments.scales import ExperimentConfig
+from iida_lite.io import library_versions, update_json
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import method_color, method_label
 
 RESULTS_FORMAT = "iida-lite-results"
-RESULTS_VERSION = 1
+RESULTS_VERSION = 2
 
 
 #: Config fields that may differ between a results file and a run that extends it.
 EXTENSIBLE: tuple[str, ...] = ("methods", "seeds")
 
 
+def migrate(res: Any, where: str = "results") -> dict[str, Any]:
+    """A results dict of any known version as version ``RESULTS_VERSION`` (new dict), after
+    checking its structure; ``ValueError`` saying what is wrong otherwise."""
+    if not isinstance(res, dict) or res.get("format") != RESULTS_FORMAT:
+        raise ValueError(f"{where} is not an iida-lite results file (format "
+                         f"{RESULTS_FORMAT!r})")
+    version = res.get("version")
+    if version not in (1, RESULTS_VERSION):
+        raise ValueError(f"{where} has results version {version!r}; this iida-lite reads "
+                         f"versions 1 and {RESULTS_VERSION}")
+    missing = [k for k in ("config", "runs") if k not in res]
+    if missing or not isinstance(res.get("runs"), list) or not isinstance(res.get("config"),
+                                                                            dict):
+        raise ValueError(f"{where} lacks {missing or 'a valid config and runs list'}: it is "
+                         "not a complete results file")
+    for k in ("task", "scale", "methods", "seeds"):
+        if k not in res["config"]:
+            raise ValueError(f"{where}: its config lacks {k!r}")
+    out = {**res, "version": RESULTS_VERSION, "data": dict(res.get("data", {}))}
+    runs, seen = [], set()
+    for i, r in enumerate(res["runs"]):
+        if not isinstance(r, dict) or not {"method", "seed", "test_mse"} <= set(r):
+            raise ValueError(f"{where}: run {i} lacks method, seed or test_mse")
+        key = (r["method"], r["seed"])
+        if key in seen:
+            raise ValueError(f"{where}: run {key} is recorded twice; a results file holds each "
+                             "(method, seed) once")
+        seen.add(key)
+        runs.append({**r, "metrics": dict(r.get("metrics", {}))})
+    out["runs"] = runs
+    return out
+
+
 def load_results(path: str | Path) -> dict[str, Any]:
-    """Read a results file; refuses files of another format or version."""
-    return read_json_file(path, RESULTS_FORMAT, RESULTS_VERSION, "results")
+    """Read a results file (version 1 or 2) as version 2; refuses damaged or foreign files."""
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"no results file at {path}")
+    try:
+        res = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path} is not valid JSON (damaged results file?): {err}") from err
+    return migrate(res, str(path))
+
+
+def new_results(config: dict[str, Any], command: str) -> dict[str, Any]:
+    """An empty version-2 results dict for ``config`` (``ExperimentConfig.to_json()``)."""
+    return {"format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": command,
+            "config": config, "versions": library_versions(),
+            "created": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [], "data": {}}
+
+
+def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
+               command: str = "", data: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Add one finished run to the results file at ``path`` without losing anyone else's.
+
+    Under the file's lock: re-read it (many processes may write one file), check that it holds
+    the same settings (methods and seeds may differ), add ``run`` unless that (method, seed) is
+    already there (then the file is left as it is and ``run`` is dropped: the first finished
+    copy wins), merge ``data`` (``{seed: facts}``), and write it back atomically.
+    Returns the file's new content.
+    """
+    def change(old: Any) -> dict[str, Any]:
+        res = new_results(config, command) if old is None else migrate(old, str(path))
+        if not same_settings(res["config"], config):
+            raise ValueError(f"{path} holds results of another configuration "
+                             f"({res['config']}); use another path")
+        for key in EXTENSIBLE:
+            res["config"][key] = list(res["config"][key]) + [
+                v for v in config[key] if v not in res["config"][key]]
+        if (run["method"], run["seed"]) not in {(r["method"], r["seed"]) for r in res["runs"]}:
+            res["runs"].append({**run, "metrics": dict(run.get("metrics", {}))})
+            res["wall_time_s"] = round(res.get("wall_time_s", 0.0) +
+                                       float(run.get("wall_time_s", 0.0)), 2)
+        for seed, facts in (data or {}).items():
+            res["data"].setdefault(str(seed), {}).update(facts)
+        res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
+        return res
+
+    return update_json(path, change)
+
+
+def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
+    """True when two experiment configs differ at most in their methods and seeds."""
+    def strip(c: dict[str, Any]) -> dict[str, Any]:
+        c = {"edits": "mjspec", **c}  # files written before the field existed
+        if c.get("n_context") is None:  # the default, as the file or the command spells it
+            c["n_context"] = ExperimentConfig(task=c["task"], scale=c["scale"]).context_size
+        return {k: v for k, v in c.items() if k not in EXTENSIBLE}
+    return strip(old) == strip(new)
 
 
 def summarize(res: dict[str, Any]) -> dict[str, np.ndarray]:

@@ -4,14 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
+from iida_lite.checks import is_int
 from iida_lite.data.multi_step import EDITS
 from iida_lite.envs.registry import ALL_TASKS, BODIES
 from iida_lite.experiments import paper
-from iida_lite.models.registry import MODEL_REGISTRY
-from iida_lite.train.loop import TrainConfig
+from iida_lite.models.registry import MODEL_REGISTRY, model_fields
+from iida_lite.train.loop import TrainConfig, resolve_device
 
 SCALES = ("smoke", "cpu", "paper")
 
@@ -116,10 +118,30 @@ class ExperimentConfig:
                              f"{self.task!r}")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be a positive int or None, got {self.steps}")
-        if self.n_context is not None and self.n_context < 0:
-            raise ValueError(f"n_context must be >= 0 or None, got {self.n_context}")
-        object.__setattr__(self, "methods", tuple(self.methods))
+        if self.n_context is not None and (not is_int(self.n_context) or self.n_context < 0):
+            raise ValueError(f"n_context must be an int >= 0 or None, got {self.n_context!r}")
+        if self.steps is not None and not is_int(self.steps):
+            raise ValueError(f"steps must be a positive int or None, got {self.steps!r}")
+        if not all(is_int(s) for s in self.seeds):
+            raise ValueError(f"seeds must be ints; got {list(self.seeds)}")
+        resolve_device(self.device)  # a CUDA device on a CPU-only machine fails here, at once
+        for name in ("methods", "seeds"):
+            values = tuple(getattr(self, name))
+            unique = tuple(dict.fromkeys(values))
+            if len(unique) != len(values):
+                warnings.warn(f"ExperimentConfig.{name} lists a value twice ({list(values)}); "
+                              f"each runs once: {list(unique)}", stacklevel=3)
+            object.__setattr__(self, name, unique)
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
+        for method, fields in self.overrides:
+            if method not in MODEL_REGISTRY:
+                raise KeyError(f"override for unknown method {method!r}; allowed: "
+                               f"{sorted(MODEL_REGISTRY)}")
+            known = model_fields(method)
+            bad = [f for f, _ in fields if f not in known]
+            if bad:
+                raise ValueError(f"{method} has no field(s) {bad}; its fields are "
+                                 f"{sorted(known)}")
 
     @property
     def context_size(self) -> int:

@@ -1,4 +1,15 @@
-"""iida_lite.experiments.table1."""
+"""The experiment runner behind Table I: datasets -> training -> test MSE -> results file.
+
+``run_experiment(ExperimentConfig(...), path)`` builds (or loads) the datasets of every seed,
+trains every method on every seed with model selection on validation, evaluates the kept
+best-validation checkpoint on test, and records each finished run in the JSON results file at
+once (``results.record_run``: locked, re-read, merged, atomic), so many processes may share one
+file. Interrupted runs resume: a (method, seed) already in the file is neither lost nor redone;
+a run with the same settings and more seeds or methods extends the file.
+
+As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
+environments and actions.
+"""
 
 from __future__ import annotations
 
@@ -12,9 +23,9 @@ import numpy as np
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs.registry import BODIES
-from iida_lite.experiments.results import EXTENSIBLE, RESULTS_FORMAT, RESULTS_VERSION, load_results
+from iida_lite.experiments.results import load_results, new_results, record_run, same_settings
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.io import library_versions, write_json
+from iida_lite.io import check_writable
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate, evaluation_seed
 
@@ -32,58 +43,49 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s}``.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if resume and path.exists():
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder; the results file needs a file name, e.g. "
+                                f"{path / ('table1-' + config.task + '.json')}")
+    check_writable(path.parent, "results")
+    command = command or " ".join(sys.argv)
+    if path.exists():
+        if not resume:
+            raise FileExistsError(f"{path} exists; resume it, or choose another path (its "
+                                  "runs are never overwritten)")
         res = load_results(path)
-        if not _same_settings(res["config"], config.to_json()):
+        if not same_settings(res["config"], config.to_json()):
             raise ValueError(f"{path} holds results of another configuration "
-                             f"({res['config']}); use another path or resume=False")
-        # more seeds or methods with the same settings extend the file
-        for key in ("methods", "seeds"):
-            have = list(res["config"][key])
-            res["config"][key] = have + [v for v in config.to_json()[key] if v not in have]
+                             f"({res['config']}); use another path")
     else:
-        res = {"format": RESULTS_FORMAT, "version": RESULTS_VERSION,
-               "command": command or " ".join(sys.argv), "config": config.to_json(),
-               "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
-               "runs": []}
-    done = {(r["method"], r["seed"]) for r in res["runs"]}
+        res = new_results(config.to_json(), command)
     start = time.perf_counter()
     for seed in config.seeds:
-        todo = [m for m in config.methods if (m, seed) not in done]
-        if not todo:
+        done = {(r["method"], r["seed"]) for r in res["runs"]}
+        if all((m, seed) in done for m in config.methods):
             continue
         data = task_datasets(config.task, config.scale, seed, progress, config.edits)
-        for method in todo:
+        for method in config.methods:
+            if path.exists():  # another process may have finished it meanwhile
+                res = load_results(path)
+            if (method, seed) in {(r["method"], r["seed"]) for r in res["runs"]}:
+                continue
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                config.method_overrides(method), cache=cache)
             test_mse = evaluate(out.model, data["test"], config.context_size,
                                 seed=evaluation_seed(seed))
             best_step = out.history["step"][int(np.argmin(out.history["val_mse"]))]
-            res["runs"].append({"method": method, "seed": seed, "test_mse": test_mse,
-                                "best_val_mse": out.best_val_mse, "best_step": best_step,
-                                "steps_done": out.history["step"][-1],
-                                "wall_time_s": round(out.wall_time_s, 2)})
-            res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
-            res["wall_time_s"] = round(res.get("wall_time_s", 0.0) + out.wall_time_s, 2)
-            write_json(path, res)
+            run = {"method": method, "seed": seed, "test_mse": test_mse,
+                   "best_val_mse": out.best_val_mse, "best_step": best_step,
+                   "steps_done": out.history["step"][-1],
+                   "wall_time_s": round(out.wall_time_s, 2)}
+            res = record_run(path, config.to_json(), run, command)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
                       f"(best val {out.best_val_mse:.3e} at step {best_step}, "
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
-
-
-def _same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
-    """True when two experiment configs differ at most in their methods and seeds."""
-    def strip(c: dict[str, Any]) -> dict[str, Any]:
-        c = {"edits": "mjspec", **c}  # files written before the field existed
-        if c.get("n_context") is None:  # the default, as the file or the command spells it
-            c["n_context"] = ExperimentConfig(task=c["task"], scale=c["scale"]).context_size
-        return {k: v for k, v in c.items() if k not in EXTENSIBLE}
-    return strip(old) == strip(new)
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,

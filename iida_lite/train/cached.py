@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -47,40 +48,53 @@ class Trained:
 
 
 def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
-         train: ContextDataset) -> str:
-    data_id = {k: train.meta.get(k) for k in ("family", "split", "seed", "config")}
-    data_id["n"] = train.n_transitions
+         train: ContextDataset, val: ContextDataset) -> str:
+    """Cache key of one trained model: method, overrides, training settings, seed, and the
+    training and validation data by content (``ContextDataset.content_hash``), so no two
+    different datasets ever share a model, whatever their metadata say."""
     fields = dataclasses.asdict(config)
     fields.pop("progress")  # a progress bar does not change the model
     fields["device"] = str(resolve_device(config.device))
-    blob = json.dumps({"m": method, "o": dict(overrides), "c": fields,
-                       "s": seed, "d": data_id, "v": __version__}, sort_keys=True, default=str)
+    blob = json.dumps({"m": method, "o": dict(overrides), "c": fields, "s": seed,
+                       "d": [train.content_hash(), val.content_hash()], "v": __version__},
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
                  seed: int = 0, overrides: Mapping[str, Any] | None = None,
                  cache: bool = True) -> Trained:
-    """Train ``method`` (weights and batches seeded by ``seed``), or load it from the cache."""
+    """Train ``method`` (weights and batches seeded by ``seed``), or load it from the cache.
+
+    A cache entry that cannot be read (damaged, or from another version) is trained again. A
+    cache that cannot be written warns and returns the trained model anyway: training is never
+    lost to a full disk or a read-only folder.
+    """
     overrides = dict(overrides or {})
     config = config.replace(seed=seed)
-    path = cache_dir() / "models" / f"{method}-{_key(method, overrides, config, seed, train)}.pt"
-    if cache and path.exists():
-        try:
-            model = load_model(path, device=config.device)
-            extra = model.checkpoint_extra
-            return Trained(method, seed, model, extra["history"], extra["best_val_mse"],
-                           extra["wall_time_s"])
-        except (ValueError, KeyError, TypeError):
-            pass  # unreadable or stale: train again
     model = make_model(method, train.state_dim, train.action_dim,
                        None if train.params is None else train.params.shape[1], seed=seed,
-                       **overrides)
+                       **overrides)  # bad names or fields fail here, before any work
+    path = (cache_dir() / "models" /
+            f"{method}-{_key(method, overrides, config, seed, train, val)}.pt")
+    if cache and path.exists():
+        try:
+            loaded = load_model(path, device=config.device)
+            extra = loaded.checkpoint_extra
+            return Trained(method, seed, loaded, extra["history"], extra["best_val_mse"],
+                           extra["wall_time_s"])
+        except (ValueError, KeyError, TypeError) as err:
+            warnings.warn(f"cached model {path.name} is unreadable ({err}); training again",
+                          stacklevel=2)
     result = fit(model, train, val, config)
     if cache:
-        save_model(result.model, path, extra={"history": result.history,
-                                               "best_val_mse": result.best_val_mse,
-                                               "wall_time_s": result.wall_time_s})
+        try:
+            save_model(result.model, path, extra={"history": result.history,
+                                                   "best_val_mse": result.best_val_mse,
+                                                   "wall_time_s": result.wall_time_s})
+        except OSError as err:
+            warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
+                          "is returned but will be trained again next time", stacklevel=2)
     return Trained(method, seed, result.model, result.history, result.best_val_mse,
                    result.wall_time_s)
 

@@ -1,8 +1,16 @@
-"""iida_lite.train.checkpoints."""
+"""Model checkpoints: what ``save_model`` writes and ``load_model`` rebuilds.
+
+A checkpoint file is one header line, ``iida-lite-model <version> sha256=<hex>``, followed by a
+``torch.save`` archive of plain values (spec, state dict, training config, extra). The digest
+covers every byte of the archive and is checked before anything is unpickled: torch's zip
+reader does not check its CRCs, so a flipped byte could otherwise load as changed weights.
+"""
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import io
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +23,7 @@ from iida_lite.models.registry import make_model
 from iida_lite.train.loop import TrainConfig, resolve_device
 
 CHECKPOINT_FORMAT = "iida-lite-model"
-CHECKPOINT_VERSION = 1
+CHECKPOINT_VERSION = 2
 
 
 # ---------------------------------------------------------------------- checkpoints
@@ -60,9 +68,13 @@ def save_model(model: DynamicsModel, path: str | Path, extra: dict[str, Any] | N
     _check_plain(payload["spec"], "model.spec")
     _check_plain(payload["config"], "config")
     _check_plain(extra, "extra")
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    body = buf.getvalue()
+    header = f"{CHECKPOINT_FORMAT} {CHECKPOINT_VERSION} sha256={hashlib.sha256(body).hexdigest()}\n"
     path = Path(path)
     with atomic_path(path) as tmp:
-        torch.save(payload, tmp)
+        tmp.write_bytes(header.encode() + body)
     return path
 
 
@@ -71,9 +83,22 @@ def load_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no model checkpoint at {path}")
+    retrain = "Delete it and train the model again."
+    raw = path.read_bytes()
+    head, _, body = raw.partition(b"\n")
+    words = head.decode("ascii", "replace").split(" ")
+    if len(words) != 3 or words[0] != CHECKPOINT_FORMAT or not words[2].startswith("sha256="):
+        raise ValueError(f"{path} is not an iida-lite model checkpoint of version "
+                         f"{CHECKPOINT_VERSION} (no checkpoint header). {retrain}")
+    if words[1] != str(CHECKPOINT_VERSION):
+        raise ValueError(f"{path} has checkpoint version {words[1]}; this iida-lite reads "
+                         f"version {CHECKPOINT_VERSION}. {retrain}")
+    if hashlib.sha256(body).hexdigest() != words[2][len("sha256="):]:
+        raise ValueError(f"{path} does not match its digest: the file was changed or damaged "
+                         f"after it was written. {retrain}")
     try:
-        ckpt = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # truncated, not a torch file, or foreign pickled objects
+        ckpt = torch.load(io.BytesIO(body), map_location="cpu", weights_only=True)
+    except Exception as err:  # not a torch archive, or foreign pickled objects
         raise ValueError(f"{path} is not a readable iida-lite model checkpoint (truncated, or "
                          f"not written by save_model): {type(err).__name__}: {err}") from err
     if not isinstance(ckpt, dict) or ckpt.get("format") != CHECKPOINT_FORMAT:

@@ -169,10 +169,19 @@ def resolve_device(device: str | torch.device = "auto") -> torch.device:
     if str(device) == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     try:
-        return torch.device(device)
+        dev = torch.device(device)
     except (RuntimeError, TypeError) as err:
         raise ValueError(f"unknown device {device!r}; use 'auto', 'cpu', 'cuda' or "
                          "'cuda:<index>'") from err
+    if dev.type == "cuda":
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        if count == 0 or (dev.index is not None and dev.index >= count):
+            raise ValueError(f"device {device!r} was asked for but this machine has "
+                             f"{count} usable CUDA device(s); use 'auto' or 'cpu'")
+    elif dev.type != "cpu":
+        raise ValueError(f"device {device!r} is not supported; use 'auto', 'cpu', 'cuda' or "
+                         "'cuda:<index>'")
+    return dev
 
 
 def _fork_devices(device: torch.device) -> list[int]:
