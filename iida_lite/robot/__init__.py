@@ -1,0 +1,57 @@
+"""The robot room: one contract for a real UR arm and a simulated arm with a camera.
+
+    from iida_lite.robot import make_robot, check_robot, SlideAction
+    with make_robot("sim", preset="realistic") as robot:
+        robot.set_object(robot.catalogue.get("green_cup"))
+        result = robot.slide(SlideAction(angle=1.57, velocity=0.5))
+
+Modules: ``contract`` (values, errors, base class, factory, contract check; numpy only),
+``catalogue`` (the frozen task: workspace, limits, noise presets, the 42 objects), ``vision``
+(ArUco calibration and blob detection, OpenCV), ``sim`` (the simulated arm on Slide Puck's
+physics), ``ur`` (the UR backend through ur_rtde, imported lazily), ``log`` (the append-only
+JSONL slide log), ``collect`` (feasible velocities and slide collection), ``dataset`` (log ->
+``ContextDataset``) and ``cli`` (``python -m iida_lite robot ...``). Only the contract is
+imported here; everything else is imported when used.
+"""
+
+from iida_lite.robot.contract import (
+    ActionOutOfBoundsError,
+    CalibrationError,
+    DetectionError,
+    IIDARobotError,
+    NonFiniteActionError,
+    NotConnectedError,
+    ObjectInfo,
+    RobotConnectionError,
+    RobotFaultError,
+    SlideAction,
+    SlideLimits,
+    SlidePlan,
+    SlideResult,
+    SliderRobot,
+    UnreachablePoseError,
+    check_robot,
+    make_plan,
+    make_robot,
+)
+
+__all__ = [
+    "ActionOutOfBoundsError",
+    "CalibrationError",
+    "DetectionError",
+    "IIDARobotError",
+    "NonFiniteActionError",
+    "NotConnectedError",
+    "ObjectInfo",
+    "RobotConnectionError",
+    "RobotFaultError",
+    "SlideAction",
+    "SlideLimits",
+    "SlidePlan",
+    "SlideResult",
+    "SliderRobot",
+    "UnreachablePoseError",
+    "check_robot",
+    "make_plan",
+    "make_robot",
+]
