@@ -521,12 +521,17 @@ class SliderRobot(abc.ABC):
                                frames, {"plan": plan.to_dict()})
         self.motion_count += 1
         out = self._execute(plan)
-        end_xy, end_frame = self._observe()
         status = out.get("status", "ok")
+        meta = {"plan": plan.to_dict(), **out.get("meta", {})}
+        try:
+            end_xy, end_frame = self._observe()
+        except DetectionError as exc:  # lost: it left the camera's view of the table
+            end_xy, end_frame = np.full(2, np.nan), None
+            status = "off_table"
+            meta["detection_error"] = str(exc)
         if status == "ok" and not self.limits.in_table(end_xy):
             status = "off_table"
         frames = None if start_frame is None else (start_frame, end_frame)
-        meta = {"plan": plan.to_dict(), **out.get("meta", {})}
         return SlideResult(plan.action, np.asarray(start_xy, float), np.asarray(end_xy, float),
                            status, plan.velocity, float(out["achieved_speed"]),
                            float(out["duration_s"]), frames, meta)

@@ -1,0 +1,424 @@
+"""The simulated arm: Slide Puck's physics with catalogue objects, a top camera and ArUco markers.
+
+``RobotSlideTask`` *is* Slide Puck (``iida_lite.envs.slide_puck.SlidePuck``: the same pusher,
+contact pairs, friction rule ``mu = mean(surface, object)``, elliptic cones, integrator, rest
+test and batched ``mujoco.rollout`` path) with four changes, each a small override:
+
+* **Objects.** The parameter vector (``ROBOT_SPACE``) adds shape (0 = upright cylinder "puck",
+  1 = box), size and height to Slide Puck's mass, frictions and damping (no wind, no tilt
+  indoors); ``_apply_params`` maps it onto Slide Puck's vector and resizes the object's geom.
+  The object's body origin is its *bottom* centre, so every object starts at the same height and
+  the pusher's centre is moved to the object's centre-of-mass height.
+* **Push geometry.** The slider tip starts ``CLEARANCE + STANDOFF`` behind the object's centre
+  (the robot does not know the object's size: it places the slider where the largest object
+  would still be clear) and travels ``PUSH_DISTANCE`` at ``PUSH_ACCEL``. Boxes are squared up to
+  the push (yaw = push angle: the slider meets a face square on, as an operator lines up an
+  object); the state has no yaw, as in Slide Puck.
+* **Scenery.** A green sticker on the object's top face (the blob the camera detects), four
+  DICT_4X4_50 ArUco markers just outside the workspace corners (textures from
+  ``cv2.aruco.generateImageMarker``), and a camera ``"top"`` 1.6 m above the workspace centre.
+* **Bounds.** Actions within the task's limits (plus room for execution noise).
+
+``SimSliderRobot`` drives it through the robot contract. The object stays where it stopped
+between slides (its true position is carried from slide to slide). With the camera on, positions
+come from rendered frames through ``iida_lite.robot.vision`` -- the code a real camera uses;
+``true_object_xy()`` is the ground truth, for tests and for the log's analysis columns.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from iida_lite.envs.base import STATUS_NAMES, SpecTemplate
+from iida_lite.envs.slide_puck import SlidePuck
+from iida_lite.family import Parameter, ParameterSpace
+from iida_lite.robot import catalogue as cat
+from iida_lite.robot import vision
+from iida_lite.robot.contract import (
+    DetectionError,
+    ObjectInfo,
+    SlideAction,
+    SlideLimits,
+    SlidePlan,
+    SliderRobot,
+)
+
+ROBOT_SPACE = ParameterSpace((
+    Parameter("object_mass", 0.005, 0.6, "kg", "geom mass of the object via MjSpec", 0.1),
+    Parameter("surface_friction", 0.1, 1.0, "-",
+              "surface's share of the object-surface pair friction, mean(surface, object)", 0.2),
+    Parameter("object_friction", 0.1, 1.0, "-",
+              "object's share of the object-surface pair friction", 0.3),
+    Parameter("damping", 1e-5, 0.075, "N s/m", "dof_damping of the object's free joint", 1e-4),
+    Parameter("shape", 0.0, 1.0, "-", "0: upright cylinder (puck), 1: box", 0.0),
+    Parameter("size_x", 0.015, 0.07, "m", "radius (puck) or half-length along the push (box)",
+              0.04),
+    Parameter("size_y", 0.015, 0.07, "m", "half-width across the push (box; = radius for a puck)",
+              0.04),
+    Parameter("half_height", 0.005, 0.1, "m", "half of the object's height", 0.03),
+))
+"""Parameters of a simulated object (``catalogue.PARAM_NAMES``, in that order)."""
+
+STICKER_HALF_THICKNESS = 0.0005
+"""The sticker is a 1 mm disc whose top sits 0.1 mm above the object's top face, m."""
+HOME_XY = (0.0, -0.75)
+"""Where the slider rests between slides (out of the camera's view), m."""
+
+
+def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
+    """``(n, 4)`` MuJoCo quaternions (w, x, y, z) of rotations by ``yaw (n,)`` about z."""
+    return np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)],
+                    axis=-1)
+
+
+class RobotSlideTask(SlidePuck):
+    """Slide Puck with catalogue objects, the robot's push geometry and the camera scenery."""
+
+    name = "robot_slide"
+    space = ROBOT_SPACE
+    action_low = np.array([cat.ANGLE_MIN - 0.2, 0.5 * cat.V_FLOOR])
+    action_high = np.array([cat.ANGLE_MAX + 0.2, 1.1 * cat.V_CEIL])
+    push_accel = cat.PUSH_ACCEL
+    push_distance = cat.PUSH_DISTANCE
+    object_half_height = 0.002  # body origin (the object's bottom) starts 2 mm up and settles
+    start_back = cat.CLEARANCE + cat.STANDOFF
+
+    def _build_template(self) -> SpecTemplate:
+        template = super()._build_template()
+        spec = template.spec
+        spec.modelname = "robot_slide"
+        body = spec.body("puck")
+        r, g, b = cat.STICKER_RGB
+        sticker = body.add_geom(name="sticker", type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+                                size=[0.02, STICKER_HALF_THICKNESS, 0], rgba=[r, g, b, 1.0],
+                                contype=0, conaffinity=0, density=0.0, mass=0.0)
+        self._add_markers(spec)
+        spec.worldbody.add_camera(name="top", pos=[0.0, 0.0, cat.CAMERA_HEIGHT],
+                                  quat=[1.0, 0.0, 0.0, 0.0], fovy=cat.CAMERA_FOVY)
+        spec.visual.global_.offwidth = cat.IMAGE_SIZE[0]
+        spec.visual.global_.offheight = cat.IMAGE_SIZE[1]
+        template.handles.update(sticker=sticker, pusher=spec.body("pusher"))
+        return template
+
+    @staticmethod
+    def _add_markers(spec: mujoco.MjSpec) -> None:
+        cell = 8  # 64 px textures: small textures keep compiles fast (see envs.base)
+        half = 0.5 * cat.MARKER_SIDE * 8 / 6  # marker plus its one-cell white quiet zone
+        for mid, (cx, cy) in zip(cat.MARKER_IDS, cat.MARKER_CENTERS, strict=True):
+            img = vision.marker_image(mid, cell_px=cell)
+            tex = spec.add_texture(name=f"aruco{mid}", type=mujoco.mjtTexture.mjTEXTURE_2D,
+                                   width=img.shape[1], height=img.shape[0], nchannel=3)
+            tex.data = np.repeat(img[:, :, None], 3, axis=2).tobytes()
+            mat = spec.add_material(name=f"aruco{mid}", texrepeat=[1, 1], texuniform=False)
+            mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = f"aruco{mid}"
+            spec.worldbody.add_geom(name=f"aruco{mid}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                                    size=[half, half, 0.0005], pos=[cx, cy, 0.0005],
+                                    material=f"aruco{mid}", contype=0, conaffinity=0)
+
+    def _apply_params(self, template: SpecTemplate, params: np.ndarray) -> None:
+        mass, mu_s, mu_o, damping, shape, sx, sy, hh = (float(v) for v in params)
+        super()._apply_params(template, np.array([mass, mu_s, mu_o, 0, 0, 0, 0, damping]))
+        h = template.handles
+        geom = h["puck"]
+        if shape >= 0.5:
+            geom.type = mujoco.mjtGeom.mjGEOM_BOX
+            geom.size = [sx, sy, hh]
+        else:
+            geom.type = mujoco.mjtGeom.mjGEOM_CYLINDER
+            geom.size = [sx, hh, 0.0]
+        geom.pos = [0.0, 0.0, hh]
+        h["sticker"].size = [0.6 * min(sx, sy), STICKER_HALF_THICKNESS, 0.0]
+        h["sticker"].pos = [0.0, 0.0, 2 * hh + 1e-4 - STICKER_HALF_THICKNESS]
+        h["pusher"].pos = [0.0, 0.0, hh]
+
+    def _initial_qpos(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
+        qpos = super()._initial_qpos(states, actions)
+        angle = actions[:, 0]
+        qpos[:, 3:7] = _yaw_quat(angle)
+        qpos[:, 7] = states[:, 0] - self.start_back * np.cos(angle)
+        qpos[:, 8] = states[:, 1] - self.start_back * np.sin(angle)
+        return qpos
+
+
+def object_params(obj: ObjectInfo) -> np.ndarray:
+    """``(dp,)`` ``ROBOT_SPACE`` vector of a catalogue object (``KeyError`` names what is
+    missing: real objects have no simulator parameters)."""
+    missing = [n for n in ROBOT_SPACE.names if n not in obj.params]
+    if missing:
+        raise KeyError(f"object {obj.name!r} lacks simulator parameters {missing}; use a "
+                       "catalogue object (iida_lite.robot.catalogue.build_catalogue)")
+    return ROBOT_SPACE.validate([float(obj.params[n]) for n in ROBOT_SPACE.names])
+
+
+_TASK: RobotSlideTask | None = None
+
+
+def get_robot_task() -> RobotSlideTask:
+    """The shared ``RobotSlideTask`` instance (its spec template is built once)."""
+    global _TASK
+    if _TASK is None:
+        _TASK = RobotSlideTask()
+    return _TASK
+
+
+class SimCamera:
+    """The top camera of the simulated scene: renders the current model and object pose.
+
+    A frame is rendered only when the scene changed since the last one (the object did not move,
+    so the picture is the same), which halves the rendering of a collection."""
+
+    def __init__(self, width: int = cat.IMAGE_SIZE[0], height: int = cat.IMAGE_SIZE[1]) -> None:
+        self.size = (int(width), int(height))
+        self._renderer: Any = None
+        self._model: mujoco.MjModel | None = None
+        self._data: mujoco.MjData | None = None
+        self._key: tuple | None = None
+        self._frame: np.ndarray | None = None
+        self.renders = 0
+
+    def show(self, model: mujoco.MjModel, object_xy: np.ndarray | None, yaw: float) -> None:
+        """Set the scene: ``model`` with the object at ``object_xy`` (m; None = out of view)."""
+        from iida_lite.envs.render import OffscreenRenderer
+
+        if model is not self._model:
+            self.close()
+            self._renderer = OffscreenRenderer(model, *self.size)
+            self._model, self._data = model, mujoco.MjData(model)
+        xy = (50.0, 50.0) if object_xy is None else tuple(float(v) for v in object_xy)
+        key = (id(model), xy, float(yaw))
+        if key != self._key:
+            q = self._data.qpos
+            q[:] = 0.0
+            q[0:2] = xy
+            q[3:7] = _yaw_quat(np.array([yaw]))[0]
+            q[7:9] = HOME_XY
+            mujoco.mj_forward(model, self._data)
+            self._key, self._frame = key, None
+
+    def grab(self) -> np.ndarray:
+        """RGB uint8 ``(H, W, 3)`` frame of the current scene."""
+        if self._model is None:
+            raise DetectionError("SimCamera.grab() before show(): no scene")
+        if self._frame is None:
+            self._frame = self._renderer.frame(self._data, camera="top")
+            self.renders += 1
+        return self._frame
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+        self._renderer, self._model, self._key, self._frame = None, None, None, None
+
+
+class SimSliderRobot(SliderRobot):
+    """The simulated arm (see the module docstring).
+
+    Args:
+        limits: slide limits (default ``catalogue.default_limits()``).
+        seed: seeds execution, placement and detection noise (same seed, same slides).
+        preset: ``"realistic"`` or ``"clean"`` noise (``catalogue.NOISE_PRESETS``), or give
+            ``noise``.
+        noise: an explicit ``catalogue.ExecNoise``.
+        use_camera: locate the object in rendered frames (True) or read the simulator (False;
+            detection noise still applies).
+        keep_frames: return the start and end frames in every result.
+        catalogue_seed: seed of ``self.catalogue``.
+        dry_run: plan and validate without simulating.
+        nthread: rollout threads of ``probe`` (default all cores).
+    """
+
+    name = "sim"
+
+    def __init__(self, limits: SlideLimits | None = None, seed: int = 0,
+                 preset: str = "realistic", noise: cat.ExecNoise | None = None,
+                 use_camera: bool = True, keep_frames: bool = False, catalogue_seed: int = 0,
+                 dry_run: bool = False, nthread: int | None = None) -> None:
+        if noise is None:
+            if preset not in cat.NOISE_PRESETS:
+                raise ValueError(f"preset must be one of {sorted(cat.NOISE_PRESETS)}, got "
+                                 f"{preset!r}")
+            noise = cat.NOISE_PRESETS[preset]
+        super().__init__(limits or cat.default_limits(), dry_run=dry_run)
+        self.seed = int(seed)
+        self.preset = preset if noise == cat.NOISE_PRESETS.get(preset) else "custom"
+        self.noise = noise
+        self.use_camera = bool(use_camera)
+        self.keep_frames = bool(keep_frames)
+        self.nthread = nthread
+        self.task = get_robot_task()
+        self.catalogue = cat.build_catalogue(catalogue_seed)
+        streams = np.random.SeedSequence([self.seed, 7]).spawn(3)
+        self._rng_exec, self._rng_place, self._rng_detect = (np.random.default_rng(s)
+                                                             for s in streams)
+        self.camera: SimCamera | None = None
+        self.calibration: vision.Calibration | None = None
+        self._params: np.ndarray | None = None
+        self._model: mujoco.MjModel | None = None
+        self._true_xy: np.ndarray | None = None
+        self._yaw = 0.0
+        self.motion_log: list[str] = []
+
+    # ------------------------------------------------------------------ connection
+    def _connect(self) -> None:
+        if self.use_camera:
+            self.camera = SimCamera()
+            model = self._model or self.task.build_model(self.task.space.nominal())
+            self.camera.show(model, None, 0.0)
+            self.calibration = self.calibrate()
+
+    def calibrate(self) -> vision.Calibration:
+        """Calibrate the top camera from a rendered frame, exactly as a real camera is."""
+        if self.camera is None:
+            raise DetectionError("calibrate() needs use_camera=True and a connected arm")
+        k = vision.camera_matrix_from_fovy(cat.CAMERA_FOVY, *cat.IMAGE_SIZE)
+        return vision.calibrate(self.camera.grab(), marker_layout(), camera_matrix=k)
+
+    def _disconnect(self) -> None:
+        if self.camera is not None:
+            self.camera.close()
+            self.camera = None
+
+    def _home(self) -> None:
+        self.motion_log.append("home")
+
+    def _stop(self) -> None:
+        self.motion_log.append("stop")
+
+    # ------------------------------------------------------------------ objects
+    def _set_object(self, obj: ObjectInfo) -> None:
+        self._params = object_params(obj)
+        self._model = self.task.build_model(self._params)
+        rgb = obj.params.get("rgb")
+        if rgb is not None:  # a purely visual runtime edit
+            self._model.geom_rgba[self._model.geom("puck").id, :3] = rgb
+        x0, x1, y0, y1 = cat.START_REGION
+        self._true_xy = None
+        self._place(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]))
+
+    def _place(self, xy: np.ndarray) -> None:
+        sd = self.noise.placement_sd
+        self._true_xy = np.asarray(xy, float) + (self._rng_place.normal(0, sd, 2) if sd else 0)
+        self._yaw = 0.0
+
+    def _reset_object(self, xy: np.ndarray | None) -> None:
+        self._require_object()
+        if xy is None:
+            x0, x1, y0, y1 = cat.START_REGION
+            xy = self._rng_place.uniform([x0, y0], [x1, y1])
+        self._place(xy)
+
+    def place_exactly(self, xy: Sequence[float]) -> None:
+        """Put the object at ``xy`` (m) with no placement noise (tests, detection studies)."""
+        self._require_object()
+        self._true_xy = np.asarray(xy, dtype=np.float64).reshape(2).copy()
+
+    def _require_object(self) -> None:
+        if self._params is None:
+            raise ValueError("no object on the table: call set_object(obj) first (objects: "
+                             "robot.catalogue)")
+
+    def true_object_xy(self) -> np.ndarray:
+        """The simulator's object position ``(2,)``, m (ground truth)."""
+        self._require_object()
+        return self._true_xy.copy()
+
+    # ------------------------------------------------------------------ sensing
+    def _observe(self) -> tuple[np.ndarray, np.ndarray | None]:
+        self._require_object()
+        sd = self.noise.detection_sd
+        frame = None
+        if self.use_camera:
+            assert self.camera is not None and self.calibration is not None
+            self.camera.show(self._model, self._true_xy, self._yaw)
+            frame = self.camera.grab()
+            xy = vision.detect_object(frame, self.calibration, self.object.height)
+        else:
+            xy = self._true_xy.copy()
+            if not self.limits.in_table(xy):  # as the camera: lost, not a wrong position
+                raise DetectionError(f"object at {xy.round(3).tolist()} left the table "
+                                     f"{self.limits.table_bounds}")
+        if sd:
+            xy = xy + self._rng_detect.normal(0.0, sd, 2)
+        return xy, (frame if self.keep_frames else None)
+
+    # ------------------------------------------------------------------ motion
+    def _executed(self, angle: float, velocity: float) -> tuple[float, float]:
+        n = self.noise
+        if n.angle_sd:
+            angle += float(self._rng_exec.normal(0.0, n.angle_sd))
+        if n.speed_sd:
+            velocity *= 1.0 + float(self._rng_exec.normal(0.0, n.speed_sd))
+        return angle, velocity
+
+    def _execute(self, plan: SlidePlan) -> dict[str, Any]:
+        self._require_object()
+        angle, vel = self._executed(plan.action.angle, plan.velocity)
+        start = self._true_xy
+        res = self.task.simulate(self._params[None], start[None, None],
+                                 np.array([[[angle, vel]]]), nthread=1)
+        self.motion_log.append("push")
+        status = STATUS_NAMES[int(res.status[0, 0])]
+        self._true_xy = res.next_states[0, 0].copy()
+        self._yaw = angle
+        peak = min(vel, math.sqrt(plan.accel * self.limits.push_distance))
+        return {"achieved_speed": peak, "duration_s": float(res.duration_s[0, 0]),
+                "status": status,
+                "meta": {"true_start_xy": start.tolist(), "true_end_xy": self._true_xy.tolist(),
+                         "executed_angle": angle, "executed_velocity": vel}}
+
+    def probe(self, start_xy: Sequence[float], actions: np.ndarray) -> np.ndarray:
+        """End positions ``(n, 2)`` of ``actions (n, 2)`` all slid from ``start_xy`` (m), in one
+        batched simulation without noise or camera (independent slides); rows whose slide did
+        not end at rest inside the table are NaN. The object is not moved."""
+        self._require_connected("probe()")
+        self._require_object()
+        acts = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
+        starts = np.broadcast_to(np.asarray(start_xy, float), acts.shape)
+        res = self.task.simulate(self._params[None], starts[None], acts[None],
+                                 nthread=self.nthread)
+        out = res.next_states[0].copy()
+        ok = (res.status[0] == 0) & np.array([self.limits.in_table(p) for p in out])
+        out[~ok] = np.nan
+        return out
+
+    def describe(self) -> dict[str, Any]:
+        d = super().describe()
+        d.update({"seed": self.seed, "preset": self.preset, "noise": self.noise.__dict__,
+                  "use_camera": self.use_camera, "catalogue_seed": self.catalogue.seed,
+                  "task_version": cat.TASK_VERSION})
+        return d
+
+
+def marker_layout() -> vision.MarkerLayout:
+    """The task's marker layout (``catalogue.MARKER_*``)."""
+    return vision.MarkerLayout(cat.MARKER_IDS, cat.MARKER_CENTERS, cat.MARKER_SIDE)
+
+
+def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str] = (
+        "green_cup", "red_bottle_square_up", "first_aid", "sponge")) -> dict[str, Any]:
+    """Detection error of the rendered pipeline (clean preset) at ``n`` positions uniform over
+    the table rectangle, cycling through ``obj_names`` (tall and flat objects).
+
+    Returns ``{"errors_m": (n,), "median_m", "p95_m", "max_m"}``."""
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = cat.TABLE_BOUNDS
+    errs = []
+    robot = SimSliderRobot(seed=seed, preset="clean", use_camera=True)
+    with robot:
+        for i in range(int(n)):
+            robot.set_object(robot.catalogue.get(obj_names[i % len(obj_names)]))
+            xy = rng.uniform([x0 + 0.05, y0 + 0.05], [x1 - 0.05, y1 - 0.05])
+            robot.place_exactly(xy)
+            errs.append(float(np.linalg.norm(robot.observe_object() - xy)))
+    e = np.asarray(errs)
+    return {"errors_m": e, "median_m": float(np.median(e)), "p95_m": float(np.percentile(e, 95)),
+            "max_m": float(e.max())}
+
+
+__all__ = ["ROBOT_SPACE", "RobotSlideTask", "SimCamera", "SimSliderRobot", "SlideAction",
+           "get_robot_task", "marker_layout", "measure_detection_error", "object_params"]
