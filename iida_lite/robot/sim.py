@@ -276,7 +276,7 @@ class SimSliderRobot(SliderRobot):
         if self.camera is None:
             raise DetectionError("calibrate() needs use_camera=True and a connected arm")
         k = vision.camera_matrix_from_fovy(cat.CAMERA_FOVY, *cat.IMAGE_SIZE)
-        return vision.calibrate(self.camera.grab(), marker_layout(), camera_matrix=k)
+        return vision.calibrate(self.camera.grab(), vision.task_layout(), camera_matrix=k)
 
     def _disconnect(self) -> None:
         if self.camera is not None:
@@ -394,11 +394,6 @@ class SimSliderRobot(SliderRobot):
         return d
 
 
-def marker_layout() -> vision.MarkerLayout:
-    """The task's marker layout (``catalogue.MARKER_*``)."""
-    return vision.MarkerLayout(cat.MARKER_IDS, cat.MARKER_CENTERS, cat.MARKER_SIDE)
-
-
 def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str] = (
         "green_cup", "red_bottle_square_up", "first_aid", "sponge")) -> dict[str, Any]:
     """Detection error of the rendered pipeline (clean preset) at ``n`` positions uniform over
@@ -421,4 +416,4 @@ def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str]
 
 
 __all__ = ["ROBOT_SPACE", "RobotSlideTask", "SimCamera", "SimSliderRobot", "SlideAction",
-           "get_robot_task", "marker_layout", "measure_detection_error", "object_params"]
+           "get_robot_task", "measure_detection_error", "object_params"]

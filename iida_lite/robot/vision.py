@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import cv2
 import numpy as np
 
+from iida_lite.robot import catalogue as cat
 from iida_lite.robot.contract import CalibrationError, DetectionError
 
 ARUCO_DICT = cv2.aruco.DICT_4X4_50
@@ -56,6 +57,11 @@ class MarkerLayout:
         cx, cy = self.centers[self.ids.index(marker_id)]
         h = 0.5 * self.side
         return np.array([[cx - h, cy + h], [cx + h, cy + h], [cx + h, cy - h], [cx - h, cy - h]])
+
+
+def task_layout() -> MarkerLayout:
+    """The task's marker layout (``catalogue.MARKER_IDS``, ``MARKER_CENTERS``, ``MARKER_SIDE``)."""
+    return MarkerLayout(cat.MARKER_IDS, cat.MARKER_CENTERS, cat.MARKER_SIDE)
 
 
 def marker_image(marker_id: int, cell_px: int = 16, quiet_cells: int = 1) -> np.ndarray:

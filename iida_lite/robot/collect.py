@@ -1,0 +1,257 @@
+"""Slide collection as in the paper's appendix: feasible velocities first, then uniform actions.
+
+For every object, ``feasible_bounds`` measures the minimum and the maximum feasible velocity:
+test slides at ``n_velocities`` speeds from ``V_FLOOR`` to ``V_CEIL`` and ``n_angles`` angles
+across the angle interval, each from the corner of the start region that is worst for that
+angle. The minimum is the slowest speed that moves the object at least ``MIN_DISPLACEMENT`` at
+every angle; the maximum, per angle, is the fastest speed below which every slide stayed at rest
+``FEASIBLE_MARGIN`` inside the table; the velocity bound is then linear between these angles
+(``SlideLimits.v_max``) so that objects stay on the table. On the simulated arm the test slides
+are one batched simulation (``SimSliderRobot.probe``); on a real arm they are real slides.
+
+``collect`` then slides every object ``n_slides`` times with actions drawn uniformly inside its
+bounds, writing the append-only log of ``iida_lite.robot.log``: an ``intent`` line before any
+motion, a ``result`` line after. Rerunning the same command resumes: objects already complete are
+skipped, measured bounds are reused, and the action of the k-th slide of an object depends only
+on (seed, object, k, attempt), so a resumed collection neither loses nor repeats a slide.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from iida_lite.robot import catalogue as cat
+from iida_lite.robot.contract import (
+    DetectionError,
+    IIDARobotError,
+    ObjectInfo,
+    SlideAction,
+    SlideLimits,
+    SliderRobot,
+)
+from iida_lite.robot.log import SlideLog, new_uuid, utc_now
+
+
+@dataclass(frozen=True)
+class CollectConfig:
+    """How a collection runs.
+
+    Attributes:
+        n_slides: ``ok`` slides per object (the paper: 20).
+        seed: seeds the actions (and nothing else: the arm has its own seed).
+        n_velocities, n_angles: the grid of test slides of ``feasible_bounds``.
+        min_displacement, margin: see ``catalogue.MIN_DISPLACEMENT`` and ``FEASIBLE_MARGIN``.
+        start_region: where slides start (``catalogue.START_REGION``).
+        max_attempts: give up an object after this many slides per requested slide.
+    """
+
+    n_slides: int = 20
+    seed: int = 0
+    n_velocities: int = 12
+    n_angles: int = 3
+    min_displacement: float = cat.MIN_DISPLACEMENT
+    margin: float = cat.FEASIBLE_MARGIN
+    start_region: tuple[float, float, float, float] = cat.START_REGION
+    max_attempts: int = 3
+
+    def __post_init__(self) -> None:
+        if self.n_slides < 1 or self.n_velocities < 2 or self.n_angles < 1:
+            raise ValueError("need n_slides >= 1, n_velocities >= 2 and n_angles >= 1")
+        if self.max_attempts < 1:
+            raise ValueError("max_attempts must be >= 1")
+
+
+def _worst_start(region: Sequence[float], angle: float) -> np.ndarray:
+    """The corner of ``region`` farthest along the push direction."""
+    x0, x1, y0, y1 = region
+    corners = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+    return corners[np.argmax(corners @ np.array([math.cos(angle), math.sin(angle)]))]
+
+
+def feasible_bounds(robot: SliderRobot, config: CollectConfig = CollectConfig()
+                    ) -> dict[str, Any]:
+    """Measure the current object's feasible velocities (see the module docstring).
+
+    Returns ``{"v_min": float, "angles": [...], "v_max": [...]}`` (m/s, rad). Raises
+    ``IIDARobotError`` if no speed is feasible at some angle.
+    """
+    base = robot.base_limits
+    top = max(base.v_max_values)
+    speeds = np.linspace(base.v_min, top, config.n_velocities)
+    angles = (np.array([0.5 * (base.angle_min + base.angle_max)]) if config.n_angles == 1
+              else np.linspace(base.angle_min, base.angle_max, config.n_angles))
+    x0, x1, y0, y1 = base.table_bounds
+    m = config.margin
+    inner = (x0 + m, x1 - m, y0 + m, y1 - m)
+    moved_enough = np.ones(len(speeds), dtype=bool)
+    v_max = []
+    for angle in angles:
+        start = _worst_start(config.start_region, angle)
+        acts = np.stack([np.full(len(speeds), angle), speeds], axis=-1)
+        ends = robot.probe(start, acts)
+        inside = np.array([np.all(np.isfinite(e)) and inner[0] <= e[0] <= inner[1]
+                           and inner[2] <= e[1] <= inner[3] for e in ends])
+        dist = np.linalg.norm(np.nan_to_num(ends - start, nan=np.inf), axis=1)
+        moved_enough &= dist >= config.min_displacement
+        ok_prefix = np.cumprod(inside).astype(bool)  # every slower slide stayed on the table
+        if not ok_prefix.any():
+            raise IIDARobotError(f"object {robot.object.name if robot.object else '?'}: even "
+                                 f"{speeds[0]:.3f} m/s at angle {angle:.3f} rad leaves the table")
+        v_max.append(float(speeds[np.flatnonzero(ok_prefix)[-1]]))
+    feasible_min = np.flatnonzero(moved_enough & (speeds <= min(v_max) + 1e-12))
+    if len(feasible_min):
+        v_min = float(speeds[feasible_min[0]])
+    else:  # nothing moves it far enough while staying on: take the fastest safe speed
+        v_min = float(min(v_max))
+        warnings.warn(f"object {robot.object.name if robot.object else '?'}: no speed moves it "
+                      f"{config.min_displacement} m; its velocity range collapses to "
+                      f"{v_min:.3f} m/s", stacklevel=2)
+    return {"v_min": v_min, "angles": [float(a) for a in angles], "v_max": v_max}
+
+
+def limits_from_bounds(base: SlideLimits, bounds: Mapping[str, Any]) -> SlideLimits:
+    """``base`` with an object's measured velocity bounds."""
+    v_max = [max(v, bounds["v_min"]) for v in bounds["v_max"]]
+    return base.with_velocity_bounds(bounds["v_min"], bounds["angles"], v_max)
+
+
+def _in_region(region: Sequence[float], xy: np.ndarray) -> bool:
+    x0, x1, y0, y1 = region
+    return bool(np.all(np.isfinite(xy)) and x0 <= xy[0] <= x1 and y0 <= xy[1] <= y1)
+
+
+def _action_rng(seed: int, name: str, k: int, attempt: int) -> np.random.Generator:
+    key = [int(b) for b in name.encode()]
+    return np.random.default_rng([int(seed), k, attempt, *key])
+
+
+def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 20,
+            log_path: str | Path = "slides.jsonl", seed: int = 0, command: str = "",
+            config: CollectConfig | None = None, frames_dir: str | Path | None = None,
+            progress: Callable[[str], None] | None = None) -> Path:
+    """Collect ``n_slides`` ``ok`` slides of every object into the log at ``log_path``
+    (created, or resumed if it exists). The robot must be connected.
+
+    Args:
+        robot: a connected arm.
+        objects: the objects, in order (their names must be unique).
+        n_slides, seed: override ``config.n_slides`` and ``config.seed``.
+        command: the command line that runs this (recorded in the log).
+        frames_dir: save ``<uuid>_start.png`` / ``<uuid>_end.png`` there (frames are never in
+            the log itself).
+        progress: called with one line per slide (e.g. ``print``).
+
+    Returns the log path. A ``KeyboardInterrupt`` or a robot fault propagates (the robot's
+    context manager stops it); rerun the same command to resume.
+    """
+    cfg = config or CollectConfig()
+    cfg = CollectConfig(**{**asdict(cfg), "n_slides": int(n_slides), "seed": int(seed)})
+    names = [o.name for o in objects]
+    if len(set(names)) != len(names):
+        raise ValueError(f"object names must be unique, got {names}")
+    if not objects:
+        raise ValueError("collect needs at least one object")
+    robot._require_connected("collect()")
+    header = {"robot": robot.describe(), "collect": asdict(cfg), "objects": names,
+              "task_version": cat.TASK_VERSION}
+    if frames_dir is not None:
+        Path(frames_dir).mkdir(parents=True, exist_ok=True)
+    with SlideLog.open(log_path, header, command=command) as log:
+        done = log.contents.ok_counts()
+        attempts = log.contents.attempts()
+        known = log.contents.bounds()
+        if log.contents.header.get("objects") not in (None, names):
+            raise ValueError(f"{log_path} was started for objects "
+                             f"{log.contents.header['objects']}; this run asks for {names}: use "
+                             "another log path")
+        for obj in objects:
+            if done.get(obj.name, 0) >= cfg.n_slides:
+                continue
+            _collect_object(robot, obj, cfg, log, done, attempts, known, frames_dir, progress)
+    return Path(log_path)
+
+
+def _collect_object(robot: SliderRobot, obj: ObjectInfo, cfg: CollectConfig, log: SlideLog,
+                    done: dict[str, int], attempts: dict[str, int],
+                    known: Mapping[str, Any], frames_dir: str | Path | None,
+                    progress: Callable[[str], None] | None) -> None:
+    robot.set_object(obj)
+    if obj.name not in log.contents.objects():
+        log.append({"type": "object", **obj.to_dict()})
+    if obj.name in known:
+        bounds = {k: known[obj.name][k] for k in ("v_min", "angles", "v_max")}
+    else:
+        bounds = feasible_bounds(robot, cfg)
+        log.append({"type": "bounds", "time": utc_now(), "object": obj.name, **bounds})
+    robot.set_limits(limits_from_bounds(robot.base_limits, bounds))
+    k = done.get(obj.name, 0)
+    tries = attempts.get(obj.name, 0)
+    while k < cfg.n_slides:
+        if tries >= cfg.max_attempts * cfg.n_slides:
+            warnings.warn(f"{obj.name}: giving up after {tries} attempts with {k} ok slides",
+                          stacklevel=2)
+            return
+        try:
+            xy = robot.observe_object()
+        except DetectionError:
+            xy = np.full(2, np.nan)
+        if not _in_region(cfg.start_region, xy):
+            robot.reset_object(None)
+            xy = robot.observe_object()
+        rng = _action_rng(cfg.seed, obj.name, k, tries)
+        action = SlideAction(*robot.limits.sample(1, rng)[0])
+        plan = robot.plan(action, object_xy=xy)  # validates: raises before any motion or line
+        uid = new_uuid()
+        log.append({"type": "intent", "uuid": uid, "time": utc_now(), "backend": robot.name,
+                    "object": obj.name, "surface": obj.surface, "index": k, "attempt": tries,
+                    "action": {"angle": action.angle, "velocity": action.velocity},
+                    "plan": plan.to_dict()})
+        tries += 1
+        try:
+            res = robot.slide(action)
+        except IIDARobotError as exc:
+            log.append({"type": "error", "uuid": uid, "time": utc_now(),
+                        "error": f"{type(exc).__name__}: {exc}"})
+            raise
+        images = []
+        if frames_dir is not None and res.frames is not None:
+            images = _save_frames(Path(frames_dir), uid, res.frames)
+        meta = {k2: v for k2, v in res.meta.items() if k2 != "plan"}
+        log.append({"type": "result", "uuid": uid, "time": utc_now(), "status": res.status,
+                    "start_xy": res.start_xy.tolist(), "end_xy": res.end_xy.tolist(),
+                    "commanded_speed": res.commanded_speed,
+                    "achieved_speed": res.achieved_speed, "duration_s": res.duration_s,
+                    "images": images, "error": meta.pop("detection_error", None), "meta": meta})
+        if res.status == "ok":
+            k += 1
+            done[obj.name] = k
+        if progress:
+            progress(f"{obj.name} {k}/{cfg.n_slides}: {res.status} a=({action.angle:.3f} rad, "
+                     f"{action.velocity:.3f} m/s) {np.round(res.start_xy, 3).tolist()} -> "
+                     f"{np.round(res.end_xy, 3).tolist()}")
+
+
+def _save_frames(folder: Path, uid: str, frames: tuple[np.ndarray, np.ndarray]) -> list[str]:
+    import cv2
+
+    names = []
+    for tag, frame in zip(("start", "end"), frames, strict=True):
+        if frame is None:
+            continue
+        name = f"{uid}_{tag}.png"
+        cv2.imwrite(str(folder / name), cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
+        names.append(name)
+    return names
+
+
+def print_progress(line: str) -> None:
+    """A ``progress`` callback that prints to stderr."""
+    print(line, file=sys.stderr, flush=True)

@@ -1,0 +1,73 @@
+"""A slide log as a ``ContextDataset``: one environment per object.
+
+The data set is a pure function of the log (``iida_lite.robot.log``): every ``ok`` slide is one
+transition ``s = start_xy`` (m), ``a = (angle [rad], velocity [m/s])``, ``s' = end_xy`` (m) --
+Slide Puck's state and action, so models trained on Slide Puck take it unchanged. Environments
+are the objects, numbered in the order they first appear in the log. True parameters
+(``catalogue.PARAM_NAMES``) are kept only for logs of the simulated arm, for analysis; a real
+arm's log has none.
+
+This is the one module of ``iida_lite.robot`` that imports ``ContextDataset``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from iida_lite.context import ContextDataset
+from iida_lite.robot.catalogue import PARAM_NAMES
+from iida_lite.robot.log import read_log
+
+
+def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
+                   objects: Sequence[str] | None = None) -> ContextDataset:
+    """The ``ok`` slides of the log at ``path`` as a ``ContextDataset``.
+
+    Args:
+        splits: keep only objects of these splits (``"train"``, ``"val"``, ``"test"``).
+        objects: keep only these object names.
+
+    Shapes: ``states``/``next_states (M, 2)`` m, ``actions (M, 2)``, ``env_ids (M,)``;
+    ``params (E, 8)`` for a simulated log, else None. ``meta`` has ``object_names``,
+    ``surfaces``, ``splits`` (per environment), ``backend``, ``command`` and ``log``.
+    Raises ``LogError`` for a foreign or corrupt log, ``ValueError`` if nothing is left.
+    """
+    contents = read_log(path)
+    backend = contents.header.get("robot", {}).get("backend", "?")
+    objs = contents.objects()
+    rows = []
+    for s in contents.completed_slides():
+        obj = objs[s["intent"]["object"]]
+        if splits is not None and obj["split"] not in splits:
+            continue
+        if objects is not None and obj["name"] not in objects:
+            continue
+        rows.append((obj, s["intent"]["action"], s["result"]))
+    if not rows:
+        raise ValueError(f"{path}: no ok slides (for splits={splits}, objects={objects})")
+    names: list[str] = []
+    info: dict[str, dict] = {}
+    for obj, _, _ in rows:
+        if obj["name"] not in info:
+            names.append(obj["name"])
+            info[obj["name"]] = obj
+    env = np.array([names.index(o["name"]) for o, _, _ in rows], dtype=np.int64)
+    states = np.array([r["start_xy"] for _, _, r in rows])
+    next_states = np.array([r["end_xy"] for _, _, r in rows])
+    actions = np.array([[a["angle"], a["velocity"]] for _, a, _ in rows])
+    params = None
+    param_names = None
+    if backend == "sim" and all(set(PARAM_NAMES) <= set(info[n]["params"]) for n in names):
+        params = np.array([[info[n]["params"][p] for p in PARAM_NAMES] for n in names])
+        param_names = PARAM_NAMES
+    split = splits[0] if splits is not None and len(splits) == 1 else "all"
+    return ContextDataset.from_arrays(
+        states, actions, next_states, env, params=params, param_names=param_names,
+        family="robot_slide", split=split, backend=backend, object_names=names,
+        surfaces=[info[n]["surface"] for n in names], splits=[info[n]["split"] for n in names],
+        command=contents.header.get("command", ""), log=str(path),
+        state_names=["object_x [m]", "object_y [m]"],
+        action_names=["angle [rad]", "velocity [m/s]"])
