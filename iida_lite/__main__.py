@@ -185,6 +185,9 @@ def build_parser() -> argparse.ArgumentParser:
                                     "(files of one task are joined)")
     p.add_argument("paths", nargs="+")
     p.set_defaults(func=_show)
+
+    from iida_lite.robot.cli import add_parser as add_robot_parser
+    add_robot_parser(sub)
     return parser
 
 

@@ -1,0 +1,139 @@
+"""``python -m iida_lite robot calibrate|dry-run|collect --robot sim|ur ...``
+
+    python -m iida_lite robot calibrate --robot sim --out calibration.json
+    python -m iida_lite robot dry-run --robot sim --object green_cup --angle 1.57 --velocity 0.5
+    python -m iida_lite robot collect --robot sim --log data/robot/sim_slides.jsonl
+    python -m iida_lite robot collect --robot ur --host 192.168.1.10 --objects green_cup \\
+        --calibration calibration.json --log my_slides.jsonl
+
+``collect`` resumes when its log exists (rerun the same command after a crash or Ctrl-C).
+On ``--robot ur`` the objects are the catalogue's names, surfaces and heights (no physics), and
+the first motion asks for confirmation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from iida_lite.robot.contract import IIDARobotError, ObjectInfo, SliderRobot
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Add the ``robot`` subcommand to an ``argparse`` subparsers object."""
+    p = subparsers.add_parser("robot", help="robot sliding: calibrate the camera, dry-run or "
+                                            "collect slides on the simulated or a UR arm",
+                              description=__doc__,
+                              formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("action", choices=["calibrate", "dry-run", "collect"])
+    p.add_argument("--robot", choices=["sim", "ur"], default="sim")
+    p.add_argument("--host", default="192.168.1.10", help="UR: the robot's IP address")
+    p.add_argument("--camera-index", type=int, default=0, help="UR: OpenCV camera index")
+    p.add_argument("--calibration", default=None, help="UR: calibration JSON to use")
+    p.add_argument("--out", default="calibration.json", help="calibrate: where to write it")
+    p.add_argument("--preset", choices=["realistic", "clean"], default="realistic",
+                   help="sim: noise preset")
+    p.add_argument("--no-camera", action="store_true", help="sim: read positions from the "
+                   "simulator instead of rendered frames")
+    p.add_argument("--robot-seed", type=int, default=0, help="sim: noise seed")
+    p.add_argument("--catalogue-seed", type=int, default=0)
+    p.add_argument("--objects", nargs="*", default=None, help="object names (default: all)")
+    p.add_argument("--splits", nargs="*", default=None, choices=["train", "val", "test"])
+    p.add_argument("--object", default=None, help="dry-run: the object (default: the first)")
+    p.add_argument("--angle", type=float, default=None, help="dry-run: push angle, rad")
+    p.add_argument("--velocity", type=float, default=None, help="dry-run: velocity, m/s")
+    p.add_argument("--log", default="slides.jsonl", help="collect: the JSONL log (resumed)")
+    p.add_argument("--n-slides", type=int, default=20)
+    p.add_argument("--seed", type=int, default=0, help="collect: action seed")
+    p.add_argument("--frames-dir", default=None, help="collect: save start/end PNGs there")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=main)
+    return p
+
+
+def _objects(args: argparse.Namespace) -> list[ObjectInfo]:
+    from iida_lite.robot.catalogue import build_catalogue
+
+    catalogue = build_catalogue(args.catalogue_seed)
+    objs = list(catalogue.objects)
+    if args.splits:
+        objs = [o for o in objs if o.split in args.splits]
+    if args.objects:
+        objs = [catalogue.get(n) for n in args.objects]
+    if args.robot == "ur":  # a real object: name, split, surface and height only
+        objs = [ObjectInfo(o.name, o.split, o.surface, o.height) for o in objs]
+    return objs
+
+
+def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
+    from iida_lite.robot.contract import make_robot
+
+    if args.robot == "sim":
+        return make_robot("sim", seed=args.robot_seed, preset=args.preset,
+                          use_camera=not args.no_camera, catalogue_seed=args.catalogue_seed,
+                          dry_run=dry_run)
+    from iida_lite.robot.ur import URConfig
+    from iida_lite.robot.vision import Calibration
+
+    cal = Calibration.load(args.calibration) if args.calibration else None
+    return make_robot("ur", config=URConfig(host=args.host), camera_index=args.camera_index,
+                      calibration=cal, dry_run=dry_run)
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    args.calibration = None  # calibrate afresh
+    with _make(args, dry_run=True) as robot:
+        cal = robot.calibration
+        cal.save(args.out)
+    cam = "unknown" if cal.camera_xyz is None else [round(float(v), 4) for v in cal.camera_xyz]
+    print(f"calibration: RMS {1000 * cal.rms_m:.2f} mm over {4 * len(cal.layout.ids)} marker "
+          f"corners, image {cal.image_size}, camera at {cam} m -> {args.out}")
+    return 0
+
+
+def _dry_run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from iida_lite.robot.contract import SlideAction
+
+    objs = _objects(args)
+    obj = next((o for o in objs if o.name == args.object), objs[0]) if args.object else objs[0]
+    with _make(args, dry_run=True) as robot:
+        robot.set_object(obj)
+        lim = robot.limits
+        angle = args.angle if args.angle is not None else 0.5 * (lim.angle_min + lim.angle_max)
+        vel = args.velocity if args.velocity is not None else lim.v_min
+        res = robot.slide(SlideAction(angle, vel))
+        plan = res.meta["plan"]
+        print(f"{obj.name}: object at {np.round(res.start_xy, 4).tolist()} m; push from "
+              f"{np.round(plan['start_xy'], 4).tolist()} to {np.round(plan['end_xy'], 4).tolist()}"
+              f" m at {vel:.3f} m/s (peak {plan['peak_speed']:.3f} m/s, "
+              f"{plan['push_duration_s']:.3f} s): valid, status {res.status}, "
+              f"motions {robot.motion_count}")
+    return 0
+
+
+def _collect(args: argparse.Namespace) -> int:
+    from iida_lite.robot.collect import collect, print_progress
+    from iida_lite.robot.log import read_log
+
+    objs = _objects(args)
+    command = "python -m iida_lite " + " ".join(sys.argv[1:]) if sys.argv[1:] else ""
+    with _make(args, dry_run=False) as robot:
+        path = collect(robot, objs, n_slides=args.n_slides, log_path=args.log, seed=args.seed,
+                       command=command, frames_dir=args.frames_dir,
+                       progress=None if args.quiet else print_progress)
+    counts = read_log(path).ok_counts()
+    print(f"{path}: {sum(counts.values())} ok slides of {len(counts)} objects")
+    return 0
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run ``robot calibrate|dry-run|collect``; robot errors print and return 2."""
+    try:
+        return {"calibrate": _calibrate, "dry-run": _dry_run, "collect": _collect}[args.action](
+            args)
+    except IIDARobotError as err:
+        print(f"robot error: {type(err).__name__}: {err}", file=sys.stderr)
+        return 2
