@@ -44,7 +44,7 @@ def test_slide_calls_in_order_with_the_commanded_push(world):
     assert approach[1][0][2] == pytest.approx(0.12) and start[1][0][2] == pytest.approx(0.02)
     assert push[1][0][2] == pytest.approx(0.02) and retract[1][0][2] == pytest.approx(0.12)
     assert retract[1][0][:2] == pytest.approx(push[1][0][:2])
-    assert push[2] == pytest.approx(0.3) and push[3] == pytest.approx(10.0) and push[4] is True
+    assert push[1][1:] == (pytest.approx(0.3), pytest.approx(10.0), True)  # speed, accel, async
     names = world.names()
     first_move = names.index("moveL")
     for check in ("isProtectiveStopped", "isEmergencyStopped", "getSafetyMode",
