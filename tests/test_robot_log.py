@@ -1,0 +1,198 @@
+"""The append-only slide log: resume after SIGKILL and Ctrl-C, refusals, the data-set loader,
+and the robot CLI."""
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from iida_lite.robot import catalogue as cat
+from iida_lite.robot.collect import collect
+from iida_lite.robot.log import LogError, SlideLog, read_log
+from iida_lite.robot.sim import SimSliderRobot
+
+ROOT = Path(__file__).resolve().parent.parent
+OBJECTS = ("green_cup", "sponge", "first_aid")
+N = 4
+
+CHILD = textwrap.dedent("""
+    import os, signal, sys
+    from iida_lite.robot.collect import collect
+    from iida_lite.robot.log import SlideLog
+    from iida_lite.robot.sim import SimSliderRobot
+
+    log_path, kill_at = sys.argv[1], int(sys.argv[2])
+    written = [0]
+    original = SlideLog._write_raw
+
+    def dying_write(self, data):
+        written[0] += 1
+        if written[0] == kill_at:  # half a line reaches the disk, then SIGKILL
+            original(self, data[: len(data) // 2])
+            os.kill(os.getpid(), signal.SIGKILL)
+        original(self, data)
+
+    SlideLog._write_raw = dying_write
+    robot = SimSliderRobot(seed=0, preset="realistic", use_camera=False)
+    with robot:
+        objs = [robot.catalogue.get(n) for n in {objects!r}]
+        collect(robot, objs, n_slides={n}, log_path=log_path, seed=5, command="child")
+""").format(objects=OBJECTS, n=N)
+
+
+def run_collect(log_path, **kw):
+    robot = SimSliderRobot(seed=0, preset="realistic", use_camera=False)
+    with robot:
+        objs = [robot.catalogue.get(n) for n in OBJECTS]
+        return collect(robot, objs, n_slides=N, log_path=log_path, seed=5, command="test", **kw)
+
+
+def ok_keys(path):
+    c = read_log(path)
+    return [(s["intent"]["object"], s["intent"]["index"]) for s in c.completed_slides()]
+
+
+# Writes: object, bounds, then intent/result pairs: the 13th is an intent line of the second
+# object, the 14th its result line.
+@pytest.mark.parametrize("kill_at, n_interrupted", [(13, 0), (14, 1)])
+def test_log_killed_mid_write_loads_every_complete_slide_and_resumes(tmp_path, kill_at,
+                                                                     n_interrupted):
+    log = tmp_path / "slides.jsonl"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(log), str(kill_at)], env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -9, proc.stderr
+    before = log.read_bytes()
+    assert not before.endswith(b"\n")  # the last line really is cut
+    with pytest.warns(UserWarning, match="cut off"):
+        contents = read_log(log)
+    complete = [json.loads(x) for x in before.split(b"\n")[:-1]]
+    n_results = sum(r["type"] == "result" and r["status"] == "ok" for r in complete)
+    assert len(contents.completed_slides()) == n_results > 0
+    assert len(contents.interrupted()) == n_interrupted  # a slide whose result was cut
+
+    from iida_lite.robot.dataset import log_to_dataset
+
+    with pytest.warns(UserWarning):
+        assert log_to_dataset(log).n_transitions == n_results
+
+    with pytest.warns(UserWarning, match="cut off"):
+        run_collect(log)
+    after = log.read_bytes()
+    assert after.startswith(before)  # appended, never rewritten
+    keys = ok_keys(log)  # no warning now: the cut line is followed by its resume record
+    assert sorted(keys) == sorted((o, k) for o in OBJECTS for k in range(N))  # none lost
+    assert len(keys) == len(set(keys))  # none repeated
+    ds = log_to_dataset(log)
+    assert ds.n_envs == len(OBJECTS) and list(ds.env_counts()) == [N] * len(OBJECTS)
+    assert ds.params is not None and ds.meta["object_names"] == list(OBJECTS)
+
+
+def test_ctrl_c_during_collection_resumes_without_loss_or_repeat(tmp_path, monkeypatch):
+    log = tmp_path / "slides.jsonl"
+    calls = [0]
+    original = SimSliderRobot._execute
+
+    def interrupted(self, plan):
+        calls[0] += 1
+        if calls[0] == 6:
+            raise KeyboardInterrupt
+        return original(self, plan)
+
+    monkeypatch.setattr(SimSliderRobot, "_execute", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_collect(log)
+    first = ok_keys(log)
+    assert len(first) == 5
+    run_collect(log)
+    keys = ok_keys(log)
+    assert keys[:5] == first and len(keys) == len(set(keys)) == N * len(OBJECTS)
+    assert run_collect(log) and ok_keys(log) == keys  # complete: a rerun adds nothing
+
+
+def test_same_seed_gives_the_same_actions(tmp_path):
+    run_collect(tmp_path / "a.jsonl")
+    run_collect(tmp_path / "b.jsonl")
+
+    def actions(p):
+        return [s["intent"]["action"] for s in read_log(p).completed_slides()]
+
+    assert actions(tmp_path / "a.jsonl") == actions(tmp_path / "b.jsonl")
+
+
+def test_actions_stay_inside_the_measured_bounds(tmp_path):
+    log = tmp_path / "s.jsonl"
+    run_collect(log)
+    c = read_log(log)
+    bounds = c.bounds()
+    base = cat.default_limits()
+    for s in c.completed_slides():
+        b = bounds[s["intent"]["object"]]
+        a = s["intent"]["action"]
+        assert base.angle_min <= a["angle"] <= base.angle_max
+        assert b["v_min"] - 1e-12 <= a["velocity"] <= np.interp(a["angle"], b["angles"],
+                                                                 b["v_max"]) + 1e-12
+
+
+def test_corrupt_or_foreign_logs_are_refused(tmp_path):
+    foreign = tmp_path / "foreign.jsonl"
+    foreign.write_text('{"type": "header", "format": "someone-else"}\n')
+    with pytest.raises(LogError, match="not a slide log of this course"):
+        read_log(foreign)
+    with pytest.raises(LogError):
+        SlideLog.open(foreign, {})
+    assert foreign.read_text() == '{"type": "header", "format": "someone-else"}\n'
+    csv = tmp_path / "data.csv"
+    csv.write_text("x,y\n1,2\n")
+    with pytest.raises(LogError, match="not a slide log"):
+        read_log(csv)
+
+    good = tmp_path / "good.jsonl"
+    run_collect(good)
+    lines = good.read_text().splitlines(keepends=True)
+    corrupt = tmp_path / "corrupt.jsonl"
+    corrupt.write_text("".join(lines[:5] + ['{"type": "result", "uu\n'] + lines[5:]))
+    with pytest.raises(LogError, match="line 6 is not valid JSON"):
+        read_log(corrupt)
+    orphan = tmp_path / "orphan.jsonl"
+    orphan.write_text("".join(lines[:3] + ['{"type": "result", "uuid": "nope", "status": "ok"}\n']))
+    with pytest.raises(LogError, match="no intent"):
+        read_log(orphan)
+    unknown = tmp_path / "unknown.jsonl"
+    unknown.write_text("".join(lines[:3] + ['{"type": "party"}\n']))
+    with pytest.raises(LogError, match="record type 'party'"):
+        read_log(unknown)
+
+
+def test_a_log_refuses_another_object_list(tmp_path):
+    log = tmp_path / "s.jsonl"
+    run_collect(log)
+    robot = SimSliderRobot(use_camera=False)
+    with robot, pytest.raises(ValueError, match="another log path"):
+        collect(robot, [robot.catalogue.get("green_cup")], n_slides=1, log_path=log)
+
+
+def test_cli_dry_run_and_collect(tmp_path):
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    cmd = [sys.executable, "-m", "iida_lite", "robot"]
+    out = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
+                                "green_cup", "--angle", "1.5", "--velocity", "0.5"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "status dry_run, motions 0" in out.stdout
+    bad = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--angle", "3.1"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "ActionOutOfBoundsError" in bad.stderr
+    log = tmp_path / "cli.jsonl"
+    res = subprocess.run(cmd + ["collect", "--robot", "sim", "--no-camera", "--objects",
+                                "sponge", "--n-slides", "2", "--log", str(log), "--quiet"],
+                         env=env, capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    header = read_log(log).header
+    assert header["command"].startswith("python -m iida_lite robot collect --robot sim")
+    assert len(read_log(log).completed_slides()) == 2
