@@ -72,7 +72,7 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
     if args.robot == "sim":
         return make_robot("sim", seed=args.robot_seed, preset=args.preset,
                           use_camera=not args.no_camera, catalogue_seed=args.catalogue_seed,
-                          dry_run=dry_run)
+                          keep_frames=bool(getattr(args, "frames_dir", None)), dry_run=dry_run)
     from iida_lite.robot.ur import URConfig
     from iida_lite.robot.vision import Calibration
 

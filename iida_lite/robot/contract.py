@@ -385,7 +385,7 @@ class ObjectInfo:
     split: str
     surface: str
     height: float
-    params: Mapping[str, float] = field(default_factory=dict)
+    params: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {"name": self.name, "split": self.split, "surface": self.surface,

@@ -404,12 +404,14 @@ def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str]
     x0, x1, y0, y1 = cat.TABLE_BOUNDS
     errs = []
     robot = SimSliderRobot(seed=seed, preset="clean", use_camera=True)
+    counts = np.bincount(np.arange(int(n)) % len(obj_names), minlength=len(obj_names))
     with robot:
-        for i in range(int(n)):
-            robot.set_object(robot.catalogue.get(obj_names[i % len(obj_names)]))
-            xy = rng.uniform([x0 + 0.05, y0 + 0.05], [x1 - 0.05, y1 - 0.05])
-            robot.place_exactly(xy)
-            errs.append(float(np.linalg.norm(robot.observe_object() - xy)))
+        for name, count in zip(obj_names, counts, strict=True):  # one renderer per object
+            robot.set_object(robot.catalogue.get(name))
+            for _ in range(int(count)):
+                xy = rng.uniform([x0 + 0.05, y0 + 0.05], [x1 - 0.05, y1 - 0.05])
+                robot.place_exactly(xy)
+                errs.append(float(np.linalg.norm(robot.observe_object() - xy)))
     e = np.asarray(errs)
     return {"errors_m": e, "median_m": float(np.median(e)), "p95_m": float(np.percentile(e, 95)),
             "max_m": float(e.max())}
