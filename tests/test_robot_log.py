@@ -196,3 +196,23 @@ def test_cli_dry_run_and_collect(tmp_path):
     header = read_log(log).header
     assert header["command"].startswith("python -m iida_lite robot collect --robot sim")
     assert len(read_log(log).completed_slides()) == 2
+
+
+def test_feasible_maximum_velocity_shrinks_where_the_table_ends():
+    import dataclasses
+
+    from iida_lite.robot.collect import CollectConfig, feasible_bounds
+
+    base = cat.default_limits()
+    short = dataclasses.replace(base, table_bounds=(-0.6, 0.6, -0.45, 0.2))  # a short table
+    robot = SimSliderRobot(limits=short, preset="clean", use_camera=False)
+    with robot:
+        robot.set_object(robot.catalogue.get("tupperware_8oz"))  # the slickest test object
+        b = feasible_bounds(robot, CollectConfig(n_angles=5))
+        full = SimSliderRobot(preset="clean", use_camera=False)
+        with full:
+            full.set_object(full.catalogue.get("tupperware_8oz"))
+            assert feasible_bounds(full, CollectConfig(n_angles=5))["v_max"] == [cat.V_CEIL] * 5
+    assert max(b["v_max"]) < cat.V_CEIL
+    assert b["v_max"][2] <= min(b["v_max"][0], b["v_max"][4])  # straight ahead is the shortest
+    assert b["v_min"] <= min(b["v_max"])
