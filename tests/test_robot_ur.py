@@ -166,3 +166,13 @@ def test_lost_object_raises_detection_error_not_a_position(world):
         world.object_hidden = False
         robot.reset_object((0.0, -0.2))
         assert np.allclose(robot.observe_object(), [0.0, -0.2], atol=0.005)
+
+
+def test_tall_object_without_camera_position_is_a_calibration_error(world):
+    from iida_lite.robot.contract import CalibrationError
+
+    with fake_ur_robot(world) as robot:
+        robot.set_object(ObjectInfo("green_cup", "test", "table", 0.1))
+        with pytest.raises(CalibrationError, match="camera position"):
+            robot.slide(UP)
+    assert world.motion_calls() == []

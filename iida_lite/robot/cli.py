@@ -31,6 +31,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--host", default="192.168.1.10", help="UR: the robot's IP address")
     p.add_argument("--camera-index", type=int, default=0, help="UR: OpenCV camera index")
     p.add_argument("--calibration", default=None, help="UR: calibration JSON to use")
+    p.add_argument("--camera-xyz", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
+                   help="UR: measured camera centre in the table frame, m (for the parallax "
+                        "correction of objects' heights)")
     p.add_argument("--out", default="calibration.json", help="calibrate: where to write it")
     p.add_argument("--preset", choices=["realistic", "clean"], default="realistic",
                    help="sim: noise preset")
@@ -78,7 +81,7 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
 
     cal = Calibration.load(args.calibration) if args.calibration else None
     return make_robot("ur", config=URConfig(host=args.host), camera_index=args.camera_index,
-                      calibration=cal, dry_run=dry_run)
+                      calibration=cal, camera_xyz=args.camera_xyz, dry_run=dry_run)
 
 
 def _calibrate(args: argparse.Namespace) -> int:

@@ -183,11 +183,16 @@ class SimCamera:
 
     def show(self, model: mujoco.MjModel, object_xy: np.ndarray | None, yaw: float) -> None:
         """Set the scene: ``model`` with the object at ``object_xy`` (m; None = out of view)."""
-        from iida_lite.envs.render import OffscreenRenderer
+        from iida_lite.envs.render import OffscreenRenderer, RenderUnavailableError
 
         if model is not self._model:
             self.close()
-            self._renderer = OffscreenRenderer(model, *self.size)
+            try:
+                self._renderer = OffscreenRenderer(model, *self.size)
+            except RenderUnavailableError as exc:
+                raise DetectionError(f"the simulated camera cannot render: {exc} (or run "
+                                     "without the camera: use_camera=False, --no-camera)"
+                                     ) from None
             self._model, self._data = model, mujoco.MjData(model)
         xy = (50.0, 50.0) if object_xy is None else tuple(float(v) for v in object_xy)
         key = (id(model), xy, float(yaw))

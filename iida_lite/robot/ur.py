@@ -150,6 +150,7 @@ class URSliderRobot(SliderRobot):
         camera: a ``vision.Camera`` (default: ``vision.OpenCVCamera(camera_index)`` at connect).
         calibration: a ``vision.Calibration`` (default: calibrated at connect from a frame).
         camera_matrix: intrinsics for the parallax correction when calibrating at connect.
+        camera_xyz: or the measured camera centre in the table frame, m.
         camera_index: OpenCV camera index for the default camera.
         dry_run: plan, validate and report with zero motion; never creates a control interface.
         confirm: ``confirm(question) -> bool`` before the first real motion (``None``: never ask).
@@ -162,7 +163,8 @@ class URSliderRobot(SliderRobot):
     def __init__(self, config: URConfig | None = None, limits: SlideLimits | None = None,
                  camera: vision.Camera | None = None,
                  calibration: vision.Calibration | None = None,
-                 camera_matrix: np.ndarray | None = None, camera_index: int = 0,
+                 camera_matrix: np.ndarray | None = None,
+                 camera_xyz: Sequence[float] | None = None, camera_index: int = 0,
                  layout: vision.MarkerLayout | None = None, dry_run: bool = False,
                  confirm: Callable[[str], bool] | None = _ask_terminal,
                  operator: Callable[[np.ndarray | None, ObjectInfo | None], None] = (
@@ -174,6 +176,7 @@ class URSliderRobot(SliderRobot):
         self.camera = camera
         self.calibration = calibration
         self.camera_matrix = camera_matrix
+        self.camera_xyz = camera_xyz
         self.camera_index = camera_index
         self.layout = layout
         self.confirm = confirm
@@ -227,7 +230,7 @@ class URSliderRobot(SliderRobot):
         if self.camera is None:
             raise DetectionError("no camera")
         return vision.calibrate(self.camera.grab(), self.layout or vision.task_layout(),
-                                camera_matrix=self.camera_matrix)
+                                camera_matrix=self.camera_matrix, camera_xyz=self.camera_xyz)
 
     def _close_interfaces(self) -> None:
         if self.rtde_c is not None:
