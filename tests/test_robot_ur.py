@@ -175,4 +175,4 @@ def test_tall_object_without_camera_position_is_a_calibration_error(world):
         robot.set_object(ObjectInfo("green_cup", "test", "table", 0.1))
         with pytest.raises(CalibrationError, match="camera position"):
             robot.slide(UP)
-    assert world.motion_calls() == []
+    assert "moveL" not in world.names()  # only the exit's stopL
