@@ -593,7 +593,12 @@ class SliderRobot(abc.ABC):
     # ------------------------------------------------------------------ description
     def describe(self) -> dict[str, Any]:
         """JSON-ready description for the log header."""
-        return {"backend": self.name, "dry_run": self.dry_run, "limits": self.limits.to_dict()}
+        d: dict[str, Any] = {"backend": self.name, "dry_run": self.dry_run,
+                             "limits": self.base_limits.to_dict()}
+        cal = getattr(self, "calibration", None)
+        if cal is not None and hasattr(cal, "to_dict"):
+            d["calibration"] = {k: v for k, v in cal.to_dict().items() if k != "layout"}
+        return d
 
 
 # ======================================================================================= factory
