@@ -216,3 +216,19 @@ def test_feasible_maximum_velocity_shrinks_where_the_table_ends():
     assert max(b["v_max"]) < cat.V_CEIL
     assert b["v_max"][2] <= min(b["v_max"][0], b["v_max"][4])  # straight ahead is the shortest
     assert b["v_min"] <= min(b["v_max"])
+
+
+def test_intent_is_on_disk_before_anything_moves(tmp_path, monkeypatch):
+    log = tmp_path / "slides.jsonl"
+    seen = []
+    original = SimSliderRobot._execute
+
+    def checking(self, plan):
+        last = json.loads(log.read_bytes().splitlines()[-1])  # what a crash here would leave
+        seen.append(last["type"])
+        assert last["type"] == "intent" and last["plan"]["velocity"] == plan.velocity
+        return original(self, plan)
+
+    monkeypatch.setattr(SimSliderRobot, "_execute", checking)
+    run_collect(log)
+    assert seen == ["intent"] * (N * len(OBJECTS))
