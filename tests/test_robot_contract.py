@@ -2,8 +2,10 @@
 
 import dataclasses
 import math
+import os
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +23,8 @@ from iida_lite.robot.contract import (
     make_plan,
     make_robot,
 )
+
+ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
 
 
 def limits(**kw):
@@ -169,7 +173,7 @@ def test_make_robot_is_lazy_and_names_the_kinds():
     code = ("import sys; from iida_lite.robot import make_robot; r = make_robot('sim', "
             "use_camera=False); print('rtde_control' in sys.modules, 'torch' in sys.modules)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.split()
+                         check=True, env=ENV).stdout.split()
     assert out == ["False", "False"]
     with pytest.raises(ValueError, match="'sim', 'ur'"):
         make_robot("kuka")
@@ -180,5 +184,5 @@ def test_contract_module_is_numpy_only():
             "iida_lite.robot.log; print(sorted(m for m in ('cv2', 'mujoco', 'torch', "
             "'rtde_control') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True).stdout.strip()
+                         check=True, env=ENV).stdout.strip()
     assert out == "[]"
