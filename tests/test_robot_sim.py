@@ -135,3 +135,18 @@ def test_lost_object_and_hidden_markers_raise_detection_error_on_rendered_frames
 
     with pytest.raises(DetectionError, match="not found"):
         vision.calibrate(frame, vision.task_layout())
+
+
+def test_off_centre_slider_deflects_a_round_object():
+    from iida_lite.robot.sim import get_robot_task, object_params
+
+    task = get_robot_task()
+    p = object_params(cat.build_catalogue().get("green_cup"))[None]
+    s = np.array([[[0.0, -0.2], [0.0, -0.2]]])
+    a = np.array([[[math.pi / 2, 0.8], [math.pi / 2, 0.8]]])
+    starts = np.array([[[0.0, -0.2 - task.start_back], [0.005, -0.2 - task.start_back]]])
+    res = task.simulate_placed(p, s, a, starts, nthread=1)
+    centred, off = res.next_states[0]
+    assert np.allclose(centred, task.simulate(p, s[:, :1], a[:, :1]).next_states[0, 0])
+    assert abs(centred[0]) < 1e-6
+    assert off[0] < -0.005  # pushed on its right side, the cup veers left

@@ -18,6 +18,9 @@ test and batched ``mujoco.rollout`` path) with four changes, each a small overri
   DICT_4X4_50 ArUco markers just outside the workspace corners (textures from
   ``cv2.aruco.generateImageMarker``), and a camera ``"top"`` 1.6 m above the workspace centre.
 * **Bounds.** Actions within the task's limits (plus room for execution noise).
+* **Placement.** ``simulate_placed`` starts the slider where the arm's plan put it -- computed
+  from the *detected* object position -- so detection errors move the push line off the
+  object's centre (an off-centre push of a round object deflects it), as on a real arm.
 
 ``SimSliderRobot`` drives it through the robot contract. The object stays where it stopped
 between slides (its true position is carried from slide to slide). With the camera on, positions
@@ -136,13 +139,35 @@ class RobotSlideTask(SlidePuck):
         h["sticker"].pos = [0.0, 0.0, 2 * hh + 1e-4 - STICKER_HALF_THICKNESS]
         h["pusher"].pos = [0.0, 0.0, hh]
 
+    def __init__(self) -> None:
+        super().__init__()
+        self._start_offsets: np.ndarray | None = None
+
     def _initial_qpos(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         qpos = super()._initial_qpos(states, actions)
         angle = actions[:, 0]
         qpos[:, 3:7] = _yaw_quat(angle)
         qpos[:, 7] = states[:, 0] - self.start_back * np.cos(angle)
         qpos[:, 8] = states[:, 1] - self.start_back * np.sin(angle)
+        if self._start_offsets is not None:
+            qpos[:, 7:9] += self._start_offsets
         return qpos
+
+    def simulate_placed(self, params: np.ndarray, states: np.ndarray, actions: np.ndarray,
+                        slider_starts: np.ndarray, nthread: int | None = None) -> Any:
+        """``simulate`` with the slider tip starting at ``slider_starts (E, K, 2)`` (m) instead
+        of exactly ``start_back`` behind the object: a real arm places the slider from the
+        *detected* position, so a detection error shifts the push line off the object's
+        centre. Same arguments and result as ``simulate`` otherwise."""
+        s = np.asarray(states, dtype=np.float64)
+        a = np.asarray(actions, dtype=np.float64)
+        d = np.stack([np.cos(a[..., 0]), np.sin(a[..., 0])], axis=-1)
+        nominal = s - self.start_back * d
+        self._start_offsets = (np.asarray(slider_starts, float) - nominal).reshape(-1, 2)
+        try:
+            return self.simulate(params, states, actions, nthread=nthread)
+        finally:
+            self._start_offsets = None
 
 
 def object_params(obj: ObjectInfo) -> np.ndarray:
@@ -364,8 +389,9 @@ class SimSliderRobot(SliderRobot):
         self._require_object()
         angle, vel = self._executed(plan.action.angle, plan.velocity)
         start = self._true_xy
-        res = self.task.simulate(self._params[None], start[None, None],
-                                 np.array([[[angle, vel]]]), nthread=1)
+        res = self.task.simulate_placed(self._params[None], start[None, None],
+                                        np.array([[[angle, vel]]]), plan.start_xy[None, None],
+                                        nthread=1)
         self.motion_log.append("push")
         status = STATUS_NAMES[int(res.status[0, 0])]
         self._true_xy = res.next_states[0, 0].copy()
