@@ -232,3 +232,24 @@ def test_intent_is_on_disk_before_anything_moves(tmp_path, monkeypatch):
     monkeypatch.setattr(SimSliderRobot, "_execute", checking)
     run_collect(log)
     assert seen == ["intent"] * (N * len(OBJECTS))
+
+
+def test_the_shipped_collection_matches_the_frozen_task():
+    from iida_lite.robot.dataset import log_to_dataset
+
+    path = ROOT / "data" / "robot" / "sim_slides.jsonl"
+    c = read_log(path)
+    assert c.header["command"].startswith("python -m iida_lite robot collect --robot sim "
+                                          "--preset realistic")
+    assert c.header["task_version"] == cat.TASK_VERSION
+    assert c.header["robot"]["use_camera"] is True
+    catalogue = cat.build_catalogue(c.header["robot"]["catalogue_seed"])
+    logged = c.objects()
+    for obj in catalogue.objects:  # a changed catalogue constant makes the shipped log stale
+        rec = logged[obj.name]
+        assert rec["split"] == obj.split and rec["surface"] == obj.surface
+        assert rec["params"]["object_mass"] == obj.params["object_mass"]
+        assert rec["params"]["object_friction"] == obj.params["object_friction"]
+    counts = [log_to_dataset(path, splits=[s]).env_counts() for s in ("train", "val", "test")]
+    assert [len(x) for x in counts] == [27, 5, 10]
+    assert all((x == 20).all() for x in counts)

@@ -1,6 +1,8 @@
 """The UR backend over hand-written fake ur_rtde modules (no hardware, no network)."""
 
+import inspect
 import math
+import re
 
 import numpy as np
 import pytest
@@ -176,3 +178,29 @@ def test_tall_object_without_camera_position_is_a_calibration_error(world):
         with pytest.raises(CalibrationError, match="camera position"):
             robot.slide(UP)
     assert "moveL" not in world.names()  # only the exit's stopL
+
+
+def test_the_backend_only_makes_calls_the_real_ur_rtde_has():
+    """Where ur-rtde is installed (``pip install iida-lite[ur]``): every method the backend
+    calls on an interface exists on the real class (the fakes could hide a misspelt name)."""
+    control = pytest.importorskip("rtde_control")
+    receive = pytest.importorskip("rtde_receive")
+    import iida_lite.robot.ur as ur
+
+    src = inspect.getsource(ur)
+    for cls, handle in ((control.RTDEControlInterface, r"(?:self\.rtde_c|\bc)"),
+                        (receive.RTDEReceiveInterface, r"(?:self\.rtde_r|\br)")):
+        used = set(re.findall(handle + r"\.(\w+)\(", src))
+        assert len(used) >= 5, f"too few calls of {cls.__name__} found: {used}"
+        missing = sorted(n for n in used if not hasattr(cls, n))
+        assert not missing, f"{cls.__name__} has no {missing}"
+
+
+def test_real_ur_rtde_refused_connection_becomes_the_fix():
+    pytest.importorskip("rtde_receive")
+    from iida_lite.robot.ur import URConfig, URSliderRobot
+
+    robot = URSliderRobot(URConfig(host="127.0.0.1", retry_wait_s=0.0), dry_run=True)
+    with pytest.raises(RobotConnectionError, match="IP address") as info:
+        robot.connect()
+    assert "Could not connect" in str(info.value) and not robot.is_connected

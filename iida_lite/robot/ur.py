@@ -266,11 +266,11 @@ class URSliderRobot(SliderRobot):
             raise RobotFaultError(f"{when}: safety mode is not normal", mode)
 
     def _poses(self, plan: SlidePlan) -> dict[str, list[float]]:
-        c = self.config
-        return {"approach": c.to_base(plan.start_xy, c.approach_height),
-                "start": c.to_base(plan.start_xy, c.slider_z),
-                "end": c.to_base(plan.end_xy, c.slider_z),
-                "retract": c.to_base(plan.end_xy, c.approach_height)}
+        cfg = self.config
+        return {"approach": cfg.to_base(plan.start_xy, cfg.approach_height),
+                "start": cfg.to_base(plan.start_xy, cfg.slider_z),
+                "end": cfg.to_base(plan.end_xy, cfg.slider_z),
+                "retract": cfg.to_base(plan.end_xy, cfg.approach_height)}
 
     def _check_reachable(self, plan: SlidePlan) -> None:
         x0, x1, y0, y1, z0, z1 = self.config.workspace_box
