@@ -154,7 +154,10 @@ def test_function_local_imports_of_the_package_say_why():
         for target, line, top in GRAPH[mod]:
             if top or room(mod) == "cli":
                 continue
-            here, above = lines[line - 1], lines[line - 2] if line >= 2 else ""
-            if "#" not in here and not above.strip().startswith("#"):
+            k = line - 1  # the comment may head a group of imports
+            while k >= 1 and lines[k - 1].strip().startswith(("from ", "import ")):
+                k -= 1
+            above = lines[k - 1] if k >= 1 else ""
+            if "#" not in lines[line - 1] and not above.strip().startswith("#"):
                 bad.append(f"{mod}:{line} -> {target}")
     assert not bad, "function-local imports without a reason:\n" + "\n".join(bad)
