@@ -14,6 +14,11 @@ JSONL slide log), ``collect`` (feasible velocities and slide collection), ``data
 imported here; everything else is imported when used.
 """
 
+# ruff: noqa: E402  (MuJoCo's rendering backend is chosen first)
+from iida_lite.gl import configure_rendering
+
+configure_rendering()  # before any module of this room imports MuJoCo (the simulated camera)
+
 from iida_lite.robot.contract import (
     ActionOutOfBoundsError,
     CalibrationError,
