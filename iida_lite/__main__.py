@@ -133,6 +133,22 @@ def _openloop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _table2(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.table2 import TableIIConfig, render_table2, run_table2
+    from iida_lite.paths import results_dir
+
+    cfg = TableIIConfig(methods=tuple(args.methods), seeds=tuple(args.seeds), scale=args.scale,
+                        steps=args.steps, goals_per_object=args.goals_per_object,
+                        objects=tuple(args.objects) if args.objects else None,
+                        sweep_methods=tuple(m for m in args.sweep if m in args.methods),
+                        use_camera=not args.no_camera, device=args.device)
+    out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
+    res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    print(render_table2(res))
+    print(f"results: {out}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.experiments.results import load_results, merge_results, render_table
 
@@ -201,6 +217,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
     p.set_defaults(func=_openloop)
+
+    p = sub.add_parser("table2", help="Table II on the simulated arm: CEM slides to the goals "
+                                      "of the unseen test objects (reuses the table1 models)")
+    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=scales, default="cpu")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
+    p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
+    p.add_argument("--sweep", nargs="*", default=list(paper.IIDA), metavar="METHOD",
+                   help="methods also run with N = 0, 1, 2, 8 on the first seed")
+    p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
+    p.set_defaults(func=_table2)
 
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy (python -m iida_lite policy --help)")

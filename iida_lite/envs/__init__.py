@@ -31,7 +31,7 @@ except Exception as exc:  # a MUJOCO_GL backend whose GL library is missing brea
 
 from iida_lite.envs.bodies import BodyFamily, get_body
 from iida_lite.envs.push_box import PushBox
-from iida_lite.envs.registry import ALL_TASKS, BODIES, SINGLE_STEP_TASKS, task_kind
+from iida_lite.envs.registry import ALL_TASKS, BODIES, ROBOT_TASKS, SINGLE_STEP_TASKS, task_kind
 from iida_lite.envs.render import RenderUnavailableError
 from iida_lite.envs.slide_puck import SlidePuck
 from iida_lite.envs.task import (
@@ -82,6 +82,7 @@ __all__ = [
     "ALL_TASKS",
     "BODIES",
     "BodyFamily",
+    "ROBOT_TASKS",
     "RenderUnavailableError",
     "SINGLE_STEP_TASKS",
     "get_body",

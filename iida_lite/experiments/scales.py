@@ -28,11 +28,14 @@ PAPER_TRAINING: dict[str, dict[str, Any]] = {
     "hopper": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
     "swimmer": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
     "humanoid": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
+    # robot sliding (appendix): 10 000 steps, best validation checkpoint; x0.1 LR at half, as
+    # the single-step tasks' CPU scale
+    "robot_slide": {"steps": 10000, "lr_decay_step": 5000, "eval_every": 250},
 }
 #: Context points at train and test time (paper: 8 single-step, 128 multi-step); smoke-mode
 #: multi-step data has as few as 40 transitions per environment, so smoke uses 32 there.
 PAPER_N_CONTEXT: dict[str, int] = {"slide_puck": 8, "push_box": 8, "hopper": 128,
-                                   "swimmer": 128, "humanoid": 128}
+                                   "swimmer": 128, "humanoid": 128, "robot_slide": 4}
 SMOKE_N_CONTEXT: dict[str, int] = {**PAPER_N_CONTEXT, "hopper": 32, "swimmer": 32,
                                    "humanoid": 32}
 SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
@@ -46,6 +49,8 @@ CPU_TRAINING: dict[str, dict[str, Any]] = {
        for t in ("slide_puck", "push_box")},
     **{b: {"steps": 2000, "lr_decay_step": 1500, "eval_every": 250}
        for b in ("hopper", "swimmer", "humanoid")},
+    # 840 slides: the paper's 10 000 steps fit a CPU
+    "robot_slide": PAPER_TRAINING["robot_slide"],
 }
 CPU_N_CONTEXT: dict[str, int] = SMOKE_N_CONTEXT
 #: CPU-scale iMAML: the 128-wide network and 16-task meta-batches of the smoke scale, 1 000

@@ -21,13 +21,19 @@ from typing import Any
 import numpy as np
 
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
+from iida_lite.data.ribbons import SPLITS
 from iida_lite.data.single_step import DatasetConfig, build_datasets
-from iida_lite.envs.registry import BODIES
+from iida_lite.envs.registry import BODIES, ROBOT_TASKS
 from iida_lite.experiments.results import load_results, new_results, record_run, same_settings
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable
+from iida_lite.paths import DATA_DIR
+from iida_lite.robot.dataset import log_to_dataset
 from iida_lite.train.cached import train_method
-from iida_lite.train.loop import evaluate, evaluation_seed
+from iida_lite.train.loop import evaluate, evaluation_seed, per_transition_mse
+
+ROBOT_LOG = DATA_DIR / "robot" / "sim_slides.jsonl"
+"""The shipped simulated collection behind the ``robot_slide`` task (``data/robot/README.md``)."""
 
 
 def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,
@@ -78,7 +84,8 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
             run = {"method": method, "seed": seed, "test_mse": test_mse,
                    "best_val_mse": out.best_val_mse, "best_step": best_step,
                    "steps_done": out.history["step"][-1],
-                   "wall_time_s": round(out.wall_time_s, 2)}
+                   "wall_time_s": round(out.wall_time_s, 2),
+                   "metrics": extra_metrics(config, out.model, data["test"], seed)}
             res = record_run(path, config.to_json(), run, command)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
@@ -88,11 +95,23 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     return res
 
 
+def extra_metrics(config: ExperimentConfig, model: Any, test: Any, seed: int) -> dict[str, float]:
+    """Measures of a run beside its test MSE. Robot tasks: the mean Euclidean error of the
+    predicted end position (m; the paper's second robot measure), on the same contexts as the
+    test MSE."""
+    if config.task not in ROBOT_TASKS:
+        return {}
+    err = per_transition_mse(model, test, config.context_size, seed=evaluation_seed(seed))
+    return {"mean_euclidean_m": float(np.sqrt(2.0 * err).mean())}  # err: mean over x and y
+
+
 def task_datasets(task: str, scale: str, seed: int, progress: bool,
                   edits: str = "mjspec") -> dict[str, Any]:
     """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
     ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` as in
     ``ExperimentConfig``."""
+    if task in ROBOT_TASKS:  # one shipped collection; the seed is the training seed only
+        return {split: log_to_dataset(ROBOT_LOG, splits=[split]) for split in SPLITS}
     if task in BODIES:
         cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits)
         return build_multistep(cfg, progress=progress)

@@ -1,0 +1,421 @@
+"""Table II on the simulated arm: slide every unseen test object to goals with CEM.
+
+The paper's protocol, on the shipped simulated collection (``data/robot/sim_slides.jsonl``):
+
+* **Goals.** For every test object, the end positions of its collected slides (20), fixed for
+  every method.
+* **Trial** ``j`` of an object: the arm puts the object back at slide ``j``'s start position
+  (with the preset's placement noise) and the camera locates it; the model gets ``N = 4`` of
+  the object's *other* collected slides as context (drawn from a generator seeded by the
+  training seed, the object and ``j``: the same draws for every method); CEM picks the action
+  (``iida_lite.planning``), searching inside the object's measured feasible velocities and
+  starting from the mean and std of the training actions; the arm executes it (realistic
+  noise, camera on).
+* **Success**: the object stops within 5 cm of the goal. Distances use the simulator's true
+  end position (the camera's median error, about 0.3 mm, is negligible at 5 cm; the detected
+  end is recorded too).
+* **Rows.** Every Table I method (models of ``table1 --task robot_slide``: the same settings give
+  the same cache entries), 3 training seeds; two reference rows: the **oracle**, CEM through
+  the simulator with the object's true parameters from the detected start (the best a model
+  could do under the execution noise), and **random** feasible actions.
+* **Context size.** The IIDA encoders (trained with 4 points) also run with ``N`` = 0, 1, 2, 8
+  on the first seed.
+
+Execution noise is drawn from one robot per (row, seed) whose call pattern is the same for
+every row, so every method meets the same placement, execution and detection noise trial by
+trial (paired comparisons).
+
+The results file is written after every (row, seed, N) block and resumes from it.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm.auto import tqdm
+
+from iida_lite.checks import is_int
+from iida_lite.data.context import ContextDataset
+from iida_lite.experiments import paper
+from iida_lite.experiments.scales import ExperimentConfig
+from iida_lite.experiments.table1 import ROBOT_LOG, task_datasets
+from iida_lite.io import check_writable, library_versions, read_json_file, update_json
+from iida_lite.planning import (
+    CEMConfig,
+    PlannerConfig,
+    VelocityBox,
+    action_prior,
+    plan_with_model,
+    plan_with_simulator,
+    random_feasible,
+)
+from iida_lite.robot.catalogue import default_limits
+from iida_lite.robot.collect import limits_from_bounds
+from iida_lite.robot.log import read_log
+from iida_lite.robot.sim import SimSliderRobot
+from iida_lite.train.cached import train_method
+
+TABLE2_FORMAT = "iida-lite-table2"
+TABLE2_VERSION = 1
+REFERENCE_ROWS: tuple[str, ...] = ("oracle", "random")
+"""Rows that are not models: CEM through the true simulator, and random feasible actions."""
+
+
+@dataclass(frozen=True)
+class TableIIConfig:
+    """One Table II experiment.
+
+    Attributes:
+        methods: Table I methods (their models are trained or loaded as ``table1`` does).
+        seeds: training seeds (each also seeds its context draws and the arm's noise).
+        scale: the models' ``ExperimentConfig`` scale (``"cpu"``: the paper's 10 000 steps).
+        n_context: context points of the table (the paper's robot models: 4).
+        sweep_methods, sweep_sizes: methods run again with other context sizes (first seed).
+        goals_per_object: goals per test object (None: every collected slide, 20).
+        objects: test objects (None: all ten).
+        preset, use_camera: the simulated arm's noise preset and camera.
+        planner: CEM and retries of the model rows.
+        oracle_planner: CEM and retries of the oracle (each candidate is one simulation).
+        steps: training steps override (None: the scale's), as ``table1 --steps``.
+        device: as ``ExperimentConfig``.
+    """
+
+    methods: tuple[str, ...] = paper.METHODS
+    seeds: tuple[int, ...] = (0, 1, 2)
+    scale: str = "cpu"
+    n_context: int = 4
+    sweep_methods: tuple[str, ...] = paper.IIDA
+    sweep_sizes: tuple[int, ...] = (0, 1, 2, 8)
+    goals_per_object: int | None = None
+    objects: tuple[str, ...] | None = None
+    preset: str = "realistic"
+    use_camera: bool = True
+    planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(
+        CEMConfig(population=200, elites=20, iterations=5, alpha=0.1), retries=2))
+    oracle_planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(
+        CEMConfig(population=64, elites=8, iterations=4, alpha=0.1), retries=1))
+    steps: int | None = None
+    device: str = "auto"
+
+    def __post_init__(self) -> None:
+        for name in ("methods", "seeds", "sweep_methods", "sweep_sizes"):
+            object.__setattr__(self, name, tuple(dict.fromkeys(getattr(self, name))))
+        if self.objects is not None:
+            object.__setattr__(self, "objects", tuple(self.objects))
+        self.experiment()  # validates methods, seeds, scale, steps and device
+        bad = [m for m in self.sweep_methods if m not in self.methods]
+        if bad:
+            raise ValueError(f"sweep_methods {bad} are not among methods {list(self.methods)}")
+        for n in (self.n_context, *self.sweep_sizes):
+            if not is_int(n) or not 0 <= n <= 19:
+                raise ValueError(f"context sizes must be ints in [0, 19] (an object has 20 "
+                                 f"slides, one is the goal); got {n!r}")
+        if self.goals_per_object is not None and (not is_int(self.goals_per_object) or not
+                                                  1 <= self.goals_per_object <= 20):
+            raise ValueError(f"goals_per_object must be None or an int in [1, 20]; got "
+                             f"{self.goals_per_object!r}")
+        if self.preset not in ("realistic", "clean"):
+            raise ValueError(f"preset must be 'realistic' or 'clean'; got {self.preset!r}")
+
+    def experiment(self) -> ExperimentConfig:
+        """The Table I configuration whose models this table uses."""
+        return ExperimentConfig(task="robot_slide", methods=self.methods, seeds=self.seeds,
+                                scale=self.scale, n_context=self.n_context, steps=self.steps,
+                                device=self.device)
+
+    def blocks(self) -> list[tuple[str, int, int]]:
+        """Every ``(row, seed, N)`` block, in the order they run."""
+        out = [(m, s, self.n_context) for s in self.seeds for m in (*self.methods,
+                                                                     *REFERENCE_ROWS)]
+        out += [(m, self.seeds[0], n) for m in self.sweep_methods for n in self.sweep_sizes
+                if n != self.n_context]
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        d = asdict(self)
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+
+def _key(row: str, seed: int, n: int) -> str:
+    return f"{row}/{seed}/{n}"
+
+
+@dataclass
+class _Task:
+    """The test objects, their slides, feasible boxes and the CEM prior."""
+
+    test: ContextDataset
+    objects: list[str]
+    boxes: dict[str, VelocityBox]
+    prior: tuple[np.ndarray, np.ndarray]
+    catalogue_seed: int
+    bounds: dict[str, dict[str, Any]]
+
+
+def _task(config: TableIIConfig, data: dict[str, ContextDataset]) -> _Task:
+    log = read_log(ROBOT_LOG)
+    bounds = log.bounds()
+    base = default_limits()
+    test, train = data["test"], data["train"]
+    names = list(test.meta["object_names"])
+    if config.objects is not None:
+        unknown = [o for o in config.objects if o not in names]
+        if unknown:
+            raise ValueError(f"unknown test objects {unknown}; the test objects are {names}")
+        names = [o for o in names if o in config.objects]
+    every = set(test.meta["object_names"]) | set(train.meta["object_names"])
+    boxes = {o: VelocityBox.from_limits(limits_from_bounds(base, bounds[o])) for o in every}
+    train_names = train.meta["object_names"]
+    prior = action_prior([train.actions[train.env_ids == e] for e in range(train.n_envs)],
+                         [boxes[train_names[e]] for e in range(train.n_envs)])
+    seed = log.header.get("robot", {}).get("catalogue_seed", 0)
+    return _Task(test, names, boxes, prior, int(seed), bounds)
+
+
+def _trials(config: TableIIConfig, task: _Task, row: str, seed: int, n: int,
+            model: Any, progress: bool) -> list[dict[str, Any]]:
+    """Run one (row, seed, N) block of trials on a fresh simulated arm."""
+    test = task.test
+    points = test.points()
+    names = list(test.meta["object_names"])
+    out = []
+    robot = SimSliderRobot(seed=1000 + seed, preset=config.preset, use_camera=config.use_camera,
+                           catalogue_seed=task.catalogue_seed, nthread=1)
+    total = len(task.objects) * (config.goals_per_object or 20)
+    bar = tqdm(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
+               leave=False)
+    with robot:
+        for name in task.objects:
+            e = names.index(name)
+            obj = robot.catalogue.get(name)
+            robot.set_object(obj)
+            box = task.boxes[name]
+            robot.set_limits(limits_from_bounds(robot.base_limits, task.bounds[name]))
+            idx = np.flatnonzero(test.env_ids == e)[:config.goals_per_object]
+            for j, q in enumerate(idx):
+                rng = np.random.default_rng([seed, e, j])
+                others = np.flatnonzero(test.env_ids == e)
+                others = others[others != q]
+                ctx = points[rng.choice(others, size=n, replace=False)]
+                goal = test.next_states[q].astype(np.float64)
+                robot.reset_object(test.states[q].astype(np.float64))
+                start = robot.observe_object()
+                predicted = np.full(2, np.nan)
+                if row == "random":
+                    action = random_feasible(box, 1, seed=int(rng.integers(2**31)))[0]
+                elif row == "oracle":
+                    plan = plan_with_simulator(robot.probe, start[None], goal[None], box,
+                                               config.oracle_planner, *task.prior, seed=j)
+                    action, predicted = plan.actions[0], plan.predicted_end[0]
+                else:
+                    params = None if test.params is None else test.params[[e]]
+                    plan = plan_with_model(model, start[None], goal[None], ctx[None], box,
+                                           config.planner, *task.prior, params=params,
+                                           seed=j)
+                    action, predicted = plan.actions[0], plan.predicted_end[0]
+                with warnings.catch_warnings():  # CEM stays inside the box: at most rounding
+                    warnings.simplefilter("ignore")
+                    act = robot.limits.clip(action)
+                res = robot.slide(act)
+                true_end = np.asarray(res.meta.get("true_end_xy", res.end_xy), float)
+                miss = float(np.linalg.norm(true_end - goal))
+                out.append({"object": name, "goal_index": int(j), "start": start.tolist(),
+                            "goal": goal.tolist(), "action": [float(v) for v in action],
+                            "predicted_end": [float(v) for v in predicted],
+                            "end_true": true_end.tolist(),
+                            "end_observed": [float(v) for v in res.end_xy],
+                            "status": res.status, "miss_m": miss,
+                            "success": bool(res.status == "ok"
+                                            and miss <= paper.SUCCESS_RADIUS_M)})
+                bar.update(1)
+    bar.close()
+    return out
+
+
+def load_table2(path: str | Path) -> dict[str, Any]:
+    """A Table II results file (format and version checked)."""
+    return read_json_file(path, TABLE2_FORMAT, TABLE2_VERSION, "Table II")
+
+
+def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
+               command: str | None = None, cache: bool = True) -> dict[str, Any]:
+    """Run (or resume) Table II, writing ``path`` after every (row, seed, N) block.
+
+    Returns ``{"format", "version", "config", "command", "versions", "created", "blocks":
+    {"row/seed/N": {"trials": [...], "wall_time_s"}}, "wall_time_s"}``; every trial records the
+    object, goal, observed start, action, predicted and true end, status, miss (m) and success.
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{path} is a folder; the results file needs a file name")
+    check_writable(path.parent, "results")
+    header = {"format": TABLE2_FORMAT, "version": TABLE2_VERSION, "config": config.to_json(),
+              "command": command or " ".join(sys.argv), "versions": library_versions(),
+              "created": time.strftime("%Y-%m-%d %H:%M:%S"), "blocks": {}, "wall_time_s": 0.0}
+    res = load_table2(path) if path.exists() else header
+    if res["config"] != config.to_json():
+        raise ValueError(f"{path} holds a Table II of another configuration; use another path")
+    exp = config.experiment()
+    data = task_datasets("robot_slide", config.scale, 0, progress)
+    task = _task(config, data)
+    models: dict[tuple[str, int], Any] = {}
+    for row, seed, n in config.blocks():
+        key = _key(row, seed, n)
+        if path.exists():
+            res = load_table2(path)
+        if key in res["blocks"]:
+            continue
+        t0 = time.perf_counter()
+        model = None
+        if row not in REFERENCE_ROWS:
+            if (row, seed) not in models:
+                cfg = exp.train_config(row, seed).replace(progress=progress)
+                models[(row, seed)] = train_method(row, data["train"], data["val"], cfg, seed,
+                                                   exp.method_overrides(row), cache=cache).model
+            model = models[(row, seed)]
+        trials = _trials(config, task, row, seed, n, model, progress)
+        block = {"trials": trials, "wall_time_s": round(time.perf_counter() - t0, 1)}
+
+        def add(old: Any, key: str = key, block: dict = block) -> dict[str, Any]:
+            cur = header if old is None else old
+            if cur["config"] != config.to_json():
+                raise ValueError(f"{path} holds a Table II of another configuration")
+            if key not in cur["blocks"]:
+                cur["blocks"][key] = block
+                cur["wall_time_s"] = round(cur.get("wall_time_s", 0.0) + block["wall_time_s"],
+                                           1)
+            cur["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
+            return cur
+
+        res = update_json(path, add)
+        if progress:
+            rate = np.mean([t["success"] for t in trials])
+            print(f"Table II {row} seed {seed} N={n}: success {100 * rate:.1f}% "
+                  f"({block['wall_time_s']:.0f} s)")
+    return res
+
+
+# ---------------------------------------------------------------------- reading the table
+def _trial_matrix(res: dict[str, Any], row: str, n: int) -> tuple[np.ndarray, np.ndarray,
+                                                                   list[tuple[str, int]]]:
+    """``(success (S, T), miss (S, T), goals)`` of one row at context size ``n`` over the
+    seeds present, trials aligned by (object, goal index)."""
+    seeds = [s for s in res["config"]["seeds"] if _key(row, s, n) in res["blocks"]]
+    if not seeds:
+        return np.zeros((0, 0)), np.zeros((0, 0)), []
+    goals = [(t["object"], t["goal_index"]) for t in
+             res["blocks"][_key(row, seeds[0], n)]["trials"]]
+    succ, miss = [], []
+    for s in seeds:
+        by = {(t["object"], t["goal_index"]): t for t in res["blocks"][_key(row, s, n)]["trials"]}
+        succ.append([by[g]["success"] for g in goals])
+        miss.append([by[g]["miss_m"] for g in goals])
+    return np.asarray(succ, float), np.asarray(miss, float), goals
+
+
+def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 2000,
+                     seed: int = 0) -> dict[str, dict[str, Any]]:
+    """Per row at context size ``n`` (default: the table's): success rate (%) and mean miss
+    (cm), both as the mean over seeds with a 95% bootstrap interval over goals (each goal's
+    mean over seeds, resampled), the per-seed values, and per-seed paired differences against
+    DR with the number of seeds whose difference has the sign of the mean."""
+    n = res["config"]["n_context"] if n is None else n
+    rows = [*res["config"]["methods"], *REFERENCE_ROWS]
+    rng = np.random.default_rng(seed)
+    out: dict[str, dict[str, Any]] = {}
+    dr_succ, dr_miss, dr_goals = _trial_matrix(res, "dr", n)
+    for row in rows:
+        succ, miss, goals = _trial_matrix(res, row, n)
+        if not goals:
+            continue
+        per_goal_s, per_goal_m = succ.mean(axis=0), miss.mean(axis=0)
+        boot = rng.integers(0, len(goals), size=(n_boot, len(goals)))
+        entry = {"success": 100 * float(succ.mean()),
+                 "success_ci": (100 * np.percentile(per_goal_s[boot].mean(1), [2.5, 97.5])
+                                ).tolist(),
+                 "success_per_seed": (100 * succ.mean(axis=1)).tolist(),
+                 "miss_cm": 100 * float(miss.mean()),
+                 "miss_ci": (100 * np.percentile(per_goal_m[boot].mean(1), [2.5, 97.5])).tolist(),
+                 "miss_per_seed": (100 * miss.mean(axis=1)).tolist(),
+                 "n_seeds": int(succ.shape[0]), "n_goals": len(goals)}
+        if row != "dr" and dr_goals == goals and dr_succ.shape[0] == succ.shape[0]:
+            diff = 100 * (succ.mean(axis=1) - dr_succ.mean(axis=1))
+            sign = np.sign(diff.mean())
+            entry["vs_dr_per_seed"] = diff.tolist()
+            entry["vs_dr_agree"] = int(np.sum(np.sign(diff) == sign)) if sign else 0
+        out[row] = entry
+    return out
+
+
+def per_object_table(res: dict[str, Any], n: int | None = None) -> dict[str, dict[str, Any]]:
+    """``{object: {row: {"success": %, "miss_cm": cm}}}`` over every seed of each row."""
+    n = res["config"]["n_context"] if n is None else n
+    table: dict[str, dict[str, Any]] = {}
+    for row in (*res["config"]["methods"], *REFERENCE_ROWS):
+        trials = [t for s in res["config"]["seeds"] if _key(row, s, n) in res["blocks"]
+                  for t in res["blocks"][_key(row, s, n)]["trials"]]
+        for obj in dict.fromkeys(t["object"] for t in trials):
+            mine = [t for t in trials if t["object"] == obj]
+            table.setdefault(obj, {})[row] = {
+                "success": 100 * float(np.mean([t["success"] for t in mine])),
+                "miss_cm": 100 * float(np.mean([t["miss_m"] for t in mine]))}
+    return table
+
+
+def context_sweep(res: dict[str, Any]) -> dict[str, dict[int, float]]:
+    """``{method: {N: success %}}`` on the first seed, for the swept methods and DR."""
+    seed = res["config"]["seeds"][0]
+    sizes = sorted({res["config"]["n_context"], *res["config"]["sweep_sizes"]})
+    out: dict[str, dict[int, float]] = {}
+    for row in ("dr", *res["config"]["sweep_methods"]):
+        for n in sizes:
+            block = res["blocks"].get(_key(row, seed, n))
+            if block is None and row == "dr":
+                block = res["blocks"].get(_key(row, seed, res["config"]["n_context"]))
+            if block is not None:
+                out.setdefault(row, {})[n] = 100 * float(np.mean([t["success"]
+                                                                  for t in block["trials"]]))
+    return out
+
+
+def render_table2(res: dict[str, Any]) -> str:
+    """Table II beside the paper's: success rate and mean miss per row, intervals, paired
+    differences against DR, and the finding the paper reports."""
+    s = summarize_table2(res)
+    cfg = res["config"]
+    lines = [f"Table II (simulated arm, {cfg['preset']} noise, camera "
+             f"{'on' if cfg['use_camera'] else 'off'}; N = {cfg['n_context']}; success = within "
+             f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)",
+             f"  {'row':<18}{'success %':>10}{'95% CI':>16}{'miss cm':>9}{'95% CI':>14}"
+             f"{'seeds':>6}{'paper %':>9}   vs DR per seed (points)"]
+    for row, e in s.items():
+        ref = paper.TABLE_II_OVERALL.get(row)
+        vs = ("" if "vs_dr_per_seed" not in e else
+              " ".join(f"{d:+.1f}" for d in e["vs_dr_per_seed"]) +
+              f"  ({e['vs_dr_agree']}/{e['n_seeds']} agree)")
+        lines.append(f"  {row:<18}{e['success']:>10.1f}  [{e['success_ci'][0]:5.1f}, "
+                     f"{e['success_ci'][1]:5.1f}]{e['miss_cm']:>9.1f}  [{e['miss_ci'][0]:4.1f}, "
+                     f"{e['miss_ci'][1]:4.1f}]{e['n_seeds']:>6}"
+                     f"{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
+    iida = [m for m in paper.IIDA if m in s]
+    if iida and "dr" in s:
+        best = max(iida, key=lambda m: s[m]["success"])
+        gap = s[best]["success"] - s["dr"]["success"]
+        agree = s[best].get("vs_dr_agree", 0)
+        lines.append(f"  best IIDA ({best}) vs DR: {gap:+.1f} points ({agree}/"
+                     f"{s[best]['n_seeds']} seeds agree; paper: "
+                     f"{paper.TABLE_II_OVERALL[best] - paper.TABLE_II_OVERALL['dr']:+.1f} for "
+                     f"{best})")
+    if "oracle" in s:
+        lo = s["oracle"]["success_ci"][0]
+        above = [r for r, e in s.items() if r != "oracle" and e["success"] > s["oracle"][
+            "success_ci"][1]]
+        lines.append(f"  oracle interval lower bound {lo:.1f}%; rows above the oracle's "
+                     f"interval: {above or 'none'}")
+    return "\n".join(lines)

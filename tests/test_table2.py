@@ -1,0 +1,103 @@
+"""Table II on the simulated arm: the protocol's structure, resume, paired summaries."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import iida_lite.experiments.table2 as t2
+from iida_lite.experiments.table2 import (
+    TableIIConfig,
+    context_sweep,
+    load_table2,
+    per_object_table,
+    render_table2,
+    run_table2,
+    summarize_table2,
+)
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    root = tmp_path_factory.mktemp("t2")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("IIDA_CACHE", str(root / "cache"))
+    cfg = TableIIConfig(methods=("dr", "iida-mean"), seeds=(0, 1), scale="smoke", steps=150,
+                        sweep_methods=("iida-mean",), sweep_sizes=(0,), goals_per_object=2,
+                        objects=("sponge", "green_cup"), use_camera=False, device="cpu")
+    path = root / "table2.json"
+    res = run_table2(cfg, path, progress=False)
+    yield cfg, path, res, mp
+    mp.undo()
+
+
+def test_every_block_has_one_trial_per_goal_with_the_same_goals_for_every_row(table):
+    cfg, path, res, _ = table
+    assert set(res["blocks"]) == {f"{r}/{s}/4" for r in ("dr", "iida-mean", "oracle", "random")
+                                  for s in (0, 1)} | {"iida-mean/0/0"}
+    goals = None
+    for block in res["blocks"].values():
+        trials = block["trials"]
+        assert len(trials) == 4 and {t["object"] for t in trials} == {"sponge", "green_cup"}
+        g = [(t["object"], t["goal_index"], tuple(t["goal"])) for t in trials]
+        goals = goals or g
+        assert g == goals  # fixed goals for every row and seed
+        for t in trials:
+            assert t["success"] == (t["status"] == "ok" and t["miss_m"] <= 0.05)
+            assert np.isclose(t["miss_m"], np.linalg.norm(np.subtract(t["end_true"], t["goal"])))
+
+
+def test_resume_does_no_work_and_other_settings_are_refused(table, monkeypatch):
+    cfg, path, res, _ = table
+    before = path.read_bytes()
+
+    def no_work(*a, **k):
+        raise AssertionError("a finished block ran again")
+
+    monkeypatch.setattr(t2, "_trials", no_work)
+    again = run_table2(cfg, path, progress=False)
+    assert again["blocks"] == res["blocks"] and path.read_bytes() == before
+    with pytest.raises(ValueError, match="another configuration"):
+        run_table2(TableIIConfig(**{**cfg.__dict__, "goals_per_object": 1}), path,
+                   progress=False)
+
+
+def test_the_summary_pairs_seeds_and_the_oracle_plans_through_the_truth(table):
+    cfg, path, res, _ = table
+    s = summarize_table2(load_table2(path))
+    assert set(s) == {"dr", "iida-mean", "oracle", "random"}
+    for row, e in s.items():
+        assert e["n_seeds"] == 2 and e["n_goals"] == 4
+        assert e["success_ci"][0] <= e["success"] <= e["success_ci"][1]
+        assert np.isclose(e["success"], np.mean(e["success_per_seed"]))
+        if row != "dr":
+            assert np.allclose(e["vs_dr_per_seed"], np.subtract(e["success_per_seed"],
+                                                                s["dr"]["success_per_seed"]))
+    oracle = [t for k, b in res["blocks"].items() if k.startswith("oracle/") for t in b["trials"]]
+    assert np.median([t["miss_m"] for t in oracle]) < 0.05  # the simulator knows the physics
+    table_ = per_object_table(res)
+    assert set(table_) == {"sponge", "green_cup"} and "oracle" in table_["sponge"]
+    sweep = context_sweep(res)
+    assert set(sweep["iida-mean"]) == {0, 4}
+    text = render_table2(res)
+    assert "oracle" in text and "42.6" in text and "agree" in text
+
+
+def test_bad_settings_are_refused_before_any_work():
+    with pytest.raises(ValueError, match="context sizes"):
+        TableIIConfig(n_context=25)
+    with pytest.raises(ValueError, match="sweep_methods"):
+        TableIIConfig(methods=("dr",), sweep_methods=("iida-mean",))
+    with pytest.raises(ValueError, match="goals_per_object"):
+        TableIIConfig(goals_per_object=0)
+    with pytest.raises(KeyError, match="unknown method"):
+        TableIIConfig(methods=("nope",), sweep_methods=())
+
+
+def test_a_results_file_of_another_kind_is_refused(tmp_path):
+    bad = tmp_path / "x.json"
+    bad.write_text(json.dumps({"format": "iida-lite-results", "version": 2}))
+    with pytest.raises(ValueError, match="Table II"):
+        load_table2(bad)
