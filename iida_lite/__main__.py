@@ -143,8 +143,36 @@ def _table2(args: argparse.Namespace) -> int:
                         sweep_methods=tuple(m for m in args.sweep if m in args.methods),
                         use_camera=not args.no_camera, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
-    res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]),
+                     only_seeds=tuple(args.only_seeds) if args.only_seeds else None)
     print(render_table2(res))
+    print(f"results: {out}")
+    return 0
+
+
+def _robot_latent(args: argparse.Namespace) -> int:
+    import matplotlib
+    import numpy as np
+
+    matplotlib.use("Agg")
+    from iida_lite.experiments.robot_latent import (
+        RobotLatentConfig,
+        plot_robot_latent,
+        run_robot_latent,
+    )
+    from iida_lite.io import save_figure
+    from iida_lite.paths import results_dir
+    from iida_lite.style import apply_style
+
+    cfg = RobotLatentConfig(seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
+                            device=args.device)
+    out = Path(args.out) if args.out else results_dir() / f"latent-robot_slide-{args.scale}.json"
+    res = run_robot_latent(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    apply_style()
+    save_figure(plot_robot_latent(res)[0].figure, out.with_suffix(".png"))
+    for enc, rows in res["sc"].items():
+        print(f"{enc:<18} self-consistency at N = {res['sizes']}: "
+              + " ".join(f"{v:.2f}" for v in np.mean(rows, axis=0)))
     print(f"results: {out}")
     return 0
 
@@ -229,9 +257,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", nargs="*", default=list(paper.IIDA), metavar="METHOD",
                    help="methods also run with N = 0, 1, 2, 8 on the first seed")
     p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
+    p.add_argument("--only-seeds", nargs="*", type=int, default=None,
+                   help="run only these seeds' blocks (several processes may share one file)")
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
     p.set_defaults(func=_table2)
+
+    p = sub.add_parser("robot-latent", help="self-consistency and t-SNE of the robot models' "
+                                            "latents (reuses the table1 models)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=scales, default="cpu")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/latent-robot_slide-...)")
+    p.set_defaults(func=_robot_latent)
 
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy (python -m iida_lite policy --help)")

@@ -3,6 +3,7 @@
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 import iida_lite
@@ -102,8 +103,32 @@ def test_wrong_answers_are_rejected_for_every_exercise():
         "conjugate-gradient": lambda matvec, b, steps: b,
         "self-consistency": lambda z, labels: 1.0,
         "context-free-floor": lambda nxt: float(nxt.var(axis=1).mean()),
+        "cem-update": lambda x, c, m, s, k, a: (x[np.argsort(c)[:k]].mean(0),
+                                                 x[np.argsort(c)[:k]].std(0, ddof=1)),
     }
     assert set(wrong) == set(exercises._CHECKS)
     for name, fn in wrong.items():
         with pytest.raises((exercises.ExerciseError, RuntimeError, ValueError)):
             exercises.check(name, fn)
+
+
+def test_cem_update_check_rejects_the_usual_shortcuts_and_accepts_the_reference():
+    def elites(x, c, k):
+        return x[np.argsort(np.where(np.isnan(c), np.inf, c))[:k]]
+
+    shortcuts = {
+        "worst": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(c)[-k:]].mean(0), s),
+        "no alpha": lambda x, c, m, s, k, a: (elites(x, c, k).mean(0),
+                                              elites(x, c, k).std(0, ddof=1)),
+        "ddof 0": lambda x, c, m, s, k, a: (a * m + (1 - a) * elites(x, c, k).mean(0),
+                                            a * s + (1 - a) * elites(x, c, k).std(0)),
+        "NaN as best": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(
+            np.nan_to_num(c, nan=-1.0))[:k]].mean(0), s),
+        "all candidates": lambda x, c, m, s, k, a: (a * m + (1 - a) * x.mean(0),
+                                                    a * s + (1 - a) * x.std(0, ddof=1)),
+    }
+    for name, fn in shortcuts.items():
+        with pytest.raises(exercises.ExerciseError):
+            exercises.check("cem-update", fn)
+        assert name
+    assert exercises.check("cem-update", solutions.cem_update)

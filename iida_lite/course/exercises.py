@@ -298,3 +298,41 @@ def _check_context_free_floor(fn: Callable[[np.ndarray], float]) -> str:
         _close(got, want, f"floor of next_states with shape {(e, m, ds)}", rtol=1e-6)
     return ("No model without context can beat the spread of s' across environments at the "
             "same (s, a).")
+
+
+@register("cem-update")
+def _check_cem_update(fn: Callable[..., Any]) -> str:
+    rng = np.random.default_rng(np.random.SeedSequence().entropy)  # fresh, unseen cases
+    for p, d, k in ((40, 2, 5), (17, 3, 2), (64, 1, 8)):
+        x = rng.normal(size=(p, d))
+        costs = rng.uniform(0, 1, size=p)
+        costs[rng.integers(p)] = np.nan  # a failed simulation: the worst, never an elite
+        mean, std = rng.normal(size=d), rng.uniform(0.5, 2.0, size=d)
+        alpha = float(rng.uniform(0.05, 0.5))
+        order = np.argsort(np.where(np.isnan(costs), np.inf, costs))
+        elite = x[order[:k]]
+        want_mean = alpha * mean + (1 - alpha) * elite.mean(axis=0)
+        want_std = alpha * std + (1 - alpha) * elite.std(axis=0, ddof=1)
+        got = fn(x.copy(), costs.copy(), mean.copy(), std.copy(), k, alpha)
+        if not isinstance(got, tuple) or len(got) != 2:
+            raise ExerciseError("return a pair (new_mean, new_std)")
+        got_mean, got_std = (np.asarray(g.detach() if isinstance(g, torch.Tensor) else g,
+                                        dtype=float) for g in got)
+        if got_mean.shape != (d,) or got_std.shape != (d,):
+            raise ExerciseError(f"new_mean and new_std must have shape ({d},); got "
+                                f"{got_mean.shape} and {got_std.shape}")
+        if not np.all(np.isfinite(got_mean)):
+            raise ExerciseError("the new mean is not finite: a NaN cost must count as the worst "
+                                "(never an elite)")
+        worst = x[order[-k:]]
+        if np.allclose(got_mean, alpha * mean + (1 - alpha) * worst.mean(0), atol=1e-9):
+            raise ExerciseError("you kept the worst candidates: elites have the LOWEST costs")
+        if np.allclose(got_mean, elite.mean(0), atol=1e-9) and alpha > 0:
+            raise ExerciseError("the mean ignores alpha: smooth it, alpha * old + (1 - alpha) * "
+                                "mean(elites)")
+        if np.allclose(got_std, alpha * std + (1 - alpha) * elite.std(0), atol=1e-9):
+            raise ExerciseError("use the sample std of the elites (ddof=1), as the package does")
+        _close(got_mean, want_mean, f"new mean (P={p}, d={d}, elites={k})", rtol=1e-6)
+        _close(got_std, want_std, f"new std (P={p}, d={d}, elites={k})", rtol=1e-6)
+    return ("CEM moves its sampling distribution towards the best candidates; alpha keeps some "
+            "of the old one so the search does not collapse too early.")

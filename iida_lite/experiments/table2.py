@@ -244,8 +244,13 @@ def load_table2(path: str | Path) -> dict[str, Any]:
 
 
 def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
-               command: str | None = None, cache: bool = True) -> dict[str, Any]:
+               command: str | None = None, cache: bool = True,
+               only_seeds: tuple[int, ...] | None = None) -> dict[str, Any]:
     """Run (or resume) Table II, writing ``path`` after every (row, seed, N) block.
+
+    ``only_seeds`` runs only the blocks of those seeds (several processes may fill one file:
+    every block is added under the file's lock, and a block another process finished is
+    skipped).
 
     Returns ``{"format", "version", "config", "command", "versions", "created", "blocks":
     {"row/seed/N": {"trials": [...], "wall_time_s"}}, "wall_time_s"}``; every trial records the
@@ -265,7 +270,12 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     data = task_datasets("robot_slide", config.scale, 0, progress)
     task = _task(config, data)
     models: dict[tuple[str, int], Any] = {}
+    if only_seeds is not None and not set(only_seeds) <= set(config.seeds):
+        raise ValueError(f"only_seeds {list(only_seeds)} must be among the seeds "
+                         f"{list(config.seeds)}")
     for row, seed, n in config.blocks():
+        if only_seeds is not None and seed not in only_seeds:
+            continue
         key = _key(row, seed, n)
         if path.exists():
             res = load_table2(path)

@@ -12,8 +12,9 @@ from iida_lite.planning.slides import (
     action_prior,
     plan_with_model,
     plan_with_simulator,
+    predict_ends,
     random_feasible,
 )
 
 __all__ = ["CEMConfig", "PlannerConfig", "Plans", "VelocityBox", "action_prior", "cem",
-           "plan_with_model", "plan_with_simulator", "random_feasible"]
+           "plan_with_model", "plan_with_simulator", "predict_ends", "random_feasible"]

@@ -181,6 +181,34 @@ def _search(cost: Callable[[torch.Tensor], torch.Tensor], box: VelocityBox, g: i
                  best_cost.numpy().copy(), searches.numpy(), history)
 
 
+def _predict_ends(model: DynamicsModel, s: torch.Tensor, ctx: torch.Tensor,
+                  actions: torch.Tensor, params: torch.Tensor | None) -> torch.Tensor:
+    """``(G, P, 2)`` predicted ends of ``actions (G, P, 2)`` from ``s (G, 2)`` with each goal's
+    context ``ctx (G, N, 6)`` (and ``params (G, dp)`` for explicit identification)."""
+    g, n = actions.shape[:2]
+    dev = model.device
+
+    def rep(t: torch.Tensor) -> torch.Tensor:  # (G, ...) -> (G * P, ...), goal-major
+        return t[:, None].expand(g, n, *t.shape[1:]).reshape(g * n, *t.shape[1:])
+
+    batch = ContextBatch(s=rep(s).to(dev), a=actions.to(torch.float32).reshape(-1, 2).to(dev),
+                         s_next=rep(s).to(dev), context=rep(ctx).to(dev),
+                         env_ids=torch.zeros(g * n, dtype=torch.int64, device=dev),
+                         params=None if params is None else rep(params).to(dev))
+    return model.predict(batch).double().cpu().reshape(g, n, 2)
+
+
+def predict_ends(model: DynamicsModel, starts: Any, contexts: Any, actions: Any,
+                 params: Any = None) -> np.ndarray:
+    """What ``model`` predicts for candidate actions: ``(G, P, 2)`` end positions (m) of
+    ``actions (G, P, 2)`` slid from ``starts (G, 2)`` with ``contexts (G, N, 6)``."""
+    s = torch.as_tensor(np.asarray(starts, dtype=np.float32)).reshape(-1, 2)
+    ctx = torch.as_tensor(np.asarray(contexts, dtype=np.float32))
+    a = torch.as_tensor(np.asarray(actions, dtype=np.float64))
+    p = None if params is None else torch.as_tensor(np.asarray(params, dtype=np.float32))
+    return _predict_ends(model, s, ctx, a, p).numpy()
+
+
 def plan_with_model(model: DynamicsModel, starts: Any, goals: Any, contexts: Any,
                     box: VelocityBox, config: PlannerConfig = PlannerConfig(),
                     mean: Any = None, std: Any = None, params: Any = None, seed: int = 0,
@@ -207,20 +235,9 @@ def plan_with_model(model: DynamicsModel, starts: Any, goals: Any, contexts: Any
         raise ValueError(f"need starts (G, 2), goals (G, 2) and contexts (G, N, 6) for the same "
                          f"G; got {tuple(s.shape)}, {tuple(goal.shape)}, {tuple(ctx.shape)}")
     p = None if params is None else torch.as_tensor(np.asarray(params, dtype=np.float32))
-    dev = model.device
 
     def predict(u: torch.Tensor) -> torch.Tensor:  # (G, P, 2) -> (G, P, 2) predicted ends
-        n = u.shape[1]
-        a = box.to_action(u).to(torch.float32).reshape(-1, 2)
-
-        def rep(t: torch.Tensor) -> torch.Tensor:  # (G, ...) -> (G * P, ...), goal-major
-            return t[:, None].expand(g, n, *t.shape[1:]).reshape(g * n, *t.shape[1:])
-
-        batch = ContextBatch(s=rep(s).to(dev), a=a.to(dev), s_next=rep(s).to(dev),
-                             context=rep(ctx).to(dev),
-                             env_ids=torch.zeros(g * n, dtype=torch.int64, device=dev),
-                             params=None if p is None else rep(p).to(dev))
-        return model.predict(batch).double().cpu().reshape(g, n, 2)
+        return _predict_ends(model, s, ctx, box.to_action(u), p)
 
     def cost(u: torch.Tensor) -> torch.Tensor:
         return torch.linalg.vector_norm(predict(u) - goal[:, None], dim=-1)

@@ -1,0 +1,232 @@
+""""You versus IIDA": slide an unseen object to a goal, knowing only four of its slides.
+
+The paper asked three people to slide objects after 30 s of play; their misses were 19, 69 and
+38 cm where IIDA's were 8.5, 10 and 14 cm. Here the student sees the four context slides of an
+unseen test object (arrows from start to end, with the action of each), picks a push angle and a
+velocity, and the simulated arm executes it; then IIDA picks its action with CEM from the same
+four slides and the arm executes that from the same start. A round scores the two misses.
+
+``SlideGame(model, datasets)`` holds the object, its context and the goals; ``play(angle,
+velocity)`` runs one round; ``draw(ax)`` draws the table; ``widget()`` returns ipywidgets
+controls with one figure that redraws after every round, or, without a front end
+(``interactive=False`` or no ipywidgets), plays one scripted round and draws it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from iida_lite.data.context import ContextDataset
+from iida_lite.experiments import paper
+from iida_lite.experiments.table1 import ROBOT_LOG
+from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_model
+from iida_lite.robot.catalogue import TABLE_BOUNDS
+from iida_lite.robot.collect import limits_from_bounds
+from iida_lite.robot.log import read_log
+from iida_lite.robot.sim import SimSliderRobot
+from iida_lite.style import method_color
+
+
+@dataclass
+class Round:
+    """One round: the goal, both actions and where the object stopped (m)."""
+
+    start: np.ndarray
+    goal: np.ndarray
+    you: tuple[float, float]
+    you_end: np.ndarray
+    iida: tuple[float, float]
+    iida_end: np.ndarray
+
+    @property
+    def misses_cm(self) -> tuple[float, float]:
+        return (100 * float(np.linalg.norm(self.you_end - self.goal)),
+                100 * float(np.linalg.norm(self.iida_end - self.goal)))
+
+
+@dataclass
+class SlideGame:
+    """The game on one unseen test object (see the module docstring).
+
+    Args:
+        model: a trained IIDA model (or any Table I model) of ``robot_slide``.
+        datasets: ``{"train", "val", "test"}`` of ``robot_slide`` (``task_datasets``).
+        object_name: a test object (default: the first of the paper's human comparison).
+        n_context: context slides shown to both players (the paper's robot: 4).
+        seed: draws the context and the arm's noise.
+        use_camera: locate the object in rendered frames (slower) or read the simulator.
+    """
+
+    model: Any
+    datasets: dict[str, ContextDataset]
+    object_name: str = "green_cup"
+    n_context: int = 4
+    seed: int = 0
+    use_camera: bool = False
+    rounds: list[Round] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        test = self.datasets["test"]
+        names = list(test.meta["object_names"])
+        if self.object_name not in names:
+            raise ValueError(f"unknown test object {self.object_name!r}; the test objects are "
+                             f"{names}")
+        self.env = names.index(self.object_name)
+        idx = np.flatnonzero(test.env_ids == self.env)
+        rng = np.random.default_rng([self.seed, self.env])
+        perm = rng.permutation(idx)
+        self.context_idx = perm[:self.n_context]
+        self.goal_idx = perm[self.n_context:]
+        self.context = test.points()[self.context_idx]
+        bounds = read_log(ROBOT_LOG).bounds()[self.object_name]
+        self.robot = SimSliderRobot(seed=self.seed, preset="realistic",
+                                    use_camera=self.use_camera)
+        self.robot.connect()
+        self.robot.set_object(self.robot.catalogue.get(self.object_name))
+        self.robot.set_limits(limits_from_bounds(self.robot.base_limits, bounds))
+        self.box = VelocityBox.from_limits(self.robot.limits)
+        self.planner = PlannerConfig(CEMConfig(population=200, elites=20, iterations=5))
+
+    # ------------------------------------------------------------------ playing
+    @property
+    def next_goal(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(start, goal)`` of the next round (m): a held-out slide's start and end."""
+        test = self.datasets["test"]
+        q = self.goal_idx[len(self.rounds) % len(self.goal_idx)]
+        return test.states[q].astype(float), test.next_states[q].astype(float)
+
+    def velocity_range(self, angle: float) -> tuple[float, float]:
+        """Allowed velocities (m/s) at ``angle`` (rad) for this object."""
+        return self.robot.limits.v_min, float(self.robot.limits.v_max(angle))
+
+    def _execute(self, start: np.ndarray, action: tuple[float, float]) -> np.ndarray:
+        self.robot.reset_object(start)
+        result = self.robot.slide(self.robot.limits.clip(action))
+        return np.asarray(result.meta.get("true_end_xy", result.end_xy), float)
+
+    def play(self, angle: float, velocity: float) -> Round:
+        """One round: your ``(angle rad, velocity m/s)`` (clipped into the object's limits),
+        then IIDA's CEM choice from the same start; both executed on the simulated arm."""
+        if not (math.isfinite(angle) and math.isfinite(velocity)):
+            raise ValueError(f"angle and velocity must be finite; got {angle}, {velocity}")
+        start, goal = self.next_goal
+        you = self.robot.limits.clip((angle, velocity))
+        you_end = self._execute(start, (you.angle, you.velocity))
+        self.robot.reset_object(start)
+        seen = self.robot.observe_object()
+        plan = plan_with_model(self.model, seen[None], goal[None], self.context[None], self.box,
+                               self.planner, seed=len(self.rounds))
+        iida = (float(plan.actions[0, 0]), float(plan.actions[0, 1]))
+        iida_end = self._execute(start, iida)
+        rnd = Round(start, goal, (you.angle, you.velocity), you_end, iida, iida_end)
+        self.rounds.append(rnd)
+        return rnd
+
+    def score(self) -> str:
+        """Mean misses so far, and the paper's people and IIDA for this object."""
+        if not self.rounds:
+            return "no round played yet"
+        you, iida = np.mean([r.misses_cm for r in self.rounds], axis=0)
+        ref = paper.HUMAN_VS_IIDA_CM.get(self.object_name)
+        text = (f"after {len(self.rounds)} round(s): you miss by {you:.1f} cm on average, IIDA "
+                f"by {iida:.1f} cm (success radius {100 * paper.SUCCESS_RADIUS_M:.0f} cm)")
+        if ref:
+            text += (f"; the paper's people on the real {self.object_name}: {ref['humans']:.0f} "
+                     f"cm, IIDA (transformer): {ref['iida-transformer']:.1f} cm")
+        return text
+
+    # ------------------------------------------------------------------ drawing
+    def draw(self, ax: Any) -> None:
+        """The table: context slides (grey arrows), the goal with its 5 cm circle, and the last
+        round's two end positions."""
+        import matplotlib.patches as mpatches
+
+        x0, x1, y0, y1 = TABLE_BOUNDS
+        ax.clear()
+        ax.add_patch(mpatches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.6"))
+        for p in self.context:
+            ax.annotate("", xy=p[4:6], xytext=p[0:2],
+                        arrowprops={"arrowstyle": "->", "color": "0.55", "lw": 1.2})
+            ax.text(*p[4:6], f" {math.degrees(p[2]):.0f}°, {p[3]:.2f} m/s", fontsize=7,
+                    color="0.4")
+        start, goal = (self.rounds[-1].start, self.rounds[-1].goal) if self.rounds else \
+            self.next_goal
+        ax.plot(*start, "s", color="k", ms=6, label="start")
+        ax.add_patch(mpatches.Circle(goal, paper.SUCCESS_RADIUS_M, fill=False, color="g",
+                                     ls="--"))
+        ax.plot(*goal, "*", color="g", ms=12, label="goal (5 cm circle)")
+        if self.rounds:
+            r = self.rounds[-1]
+            you, iida = r.misses_cm
+            ax.plot(*r.you_end, "o", color="#E69F00", ms=8, label=f"you: {you:.1f} cm")
+            ax.plot(*r.iida_end, "o", color=method_color("iida-transformer"), ms=8,
+                    label=f"IIDA: {iida:.1f} cm")
+        ax.set(xlim=(x0 - 0.02, x1 + 0.02), ylim=(y0 - 0.02, y1 + 0.02), aspect="equal",
+               xlabel="x [m]", ylabel="y [m]",
+               title=f"{self.object_name}: four slides seen (grey), reach the goal")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+
+    def scripted_round(self) -> Round:
+        """A round without a student: the mean action of the four context slides."""
+        angle, velocity = self.context[:, 2].mean(), self.context[:, 3].mean()
+        return self.play(float(angle), float(velocity))
+
+    def figure(self) -> Any:
+        """A new figure of the table (closed for pyplot: display it yourself)."""
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(figsize=(8.5, 4.6))
+        self.draw(ax)
+        plt.close(fig)
+        return fig
+
+    def widget(self, interactive: bool | None = None) -> Any:
+        """One scripted round drawn as one figure, then (with ipywidgets) controls below it:
+        angle in degrees, velocity in m/s and a button; every click plays a round and redraws
+        that same figure in place (``display_id``), so JupyterLab shows one figure and a run
+        without a front end (nbmake) still shows the drawn round. Returns the controls, or the
+        figure without ipywidgets / with ``interactive=False``."""
+        from IPython.display import display
+
+        try:
+            import ipywidgets as w  # optional: without it the figure alone is the answer
+        except ImportError:
+            interactive = False
+        self.scripted_round()
+        print(self.score())
+        if interactive is False:
+            return self.figure()
+        handle = display(self.figure(), display_id=True)
+        lim = self.robot.limits
+        angle = w.FloatSlider(value=90.0, min=math.degrees(lim.angle_min),
+                              max=math.degrees(lim.angle_max), step=1.0, description="angle (°)",
+                              readout_format=".0f", style={"description_width": "80px"})
+        lo, hi = self.velocity_range(math.radians(90.0))
+        vel = w.FloatSlider(value=0.5 * (lo + hi), min=lo, max=hi, step=0.005,
+                            description="velocity (m/s)", readout_format=".3f",
+                            style={"description_width": "100px"})
+        button = w.Button(description="slide!", button_style="primary")
+        status = w.HTML(value="pick an angle and a velocity, then slide")
+
+        def on_angle(change: dict) -> None:  # the velocity range depends on the angle
+            lo, hi = self.velocity_range(math.radians(change["new"]))
+            vel.max = max(hi, vel.min)
+            vel.min = lo
+
+        def on_slide(_: Any) -> None:
+            self.play(math.radians(angle.value), vel.value)
+            status.value = self.score()
+            if handle is not None:
+                handle.update(self.figure())
+
+        angle.observe(on_angle, names="value")
+        button.on_click(on_slide)
+        return w.VBox([w.HBox([angle, vel, button]), status])
+
+    def close(self) -> None:
+        """Disconnect the simulated arm."""
+        self.robot.disconnect()
