@@ -141,6 +141,7 @@ def _table2(args: argparse.Namespace) -> int:
                         steps=args.steps, goals_per_object=args.goals_per_object,
                         objects=tuple(args.objects) if args.objects else None,
                         sweep_methods=tuple(m for m in args.sweep if m in args.methods),
+                        sweep_sizes=tuple(args.sweep_sizes),
                         use_camera=not args.no_camera, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
     res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]),
@@ -255,7 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
     p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
     p.add_argument("--sweep", nargs="*", default=list(paper.IIDA), metavar="METHOD",
-                   help="methods also run with N = 0, 1, 2, 8 on the first seed")
+                   help="methods also run with other context sizes on the first seed")
+    p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
+                   help="the other context sizes of --sweep")
     p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
     p.add_argument("--only-seeds", nargs="*", type=int, default=None,
                    help="run only these seeds' blocks (several processes may share one file)")

@@ -22,3 +22,11 @@ __all__ = [
     "notebook_setup",
     "smoke_mode",
 ]
+
+
+def __getattr__(name: str):
+    if name == "SlideGame":  # lazy: the game loads the simulated arm, the planner and MuJoCo
+        from iida_lite.course.robot_game import SlideGame
+
+        return SlideGame
+    raise AttributeError(f"module 'iida_lite.course' has no attribute {name!r}")

@@ -24,11 +24,39 @@ from iida_lite.experiments.results import (
     shipped_results,
     summarize,
 )
+from iida_lite.experiments.robot_latent import (
+    RobotLatentConfig,
+    load_robot_latent,
+    plot_robot_latent,
+    run_robot_latent,
+)
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment, task_datasets
+from iida_lite.experiments.table2 import (
+    TableIIConfig,
+    context_sweep,
+    load_table2,
+    per_object_table,
+    prepare_objects,
+    render_table2,
+    run_table2,
+    summarize_table2,
+)
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "RobotLatentConfig",
+    "TableIIConfig",
+    "context_sweep",
+    "load_robot_latent",
+    "load_table2",
+    "per_object_table",
+    "plot_robot_latent",
+    "prepare_objects",
+    "render_table2",
+    "run_robot_latent",
+    "run_table2",
+    "summarize_table2",
     "train_test_grid",
     "results_dir",
     "ExperimentConfig",

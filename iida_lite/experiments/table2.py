@@ -18,8 +18,8 @@ The paper's protocol, on the shipped simulated collection (``data/robot/sim_slid
   the same cache entries), 3 training seeds; two reference rows: the **oracle**, CEM through
   the simulator with the object's true parameters from the detected start (the best a model
   could do under the execution noise), and **random** feasible actions.
-* **Context size.** The IIDA encoders (trained with 4 points) also run with ``N`` = 0, 1, 2, 8
-  on the first seed.
+* **Context size.** The IIDA encoders (trained with 4 points) also run with ``N`` = 0, 2, 8 on
+  the first seed.
 
 Execution noise is drawn from one robot per (row, seed) whose call pattern is the same for
 every row, so every method meets the same placement, execution and detection noise trial by
@@ -91,7 +91,7 @@ class TableIIConfig:
     scale: str = "cpu"
     n_context: int = 4
     sweep_methods: tuple[str, ...] = paper.IIDA
-    sweep_sizes: tuple[int, ...] = (0, 1, 2, 8)
+    sweep_sizes: tuple[int, ...] = (0, 2, 8)
     goals_per_object: int | None = None
     objects: tuple[str, ...] | None = None
     preset: str = "realistic"
@@ -147,8 +147,10 @@ def _key(row: str, seed: int, n: int) -> str:
 
 
 @dataclass
-class _Task:
-    """The test objects, their slides, feasible boxes and the CEM prior."""
+class TestObjects:
+    """The test objects of a Table II run: their slides (``test``), names, each object's
+    feasible-action box, the CEM prior ``(mean, std)`` of the training actions in search
+    coordinates, the catalogue seed and the measured velocity bounds."""
 
     test: ContextDataset
     objects: list[str]
@@ -158,7 +160,7 @@ class _Task:
     bounds: dict[str, dict[str, Any]]
 
 
-def _task(config: TableIIConfig, data: dict[str, ContextDataset]) -> _Task:
+def prepare_objects(config: TableIIConfig, data: dict[str, ContextDataset]) -> TestObjects:
     log = read_log(ROBOT_LOG)
     bounds = log.bounds()
     base = default_limits()
@@ -175,10 +177,10 @@ def _task(config: TableIIConfig, data: dict[str, ContextDataset]) -> _Task:
     prior = action_prior([train.actions[train.env_ids == e] for e in range(train.n_envs)],
                          [boxes[train_names[e]] for e in range(train.n_envs)])
     seed = log.header.get("robot", {}).get("catalogue_seed", 0)
-    return _Task(test, names, boxes, prior, int(seed), bounds)
+    return TestObjects(test, names, boxes, prior, int(seed), bounds)
 
 
-def _trials(config: TableIIConfig, task: _Task, row: str, seed: int, n: int,
+def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: int,
             model: Any, progress: bool) -> list[dict[str, Any]]:
     """Run one (row, seed, N) block of trials on a fresh simulated arm."""
     test = task.test
@@ -268,7 +270,7 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
         raise ValueError(f"{path} holds a Table II of another configuration; use another path")
     exp = config.experiment()
     data = task_datasets("robot_slide", config.scale, 0, progress)
-    task = _task(config, data)
+    task = prepare_objects(config, data)
     models: dict[tuple[str, int], Any] = {}
     if only_seeds is not None and not set(only_seeds) <= set(config.seeds):
         raise ValueError(f"only_seeds {list(only_seeds)} must be among the seeds "

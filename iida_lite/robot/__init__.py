@@ -11,7 +11,8 @@ Modules: ``contract`` (values, errors, base class, factory, contract check; nump
 physics), ``ur`` (the UR backend through ur_rtde, imported lazily), ``log`` (the append-only
 JSONL slide log), ``collect`` (feasible velocities and slide collection), ``dataset`` (log ->
 ``ContextDataset``) and ``cli`` (``python -m iida_lite robot ...``). Only the contract is
-imported here; everything else is imported when used.
+imported here, with ``collect`` and ``read_log``; the simulated arm, vision and the UR
+backend are imported when used.
 """
 
 # ruff: noqa: E402  (MuJoCo's rendering backend is chosen first)
@@ -19,6 +20,7 @@ from iida_lite.gl import configure_rendering
 
 configure_rendering()  # before any module of this room imports MuJoCo (the simulated camera)
 
+from iida_lite.robot.collect import collect
 from iida_lite.robot.contract import (
     ActionOutOfBoundsError,
     CalibrationError,
@@ -39,8 +41,11 @@ from iida_lite.robot.contract import (
     make_plan,
     make_robot,
 )
+from iida_lite.robot.log import read_log
 
 __all__ = [
+    "collect",
+    "read_log",
     "ActionOutOfBoundsError",
     "CalibrationError",
     "DetectionError",
