@@ -7,11 +7,14 @@
     python -m iida_lite openloop --task hopper --scale cpu --seeds 0 1 2
 
 ``table1`` writes a JSON results file after every finished run and resumes an interrupted one.
+Input errors print one line (``error: ...``) and exit with status 2; set ``IIDA_DEBUG=1`` for
+the full traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
 from pathlib import Path
@@ -298,6 +301,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return args.func(args)
     except (KeyError, ValueError, OSError) as err:  # bad input: a message, not a traceback
+        if os.environ.get("IIDA_DEBUG"):  # IIDA_DEBUG=1 shows where an error came from
+            raise
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"error: {message}", file=sys.stderr)
         return 2

@@ -168,16 +168,22 @@ def write_json(path: str | Path, obj: Any) -> Path:
     return path
 
 
-def read_json_file(path: str | Path, fmt: str, version: int, what: str) -> dict[str, Any]:
-    """Read a JSON file of ``format == fmt`` and ``version``; clear errors for a missing,
-    damaged or foreign file (``what`` names the kind in messages)."""
+def read_json(path: str | Path, what: str) -> Any:
+    """The parsed JSON at ``path``; clear errors for a missing or damaged file (``what`` names
+    the kind in messages)."""
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"no {what} file at {path}")
     try:
-        res = json.loads(path.read_text())
+        return json.loads(path.read_text())
     except json.JSONDecodeError as err:
         raise ValueError(f"{path} is not valid JSON (damaged {what} file?): {err}") from err
+
+
+def read_json_file(path: str | Path, fmt: str, version: int, what: str) -> dict[str, Any]:
+    """Read a JSON file of ``format == fmt`` and ``version``; clear errors for a missing,
+    damaged or foreign file (``what`` names the kind in messages)."""
+    res = read_json(path, what)
     if not isinstance(res, dict) or res.get("format") != fmt or res.get("version") != version:
         raise ValueError(f"{path} is not an iida-lite {what} file of version {version}")
     return res

@@ -111,37 +111,66 @@ def test_analysis_never_trains():
                 assert not names, f"{mod}:{node.lineno} imports {names}: analysis never trains"
 
 
+def find_cycle(graph: dict[str, list[str]]) -> list[str] | None:
+    """The first import cycle of ``graph`` (``module -> imported modules``), or None."""
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(m: str) -> list[str] | None:
+        state[m] = 1
+        stack.append(m)
+        for t in graph.get(m, []):
+            if state.get(t) == 1:
+                return stack[stack.index(t):] + [t]
+            if t not in state and (found := visit(t)):
+                return found
+        stack.pop()
+        state[m] = 2
+        return None
+
+    for m in graph:
+        if m not in state and (found := visit(m)):
+            return found
+    return None
+
+
+def upward_imports(graph: dict[str, list[tuple[str, int, bool]]]) -> list[str]:
+    """Every import of ``graph`` against the layer order, as ``module:line -> target``."""
+    bad = []
+    for mod, deps in graph.items():
+        here = room(mod)
+        for target, line, _ in deps:
+            there = room(target)
+            if here == "package" or there == here:
+                continue
+            if there == "package" or RANK[there] >= RANK[here] or (
+                    here == "robot" and there in ("models", "train")):
+                bad.append(f"{mod}:{line} -> {target}")
+    return bad
+
+
 def test_there_is_no_import_cycle():
     """Module-level imports only: a function-local import runs after every module has loaded."""
     graph = {m: sorted({t for t, _, top in deps if top and t in GRAPH and t != m})
              for m, deps in GRAPH.items()}
-    state: dict[str, int] = {}
-    stack: list[str] = []
-
-    def visit(m: str) -> None:
-        state[m] = 1
-        stack.append(m)
-        for t in graph[m]:
-            if state.get(t) == 1:
-                cycle = stack[stack.index(t):] + [t]
-                raise AssertionError("import cycle: " + " -> ".join(cycle))
-            if t not in state:
-                visit(t)
-        stack.pop()
-        state[m] = 2
-
-    for m in graph:
-        if m not in state:
-            visit(m)
+    cycle = find_cycle(graph)
+    assert cycle is None, "import cycle: " + " -> ".join(cycle)
+    assert not upward_imports(GRAPH)
 
 
 def test_a_cycle_and_an_upward_import_would_be_caught(tmp_path):
-    """The checks above can fail: the same reading finds an upward import in a made-up module."""
+    """The checks above can fail: a made-up cycle and made-up upward imports are found."""
+    assert find_cycle({"a": ["b"], "b": ["c"], "c": ["a"]}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": ["b"], "b": [], "c": ["a"]}) is None
     fake = tmp_path / "x.py"
     fake.write_text("from iida_lite.experiments.results import render_table\n")
     (target, line, top), = imports(fake)
     assert target == "iida_lite.experiments.results" and top
-    assert RANK[room(target)] > RANK["envs"]
+    bad = upward_imports({"iida_lite.envs.fake": [(target, line, top)],
+                          "iida_lite.robot.fake": [("iida_lite.models.registry", 3, True)],
+                          "iida_lite.data.fake": [("iida_lite.envs.task", 1, True)]})
+    assert bad == ["iida_lite.envs.fake:1 -> iida_lite.experiments.results",
+                   "iida_lite.robot.fake:3 -> iida_lite.models.registry"]
 
 
 def test_function_local_imports_of_the_package_say_why():

@@ -106,15 +106,32 @@ class LinearSlide(torch.nn.Module):
         return batch.s + k * batch.a[:, 1:2] * d
 
 
+def test_the_velocity_bound_matches_the_robot_limits_between_and_beyond_the_knots():
+    from iida_lite.robot import SlideLimits
+
+    knots, values = (0.9, 1.3, 1.9, 2.2), (0.5, 0.9, 0.7, 0.95)
+    limits = SlideLimits(math.pi / 4, 3 * math.pi / 4, 0.3, knots, values, 0.15, 10.0, 0.075,
+                         0.015, (-0.6, 0.6, -0.45, 0.45), (-0.75, 0.75, -0.6, 0.6))
+    box = VelocityBox.from_limits(limits)
+    angles = np.linspace(math.pi / 4, 3 * math.pi / 4, 101)
+    ours = box.v_max(torch.as_tensor(angles)).numpy()
+    assert np.allclose(ours, limits.v_max(angles), atol=1e-12)
+
+
 def test_planning_through_a_model_hits_reachable_goals_and_retries_unreachable_ones():
-    starts = np.zeros((3, 2))
-    goals = np.array([[0.0, 0.5], [-0.3, 0.4], [0.0, 5.0]])  # the last is out of reach
+    starts = np.array([[0.0, 0.0], [0.2, -0.1], [-0.1, 0.1]])
+    goals = np.array([[0.0, 0.5], [0.0, 0.2], [0.0, 5.0]])  # the last is out of reach
     ctx = np.zeros((3, 4, 6))
-    ctx[:, :, 5] = 1.0  # k = 1
+    ctx[:, :, 5] = np.array([1.0, 0.5, 1.0])[:, None]  # each goal's own gain k
     cfg = PlannerConfig(CEMConfig(population=200, elites=20, iterations=8), retries=2)
     plans = plan_with_model(LinearSlide(), starts, goals, ctx, BOX, cfg, seed=0,
                             keep_history=True)
     assert plans.actions.shape == (3, 2) and np.all(plans.predicted_miss[:2] < 5e-3)
+    k = ctx[:, 0, 5]
+    d = np.stack([np.cos(plans.actions[:, 0]), np.sin(plans.actions[:, 0])], axis=1)
+    truth = starts + k[:, None] * plans.actions[:, 1:2] * d  # each goal with its start and k
+    assert np.allclose(truth[:2], plans.predicted_end[:2], atol=1e-5)
+    assert np.all(np.linalg.norm(truth[:2] - goals[:2], axis=1) < 5e-3)
     assert plans.searches.tolist() == [1, 1, 3]  # only the unreachable goal was retried
     assert len(plans.history) == 3 and plans.history[0][0].shape == (200, 2)
     again = plan_with_model(LinearSlide(), starts, goals, ctx, BOX, cfg, seed=0)

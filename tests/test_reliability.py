@@ -116,18 +116,26 @@ def test_item2_eight_processes_times_25_runs_into_one_results_file_keep_all_200(
     assert not list(path.parent.glob(".*.tmp*")), "a writer left a temporary file"
 
 
-def test_item2_two_runners_on_one_file_lose_nothing(tmp_path, monkeypatch):
-    """Two run_experiment calls on one file, the second started from an old snapshot: the file
-    keeps both runs (each write re-reads the file under its lock)."""
+def test_item2_a_run_recorded_by_another_process_meanwhile_is_kept(tmp_path, monkeypatch):
+    """While this runner trains, "another process" records a run into the same file; this
+    runner's write must re-read the file and keep it (a runner that wrote its start-time copy
+    back would lose it)."""
     monkeypatch.setattr(table1_mod, "task_datasets", fake_task_datasets)
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     path = tmp_path / "t.json"
-    base = dict(task="slide_puck", scale="smoke", steps=40, device="cpu")
-    run_experiment(ExperimentConfig(methods=("dr",), seeds=(0,), **base), path, progress=False)
-    run_experiment(ExperimentConfig(methods=("iida-mean",), seeds=(0,), **base), path,
-                   progress=False)
+    cfg = ExperimentConfig(task="slide_puck", methods=("dr",), seeds=(0,), scale="smoke",
+                           steps=40, device="cpu")
+    real_train = table1_mod.train_method
+
+    def train_while_another_writes(*args, **kwargs):
+        record_run(path, cfg.to_json(), {"method": "iida-mean", "seed": 7, "test_mse": 1.0},
+                   "another process")
+        return real_train(*args, **kwargs)
+
+    monkeypatch.setattr(table1_mod, "train_method", train_while_another_writes)
+    run_experiment(cfg, path, progress=False)
     assert {(r["method"], r["seed"]) for r in load_results(path)["runs"]} == {
-        ("dr", 0), ("iida-mean", 0)}
+        ("dr", 0), ("iida-mean", 7)}
 
 
 # ---------------------------------------------------------------------- (3) duplicates
@@ -199,7 +207,7 @@ def test_item4_table1_killed_with_sigkill_resumes_to_the_uninterrupted_result(tm
         return {(r["method"], r["seed"]): r["test_mse"] for r in res["runs"]}
 
     assert mse(resumed) == mse(fresh)  # bit for bit: the same floats
-    assert [r for r in resumed["runs"][:len(kept)]] == load_results(path)["runs"][:len(kept)]
+    assert resumed["runs"][:len(kept)] == kept  # the runs finished before the kill, unchanged
     assert not list(tmp_path.glob(".*.tmp*"))
 
 

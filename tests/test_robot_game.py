@@ -33,8 +33,21 @@ def game(tmp_path_factory):
 
 def test_a_round_executes_both_actions_from_the_same_start(game):
     start, goal = game.next_goal
-    rnd = game.play(math.radians(90.0), 0.5)  # clipped into the object's velocity range
-    assert np.array_equal(rnd.start, start) and np.array_equal(rnd.goal, goal)
+    starts = []
+    real_execute = game._execute
+
+    def spy(true_start, action):
+        starts.append(np.array(true_start))
+        return real_execute(true_start, action)
+
+    game._execute = spy
+    try:
+        rnd = game.play(math.radians(90.0), 0.5)  # clipped into the object's velocity range
+    finally:
+        game._execute = real_execute
+    assert len(starts) == 2 and np.array_equal(starts[0], starts[1])  # one start for both
+    assert np.array_equal(rnd.start, starts[0]) and np.array_equal(rnd.goal, goal)
+    assert 0 < np.linalg.norm(rnd.start - start) < 0.02  # placed near it, with noise
     lo, hi = game.velocity_range(rnd.you[0])
     assert lo <= rnd.you[1] <= hi
     assert all(np.isfinite(m) for m in rnd.misses_cm)

@@ -25,7 +25,8 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name == "SlideGame":  # lazy: the game loads the simulated arm, the planner and MuJoCo
+    if name == "SlideGame":
+        # lazy: the game loads the simulated arm, the planner and MuJoCo
         from iida_lite.course.robot_game import SlideGame
 
         return SlideGame

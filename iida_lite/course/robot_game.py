@@ -33,7 +33,8 @@ from iida_lite.style import method_color
 
 @dataclass
 class Round:
-    """One round: the goal, both actions and where the object stopped (m)."""
+    """One round: the true start both slides began from, the goal, both actions and where the
+    object stopped (m)."""
 
     start: np.ndarray
     goal: np.ndarray
@@ -82,9 +83,12 @@ class SlideGame:
         self.context_idx = perm[:self.n_context]
         self.goal_idx = perm[self.n_context:]
         self.context = test.points()[self.context_idx]
-        bounds = read_log(ROBOT_LOG).bounds()[self.object_name]
+        log = read_log(ROBOT_LOG)
+        bounds = log.bounds()[self.object_name]
         self.robot = SimSliderRobot(seed=self.seed, preset="realistic",
-                                    use_camera=self.use_camera)
+                                    use_camera=self.use_camera,
+                                    catalogue_seed=log.header.get("robot", {}).get(
+                                        "catalogue_seed", 0))
         self.robot.connect()
         self.robot.set_object(self.robot.catalogue.get(self.object_name))
         self.robot.set_limits(limits_from_bounds(self.robot.base_limits, bounds))
@@ -103,26 +107,29 @@ class SlideGame:
         """Allowed velocities (m/s) at ``angle`` (rad) for this object."""
         return self.robot.limits.v_min, float(self.robot.limits.v_max(angle))
 
-    def _execute(self, start: np.ndarray, action: tuple[float, float]) -> np.ndarray:
-        self.robot.reset_object(start)
+    def _execute(self, true_start: np.ndarray, action: tuple[float, float]) -> np.ndarray:
+        """Slide from exactly ``true_start`` (no new placement noise); the true end (m)."""
+        self.robot.place_exactly(true_start)
         result = self.robot.slide(self.robot.limits.clip(action))
         return np.asarray(result.meta.get("true_end_xy", result.end_xy), float)
 
     def play(self, angle: float, velocity: float) -> Round:
         """One round: your ``(angle rad, velocity m/s)`` (clipped into the object's limits),
-        then IIDA's CEM choice from the same start; both executed on the simulated arm."""
+        then IIDA's CEM choice; both slide the object from the same true start (placed once,
+        with the preset's placement noise), and IIDA plans from the camera's look at it."""
         if not (math.isfinite(angle) and math.isfinite(velocity)):
             raise ValueError(f"angle and velocity must be finite; got {angle}, {velocity}")
         start, goal = self.next_goal
-        you = self.robot.limits.clip((angle, velocity))
-        you_end = self._execute(start, (you.angle, you.velocity))
         self.robot.reset_object(start)
+        true_start = self.robot.true_object_xy()
         seen = self.robot.observe_object()
+        you = self.robot.limits.clip((angle, velocity))
+        you_end = self._execute(true_start, (you.angle, you.velocity))
         plan = plan_with_model(self.model, seen[None], goal[None], self.context[None], self.box,
                                self.planner, seed=len(self.rounds))
         iida = (float(plan.actions[0, 0]), float(plan.actions[0, 1]))
-        iida_end = self._execute(start, iida)
-        rnd = Round(start, goal, (you.angle, you.velocity), you_end, iida, iida_end)
+        iida_end = self._execute(true_start, iida)
+        rnd = Round(true_start, goal, (you.angle, you.velocity), you_end, iida, iida_end)
         self.rounds.append(rnd)
         return rnd
 

@@ -16,7 +16,6 @@ per-seed comparisons are computed when a table is rendered, never stored.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -26,7 +25,7 @@ import numpy as np
 
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.io import library_versions, update_json
+from iida_lite.io import library_versions, read_json, update_json
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import method_color, method_label
 
@@ -73,14 +72,7 @@ def migrate(res: Any, where: str = "results") -> dict[str, Any]:
 
 def load_results(path: str | Path) -> dict[str, Any]:
     """Read a results file (version 1 or 2) as version 2; refuses damaged or foreign files."""
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"no results file at {path}")
-    try:
-        res = json.loads(path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{path} is not valid JSON (damaged results file?): {err}") from err
-    return migrate(res, str(path))
+    return migrate(read_json(path, "results"), str(path))
 
 
 def new_results(config: dict[str, Any], command: str) -> dict[str, Any]:

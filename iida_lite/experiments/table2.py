@@ -21,9 +21,11 @@ The paper's protocol, on the shipped simulated collection (``data/robot/sim_slid
 * **Context size.** The IIDA encoders (trained with 4 points) also run with ``N`` = 0, 2, 8 on
   the first seed.
 
-Execution noise is drawn from one robot per (row, seed) whose call pattern is the same for
-every row, so every method meets the same placement, execution and detection noise trial by
-trial (paired comparisons).
+Before every trial the arm's noise streams restart from (training seed, object, trial), so
+every row meets the same placement, execution and detection noise trial by trial (paired
+comparisons), whatever happened in earlier trials; CEM's own draws are seeded the same way. The
+planner works from the camera's first look at the object; ``slide`` looks again and places the
+push from that second reading, as a real arm would.
 
 The results file is written after every (row, seed, N) block and resumes from it.
 """
@@ -206,20 +208,23 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                 others = others[others != q]
                 ctx = points[rng.choice(others, size=n, replace=False)]
                 goal = test.next_states[q].astype(np.float64)
+                robot.reseed(e, j)  # every row meets this trial's noise, whatever came before
                 robot.reset_object(test.states[q].astype(np.float64))
                 start = robot.observe_object()
+                cem_seed = int(np.random.SeedSequence([seed, e, j]).generate_state(1)[0])
                 predicted = np.full(2, np.nan)
                 if row == "random":
                     action = random_feasible(box, 1, seed=int(rng.integers(2**31)))[0]
                 elif row == "oracle":
                     plan = plan_with_simulator(robot.probe, start[None], goal[None], box,
-                                               config.oracle_planner, *task.prior, seed=j)
+                                               config.oracle_planner, *task.prior,
+                                               seed=cem_seed)
                     action, predicted = plan.actions[0], plan.predicted_end[0]
                 else:
                     params = None if test.params is None else test.params[[e]]
                     plan = plan_with_model(model, start[None], goal[None], ctx[None], box,
                                            config.planner, *task.prior, params=params,
-                                           seed=j)
+                                           seed=cem_seed)
                     action, predicted = plan.actions[0], plan.predicted_end[0]
                 with warnings.catch_warnings():  # CEM stays inside the box: at most rounding
                     warnings.simplefilter("ignore")
@@ -314,13 +319,14 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
 
 
 # ---------------------------------------------------------------------- reading the table
-def _trial_matrix(res: dict[str, Any], row: str, n: int) -> tuple[np.ndarray, np.ndarray,
-                                                                   list[tuple[str, int]]]:
-    """``(success (S, T), miss (S, T), goals)`` of one row at context size ``n`` over the
-    seeds present, trials aligned by (object, goal index)."""
-    seeds = [s for s in res["config"]["seeds"] if _key(row, s, n) in res["blocks"]]
+def _trial_matrix(res: dict[str, Any], row: str, n: int, seeds: list[int] | None = None
+                  ) -> tuple[np.ndarray, np.ndarray, list[tuple[str, int]], list[int]]:
+    """``(success (S, T), miss (S, T), goals, seeds)`` of one row at context size ``n`` over
+    the seeds present (of ``seeds``, default all), trials aligned by (object, goal index)."""
+    seeds = [s for s in (res["config"]["seeds"] if seeds is None else seeds)
+             if _key(row, s, n) in res["blocks"]]
     if not seeds:
-        return np.zeros((0, 0)), np.zeros((0, 0)), []
+        return np.zeros((0, 0)), np.zeros((0, 0)), [], []
     goals = [(t["object"], t["goal_index"]) for t in
              res["blocks"][_key(row, seeds[0], n)]["trials"]]
     succ, miss = [], []
@@ -328,22 +334,24 @@ def _trial_matrix(res: dict[str, Any], row: str, n: int) -> tuple[np.ndarray, np
         by = {(t["object"], t["goal_index"]): t for t in res["blocks"][_key(row, s, n)]["trials"]}
         succ.append([by[g]["success"] for g in goals])
         miss.append([by[g]["miss_m"] for g in goals])
-    return np.asarray(succ, float), np.asarray(miss, float), goals
+    return np.asarray(succ, float), np.asarray(miss, float), goals, seeds
 
 
 def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 2000,
                      seed: int = 0) -> dict[str, dict[str, Any]]:
     """Per row at context size ``n`` (default: the table's): success rate (%) and mean miss
     (cm), both as the mean over seeds with a 95% bootstrap interval over goals (each goal's
-    mean over seeds, resampled), the per-seed values, and per-seed paired differences against
-    DR with the number of seeds whose difference has the sign of the mean."""
+    mean over seeds, resampled; the goals of one object are correlated, so read it as a lower
+    bound on the uncertainty over objects), the per-seed values, and per-seed paired
+    differences against DR on the seeds both rows have (``vs_dr_seeds``), with the number of
+    seeds whose difference has the sign of the mean."""
     n = res["config"]["n_context"] if n is None else n
     rows = [*res["config"]["methods"], *REFERENCE_ROWS]
     rng = np.random.default_rng(seed)
     out: dict[str, dict[str, Any]] = {}
-    dr_succ, dr_miss, dr_goals = _trial_matrix(res, "dr", n)
+    _, _, _, dr_seeds = _trial_matrix(res, "dr", n)
     for row in rows:
-        succ, miss, goals = _trial_matrix(res, row, n)
+        succ, miss, goals, seeds = _trial_matrix(res, row, n)
         if not goals:
             continue
         per_goal_s, per_goal_m = succ.mean(axis=0), miss.mean(axis=0)
@@ -356,9 +364,13 @@ def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 20
                  "miss_ci": (100 * np.percentile(per_goal_m[boot].mean(1), [2.5, 97.5])).tolist(),
                  "miss_per_seed": (100 * miss.mean(axis=1)).tolist(),
                  "n_seeds": int(succ.shape[0]), "n_goals": len(goals)}
-        if row != "dr" and dr_goals == goals and dr_succ.shape[0] == succ.shape[0]:
-            diff = 100 * (succ.mean(axis=1) - dr_succ.mean(axis=1))
+        both = [s for s in seeds if s in dr_seeds]  # paired: the same seeds, the same goals
+        dr_succ, _, dr_goals, _ = _trial_matrix(res, "dr", n, both)
+        mine, _, _, _ = _trial_matrix(res, row, n, both)
+        if row != "dr" and both and dr_goals == goals:
+            diff = 100 * (mine.mean(axis=1) - dr_succ.mean(axis=1))
             sign = np.sign(diff.mean())
+            entry["vs_dr_seeds"] = both
             entry["vs_dr_per_seed"] = diff.tolist()
             entry["vs_dr_agree"] = int(np.sum(np.sign(diff) == sign)) if sign else 0
         out[row] = entry
@@ -404,13 +416,13 @@ def render_table2(res: dict[str, Any]) -> str:
     lines = [f"Table II (simulated arm, {cfg['preset']} noise, camera "
              f"{'on' if cfg['use_camera'] else 'off'}; N = {cfg['n_context']}; success = within "
              f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)",
-             f"  {'row':<18}{'success %':>10}{'95% CI':>16}{'miss cm':>9}{'95% CI':>14}"
+             f"  {'row':<18}{'success %':>10}{'95% CI*':>16}{'miss cm':>9}{'95% CI*':>14}"
              f"{'seeds':>6}{'paper %':>9}   vs DR per seed (points)"]
     for row, e in s.items():
         ref = paper.TABLE_II_OVERALL.get(row)
         vs = ("" if "vs_dr_per_seed" not in e else
               " ".join(f"{d:+.1f}" for d in e["vs_dr_per_seed"]) +
-              f"  ({e['vs_dr_agree']}/{e['n_seeds']} agree)")
+              f"  ({e['vs_dr_agree']}/{len(e['vs_dr_seeds'])} agree)")
         lines.append(f"  {row:<18}{e['success']:>10.1f}  [{e['success_ci'][0]:5.1f}, "
                      f"{e['success_ci'][1]:5.1f}]{e['miss_cm']:>9.1f}  [{e['miss_ci'][0]:4.1f}, "
                      f"{e['miss_ci'][1]:4.1f}]{e['n_seeds']:>6}"
@@ -418,10 +430,10 @@ def render_table2(res: dict[str, Any]) -> str:
     iida = [m for m in paper.IIDA if m in s]
     if iida and "dr" in s:
         best = max(iida, key=lambda m: s[m]["success"])
-        gap = s[best]["success"] - s["dr"]["success"]
+        gap = float(np.mean(s[best].get("vs_dr_per_seed", [np.nan])))  # paired seeds only
         agree = s[best].get("vs_dr_agree", 0)
         lines.append(f"  best IIDA ({best}) vs DR: {gap:+.1f} points ({agree}/"
-                     f"{s[best]['n_seeds']} seeds agree; paper: "
+                     f"{len(s[best].get('vs_dr_seeds', []))} seeds agree; paper: "
                      f"{paper.TABLE_II_OVERALL[best] - paper.TABLE_II_OVERALL['dr']:+.1f} for "
                      f"{best})")
     if "oracle" in s:
@@ -430,4 +442,5 @@ def render_table2(res: dict[str, Any]) -> str:
             "success_ci"][1]]
         lines.append(f"  oracle interval lower bound {lo:.1f}%; rows above the oracle's "
                      f"interval: {above or 'none'}")
+    lines.append("  * 95% bootstrap interval over goals (goals of one object are correlated)")
     return "\n".join(lines)

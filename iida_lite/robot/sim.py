@@ -284,9 +284,7 @@ class SimSliderRobot(SliderRobot):
         self.nthread = nthread
         self.task = get_robot_task()
         self.catalogue = cat.build_catalogue(catalogue_seed)
-        streams = np.random.SeedSequence([self.seed, 7]).spawn(3)
-        self._rng_exec, self._rng_place, self._rng_detect = (np.random.default_rng(s)
-                                                             for s in streams)
+        self.reseed()
         self.camera: SimCamera | None = None
         self.calibration: vision.Calibration | None = None
         self._params: np.ndarray | None = None
@@ -294,6 +292,14 @@ class SimSliderRobot(SliderRobot):
         self._true_xy: np.ndarray | None = None
         self._yaw = 0.0
         self.motion_log: list[str] = []
+
+    def reseed(self, *key: int) -> None:
+        """Restart the execution, placement and detection noise streams from ``(seed, *key)``:
+        experiments that compare methods trial by trial call ``reseed(trial ids...)`` before
+        each trial, so every method meets the same noise whatever happened before."""
+        streams = np.random.SeedSequence([self.seed, 7, *map(int, key)]).spawn(3)
+        self._rng_exec, self._rng_place, self._rng_detect = (np.random.default_rng(s)
+                                                             for s in streams)
 
     # ------------------------------------------------------------------ connection
     def _connect(self) -> None:
