@@ -6,6 +6,7 @@ import torch
 from torch.func import functional_call, grad, hessian
 
 from iida_lite.data.context import ContextBatch, ContextDataset
+from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.imaml import (
     IMAMLConfig,
     IMAMLModel,
@@ -304,3 +305,16 @@ def test_save_load_round_trip(trained, tmp_path):
     back = load_model(path)
     assert isinstance(back, IMAMLModel) and back.config == model.config
     assert evaluate(back, val, 8) == pytest.approx(evaluate(model, val, 8), rel=1e-6)
+
+
+def test_planning_predictions_adapt_once_per_state_and_match_predict():
+    """predict_candidates (one inner loop per state) == predict on the repeated batch."""
+    m = tiny_model(cg_steps=3)
+    batch = random_batch()
+    g, p = 3, 5
+    s, ctx = batch.s[:g], batch.context[:g]
+    actions = torch.randn(g, p, batch.a.shape[1])
+    fast = m.predict_candidates(s, actions, ctx)
+    slow = DynamicsModel.predict_candidates(m, s, actions, ctx)  # the generic repeat path
+    torch.testing.assert_close(fast, slow, rtol=1e-4, atol=1e-5)
+    assert fast.shape == (g, p, s.shape[1])

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 
+from iida_lite.models import DynamicsModel
 from iida_lite.planning import (
     CEMConfig,
     PlannerConfig,
@@ -99,6 +100,7 @@ class LinearSlide(torch.nn.Module):
     """A stand-in dynamics model: s' = s + (k v) (cos angle, sin angle), k from the context."""
 
     device = torch.device("cpu")
+    predict_candidates = DynamicsModel.predict_candidates  # repeats the batch, calls predict
 
     def predict(self, batch):
         k = batch.context[:, :, 5].mean(dim=1, keepdim=True) if batch.n_context else 1.0

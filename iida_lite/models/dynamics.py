@@ -20,20 +20,14 @@ their own mean and std; a context point ``[s_i, a_i, s'_i]`` with the state stat
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 import torch
 from torch import nn
 
 from iida_lite.checks import positive_int
-
-if TYPE_CHECKING:
-    from iida_lite.data.context import ContextDataset
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from iida_lite.data.context import ContextBatch, ContextDataset
+from iida_lite.data.context import ContextBatch, ContextDataset
 
 #: a standard deviation below this is treated as a constant dimension and replaced by 1
 MIN_STD = 1e-6
@@ -229,6 +223,24 @@ class DynamicsModel(nn.Module):
         self._check_inputs(batch.s, batch.a, batch.context, batch.params)
         y = self.normalized_output(batch.s, batch.a, batch.context, batch.params)
         return torch.mean((y - self.normalizer.target(batch.s, batch.s_next)) ** 2)
+
+    def predict_candidates(self, s: torch.Tensor, actions: torch.Tensor, context: torch.Tensor,
+                           params: torch.Tensor | None = None) -> torch.Tensor:
+        """Predicted ``s'`` of ``P`` candidate actions per state, for planning: ``s (G, ds)``,
+        ``actions (G, P, da)``, each state's ``context (G, N, 2ds+da)`` (and ``params (G, dp)``)
+        -> ``(G, P, ds)``, original units, eval mode, no gradients. The candidates of one state
+        share its context, so models whose context step is costly (iMAML's adaptation) override
+        this to do it once per state; the default repeats it and calls ``predict``."""
+        g, p = actions.shape[:2]
+
+        def rep(t: torch.Tensor) -> torch.Tensor:  # (G, ...) -> (G * P, ...), state-major
+            return t[:, None].expand(g, p, *t.shape[1:]).reshape(g * p, *t.shape[1:])
+
+        batch = ContextBatch(s=rep(s), a=actions.reshape(g * p, -1), s_next=rep(s),
+                             context=rep(context),
+                             env_ids=torch.zeros(g * p, dtype=torch.int64, device=s.device),
+                             params=None if params is None else rep(params))
+        return self.predict(batch).reshape(g, p, -1)
 
     def predict(self, batch: ContextBatch) -> torch.Tensor:
         """``(B, ds)`` predicted ``s'`` in original units, in eval mode (no dropout) without

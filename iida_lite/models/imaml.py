@@ -405,6 +405,30 @@ class IMAMLModel(DynamicsModel):
         x, y = self.support_set(context)
         return self._adapt_tasks(theta, x, y)
 
+    @torch.no_grad()
+    def predict_candidates(self, s: torch.Tensor, actions: torch.Tensor, context: torch.Tensor,
+                           params: torch.Tensor | None = None) -> torch.Tensor:
+        """``DynamicsModel.predict_candidates`` adapting once per state (``G`` inner loops
+        instead of ``G * P``): ``s (G, ds)``, ``actions (G, P, da)``, ``context (G, N, .)`` ->
+        ``(G, P, ds)``; the same predictions as ``predict`` on the repeated batch."""
+        if context.shape[1] == 0:
+            return super().predict_candidates(s, actions, context, params)
+        was_training = self.training
+        self.eval()
+        try:
+            g, p = actions.shape[:2]
+            phi = self.adapted_params(context)
+            s_rep = s[:, None].expand(g, p, s.shape[-1]).reshape(g * p, -1)
+            xq = self._inputs(s_rep, actions.reshape(g * p, -1)).reshape(g, p, -1)
+
+            def one(w: Params, xi: torch.Tensor) -> torch.Tensor:  # (P, in) -> (P, ds)
+                return functional_call(self.dynamics, w, (xi,))
+
+            out = map_tasks(one, (), (phi, xq), self.config.vectorize)
+            return self.normalizer.next_state(s_rep, out.reshape(g * p, -1)).reshape(g, p, -1)
+        finally:
+            self.train(was_training)
+
     def _check_context(self, context: torch.Tensor) -> None:
         if context.dim() != 3 or context.shape[2] != self.context_dim:
             raise ValueError(f"context must have shape (B, N, {self.context_dim}); got "

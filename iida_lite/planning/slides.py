@@ -27,7 +27,6 @@ import numpy as np
 import torch
 
 from iida_lite.checks import is_int, is_num
-from iida_lite.data.context import ContextBatch
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.planning.cem import CEMConfig, cem
 
@@ -185,17 +184,10 @@ def _predict_ends(model: DynamicsModel, s: torch.Tensor, ctx: torch.Tensor,
                   actions: torch.Tensor, params: torch.Tensor | None) -> torch.Tensor:
     """``(G, P, 2)`` predicted ends of ``actions (G, P, 2)`` from ``s (G, 2)`` with each goal's
     context ``ctx (G, N, 6)`` (and ``params (G, dp)`` for explicit identification)."""
-    g, n = actions.shape[:2]
     dev = model.device
-
-    def rep(t: torch.Tensor) -> torch.Tensor:  # (G, ...) -> (G * P, ...), goal-major
-        return t[:, None].expand(g, n, *t.shape[1:]).reshape(g * n, *t.shape[1:])
-
-    batch = ContextBatch(s=rep(s).to(dev), a=actions.to(torch.float32).reshape(-1, 2).to(dev),
-                         s_next=rep(s).to(dev), context=rep(ctx).to(dev),
-                         env_ids=torch.zeros(g * n, dtype=torch.int64, device=dev),
-                         params=None if params is None else rep(params).to(dev))
-    return model.predict(batch).double().cpu().reshape(g, n, 2)
+    return model.predict_candidates(s.to(dev), actions.to(torch.float32).to(dev), ctx.to(dev),
+                                    None if params is None else params.to(dev)
+                                    ).double().cpu()
 
 
 def predict_ends(model: DynamicsModel, starts: Any, contexts: Any, actions: Any,
