@@ -6,6 +6,10 @@ Every figure that compares methods takes its colours from ``METHOD_COLORS`` thro
 
 from __future__ import annotations
 
+import io
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
 import matplotlib as mpl
 
 #: Fixed colour of every method in every figure (colour-blind safe Okabe-Ito palette).
@@ -77,3 +81,65 @@ def apply_style() -> None:
             "image.cmap": "viridis",
         }
     )
+
+
+#: Widest figure (inches at ``figure.dpi`` 100) that JupyterLab shows unscaled in a ~1000 px
+#: notebook column; wider figures are shrunk until their labels are unreadable.
+COLUMN_WIDTH_IN = 9.5
+
+
+def _render(draw: Callable[..., str | None], figsize: tuple[float, float],
+            values: dict[str, Any]) -> tuple[Any, str]:
+    """``draw(fig, **values)`` on a fresh figure, as a PNG image and the text it returned."""
+    from IPython.display import Image
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, dpi=100, layout="constrained")
+    text = draw(fig, **values)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    return Image(data=buf.getvalue(), format="png"), "" if text is None else str(text)
+
+
+def live_figure(draw: Callable[..., str | None], controls: Mapping[str, Any] | None = None,
+                figsize: tuple[float, float] = (8.0, 3.5), rows: Sequence[Sequence[str]] = ()
+                ) -> Any:
+    """One figure that follows its controls: shown once, redrawn in place.
+
+    ``draw(fig, **values)`` draws on a fresh matplotlib figure and returns the line printed
+    under it (or None); ``values`` are the controls' values (``{argument name: ipywidget}``).
+    The figure is an ordinary image output, which is what a run without a front end (nbmake,
+    nbconvert) and a reopened notebook keep. When a control moves, that same output and the
+    line below it are replaced (a display id), so JupyterLab shows one figure, never a stale
+    fallback above a live copy. A redraw that raises prints its error in place of the line and
+    re-raises (the kernel logs the traceback). ``rows`` groups controls into rows by name
+    (default: one row of all). Returns the box of controls, or None without controls.
+    """
+    from IPython.display import DisplayHandle, display
+
+    controls = dict(controls or {})
+    box = None
+    if controls:
+        import ipywidgets as w
+
+        groups = [list(r) for r in rows] or [list(controls)]
+        box = w.VBox([w.HBox([controls[name] for name in r]) for r in groups])
+        display(box)
+    image, text = _render(draw, figsize, {k: c.value for k, c in controls.items()})
+    fig_out, text_out = DisplayHandle(), DisplayHandle()  # also outside IPython (plain print)
+    fig_out.display(image)
+    text_out.display({"text/plain": text}, raw=True)
+
+    def redraw(_change: Any = None) -> None:
+        try:
+            image, text = _render(draw, figsize, {k: c.value for k, c in controls.items()})
+        except Exception as err:
+            text_out.update({"text/plain": f"redraw failed: {type(err).__name__}: {err}"},
+                            raw=True)
+            raise
+        fig_out.update(image)
+        text_out.update({"text/plain": text}, raw=True)
+
+    for control in controls.values():
+        control.observe(redraw, names="value")
+    return box

@@ -9,7 +9,7 @@ import numpy as np
 
 from iida_lite.analysis.latent import collect_latents, embed, self_consistency
 from iida_lite.data.context import ContextDataset
-from iida_lite.style import variant_color, variant_label
+from iida_lite.style import live_figure, variant_color, variant_label
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -127,7 +127,8 @@ def draw_explorer(fig: Any, model: DynamicsModel, dataset: ContextDataset, n_con
 def latent_explorer(models: Mapping[str, Mapping[str, DynamicsModel]],
                     datasets: Mapping[str, ContextDataset], n_context: int = 8,
                     interactive: bool | None = None) -> Any:
-    """Explore latents: choose task, encoder, context size ``N`` and environment.
+    """Explore latents: choose the encoder, context size ``N`` and environment (and the task,
+    when there are several).
 
     Args:
         models: ``{task: {encoder name: IIDA model}}``.
@@ -135,52 +136,54 @@ def latent_explorer(models: Mapping[str, Mapping[str, DynamicsModel]],
         n_context: the default ``N``.
         interactive: add ipywidgets controls (default: when ipywidgets can be imported).
 
-    First draws a static figure for the first task and encoder (works anywhere, also without a
-    browser), then, when possible, widgets that redraw it. Returns the widget box, or the
-    static figure.
+    Draws one figure for the first task and encoder with a line of text under it (works
+    anywhere, also without a browser); with controls, that same figure and line are redrawn in
+    place (``iida_lite.style.live_figure``). Returns the box of controls, or the static figure.
     """
     import matplotlib.pyplot as plt
 
     if not models or set(models) - set(datasets):
         raise ValueError(f"models and datasets need the same tasks; got {sorted(models)} and "
                          f"{sorted(datasets)}")
-    task = next(iter(models))
-    enc = next(iter(models[task]))
-    fig = plt.figure(figsize=(10, 4.2))
-    draw_explorer(fig, models[task][enc], datasets[task], n_context, title=enc)
-    plt.show()
+    first = next(iter(models))
+    figsize = (9.5, 4.0)  # fits a ~1000 px notebook column unscaled
     if interactive is False:
+        fig = plt.figure(figsize=figsize)
+        enc = next(iter(models[first]))
+        draw_explorer(fig, models[first][enc], datasets[first], n_context, title=enc)
+        plt.show()
         return fig
+
+    def draw(fig: Any, task: str = first, encoder: str | None = None, N: int = n_context,
+             env: int = 0) -> str:
+        encoder = encoder or next(iter(models[task]))
+        draw_explorer(fig, models[task][encoder], datasets[task], N, env, title=encoder)
+        n = min(N, int(datasets[task].env_counts().min()) - 1)
+        return f"task {task}, encoder {encoder}, N = {n}, env {env}"
+
     try:
         import ipywidgets as w
-        from IPython.display import display
     except ImportError:
-        return fig
+        return live_figure(draw, None, figsize)
     most = max(int(d.env_counts().min()) - 1 for d in datasets.values())
-    t = w.Dropdown(options=list(models), value=task, description="task")
-    e = w.Dropdown(options=list(models[task]), value=enc, description="encoder")
-    n = w.IntSlider(value=n_context, min=0, max=most, description="N")
-    env = w.IntSlider(value=0, min=0, max=datasets[task].n_envs - 1, description="env")
-    out = w.Output()
+    wide = {"style": {"description_width": "initial"}}
+    controls = {
+        "task": w.Dropdown(options=list(models), value=first, description="task", **wide),
+        "encoder": w.Dropdown(options=list(models[first]), description="encoder", **wide),
+        "N": w.IntSlider(value=n_context, min=0, max=most, description="N", **wide),
+        "env": w.IntSlider(value=0, min=0, max=datasets[first].n_envs - 1, description="env",
+                           **wide),
+    }
+    t, e, env = controls["task"], controls["encoder"], controls["env"]
 
-    def redraw(*_: Any) -> None:
-        with out:
-            out.clear_output(wait=True)
-            f = plt.figure(figsize=(10, 4.2))
-            draw_explorer(f, models[t.value][e.value], datasets[t.value], n.value, env.value,
-                          title=e.value)
-            plt.show()
-
-    def new_task(_: Any) -> None:
+    def new_task(_: Any) -> None:  # observed before the redraw: the options follow the task
         with e.hold_trait_notifications(), env.hold_trait_notifications():
             e.options = list(models[t.value])
             env.value = min(env.value, datasets[t.value].n_envs - 1)
             env.max = datasets[t.value].n_envs - 1
-        redraw()
 
     t.observe(new_task, names="value")
-    for ctl in (e, n, env):
-        ctl.observe(redraw, names="value")
-    box = w.VBox([w.HBox([t, e]), w.HBox([n, env]), out])
-    display(box)
-    return box
+    if len(models) == 1:  # a dropdown with a single option is no choice: leave it out
+        del controls["task"]
+    rows = [[k for k in ("task", "encoder") if k in controls], ["N", "env"]]
+    return live_figure(draw, controls, figsize, rows=rows)

@@ -7,7 +7,14 @@ from __future__ import annotations
 
 from iida_lite.course.exercises import ExerciseError, check
 from iida_lite.course.setup import NotebookConfig, environment_report, notebook_setup, smoke_mode
-from iida_lite.style import METHOD_COLORS, SPLIT_COLORS, apply_style, method_color, method_label
+from iida_lite.style import (
+    METHOD_COLORS,
+    SPLIT_COLORS,
+    apply_style,
+    live_figure,
+    method_color,
+    method_label,
+)
 
 __all__ = [
     "ExerciseError",
@@ -17,6 +24,7 @@ __all__ = [
     "apply_style",
     "check",
     "environment_report",
+    "live_figure",
     "method_color",
     "method_label",
     "notebook_setup",

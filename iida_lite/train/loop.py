@@ -336,7 +336,12 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
                                                         "time_s", "lr")}
     best = (math.inf, 0, None)  # (val_mse, step, state_dict)
     running, count, step, stop_reason = torch.zeros((), device=device), 0, 0, "steps"
-    bar = tqdm(total=config.steps, disable=not config.progress, desc=model.name)
+    label = model.name
+    if config.variable_n:  # not labelled like the fixed-N model of the same name
+        label += " (variable N {}-{})".format(*config.context_range)
+    # leave=False: the finished bar's widget is closed, so a saved notebook keeps no widget
+    # ("model not found" on reopening); the line printed below stays instead
+    bar = tqdm(total=config.steps, disable=not config.progress, desc=label, leave=False)
 
     def validate() -> float:
         nonlocal running, count, best
@@ -382,6 +387,9 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
                 break
     bar.close()
     best_val, best_step, state = best
+    if config.progress:
+        print(f"{label}: {step} steps in {time.perf_counter() - t0:.0f} s, best validation MSE "
+              f"{best_val:.3g} at step {best_step}")
     if state is not None:
         model.load_state_dict(state)
     model.eval()

@@ -46,13 +46,15 @@ def free_port() -> int:
 
 
 # Settings of a fresh student machine, minus what covers screenshots (the news and update
-# notifications), with every cell in the DOM (windowing off) so the checks see all outputs. The
-# widget manager saves widget state on save, as the README tells students to set it, so a
-# reopened notebook shows its controls instead of "model not found".
+# notifications and the empty space after the last cell), with every cell in the DOM
+# (windowing off) so the checks see all outputs. The widget manager saves widget state on save,
+# as the README tells students to set it, so a reopened notebook shows its controls instead of
+# "model not found".
 USER_SETTINGS = {
     "@jupyterlab/apputils-extension/notification.jupyterlab-settings":
         {"fetchNews": "false", "checkForUpdates": False},
-    "@jupyterlab/notebook-extension/tracker.jupyterlab-settings": {"windowingMode": "none"},
+    "@jupyterlab/notebook-extension/tracker.jupyterlab-settings":
+        {"windowingMode": "none", "scrollPastEnd": False},
     "@jupyter-widgets/jupyterlab-manager/plugin.jupyterlab-settings": {"saveState": True},
 }
 
@@ -211,9 +213,11 @@ JS_WIDGET_ERRORS = f"""() => {{
 }}"""
 
 JS_HEIGHT = f"""() => {{
+  window.jupyterapp.shell.collapseLeft();  // the notebook column as wide as the window allows
   const w = {CURRENT};
-  const inner = w.content.node.querySelector('.jp-WindowedPanel-viewport') || w.content.node;
-  return inner.scrollHeight;
+  const scroller = w.content.node.querySelector('.jp-WindowedPanel-outer') || w.content.node;
+  scroller.scrollTop = 0;
+  return scroller.scrollHeight + (window.innerHeight - scroller.clientHeight);
 }}"""
 
 
@@ -277,12 +281,16 @@ def save_and_reopen(page, server: LabServer, name: str, console: list[str]) -> R
 
 
 def screenshot(page, path: Path, width: int = 1280, max_height: int = 16000) -> None:
-    """The whole notebook in one PNG: the viewport grows to the notebook's height."""
-    height = int(page.evaluate(JS_HEIGHT)) + 160
-    page.set_viewport_size({"width": width, "height": min(max(height, 800), max_height)})
-    page.wait_for_timeout(300)  # one layout pass at the new size
+    """The whole notebook in one PNG: the window grows to the notebook's height (up to
+    ``max_height``), scrolled to the top, the file browser collapsed."""
+    height = int(page.evaluate(JS_HEIGHT))
+    page.set_viewport_size({"width": width, "height": min(max(height, 900), max_height)})
+    page.wait_for_timeout(500)  # one layout pass at the new size
+    height = int(page.evaluate(JS_HEIGHT))  # cells reflow at the new size
+    page.set_viewport_size({"width": width, "height": min(max(height, 900), max_height)})
+    page.wait_for_timeout(500)
     path.parent.mkdir(parents=True, exist_ok=True)
-    page.screenshot(path=str(path), full_page=True)
+    page.screenshot(path=str(path))
     page.set_viewport_size({"width": width, "height": 900})
 
 
