@@ -12,6 +12,7 @@ Reference solutions live in ``iida_lite.course.solutions``, imported only when a
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable
 from typing import Any
 
@@ -53,12 +54,18 @@ def check(name: str, answer: Any) -> bool:
         from iida_lite.course import solutions
 
         _CHECKS[name](getattr(solutions, name.replace("-", "_")))
-        print(f"Exercise '{name}': not attempted yet (answer is None). The reference solution "
-              "passes the check; now write your own.")
+        _say(f"Exercise '{name}': not attempted yet (answer is None). The reference solution "
+             "passes the check; now write your own.")
         return False
     verdict = _CHECKS[name](answer)
-    print(f"Exercise '{name}': correct. {verdict}")
+    _say(f"Exercise '{name}': correct. {verdict}")
     return True
+
+
+def _say(verdict: str, width: int = 88) -> None:
+    """Print a verdict wrapped between words: JupyterLab breaks a long output line anywhere,
+    mid-word, at the edge of the column."""
+    print(textwrap.fill(verdict, width, break_long_words=False, break_on_hyphens=False))
 
 
 def _close(got: Any, want: Any, what: str, rtol: float = 1e-4, atol: float = 1e-6) -> None:

@@ -59,6 +59,40 @@ USER_SETTINGS = {
 }
 
 
+# A widget callback that raises is caught by ipywidgets, which shows the traceback in reply to
+# the widget's comm message: JupyterLab has no cell for it, so the student sees nothing happen
+# (the comm manager's own log records go to no cell either). This IPython startup file (test
+# kernels only) also writes those tracebacks to the kernel process's real stderr, which is the
+# server's log, where ``collect`` finds them. Errors of cells stay cell outputs only.
+KERNEL_STARTUP = """\
+import logging as _logging
+import sys as _sys
+import traceback as _traceback
+
+_handler = _logging.StreamHandler(_sys.__stderr__)
+_handler.setFormatter(_logging.Formatter("[test kernel] %(name)s %(levelname)s: %(message)s"))
+_logging.getLogger("Comm").addHandler(_handler)
+
+_ip = get_ipython()
+_show = _ip.showtraceback
+
+
+def _showtraceback(*args, **kwargs):
+    try:
+        kind = _ip.kernel.get_parent()["header"]["msg_type"]
+    except Exception:
+        kind = None
+    if kind != "execute_request":
+        print(f"[test kernel] exception while handling {kind}:", file=_sys.__stderr__)
+        _traceback.print_exc(file=_sys.__stderr__)
+        _sys.__stderr__.flush()
+    return _show(*args, **kwargs)
+
+
+_ip.showtraceback = _showtraceback
+"""
+
+
 class LabServer:
     """``jupyter lab`` on 127.0.0.1 serving a temporary copy of ``notebooks``."""
 
@@ -74,6 +108,9 @@ class LabServer:
             path = settings / rel
             path.parent.mkdir(parents=True, exist_ok=True)
             path.write_text(json.dumps(value))
+        startup = self.tmp / "ipython" / "profile_default" / "startup"
+        startup.mkdir(parents=True)
+        (startup / "00-log-widget-errors.py").write_text(KERNEL_STARTUP)
         self.port, self.token = free_port(), secrets.token_hex(16)
         self.url = f"http://127.0.0.1:{self.port}"
         self.log_path = self.tmp / "server.log"
@@ -81,6 +118,7 @@ class LabServer:
         full_env.pop("MPLBACKEND", None)  # the kernels use the inline backend, as for students
         full_env["PYTHONPATH"] = os.pathsep.join(
             [str(REPO)] + [p for p in full_env.get("PYTHONPATH", "").split(os.pathsep) if p])
+        full_env["IPYTHONDIR"] = str(self.tmp / "ipython")
         full_env.update(env or {})
         cmd = [sys.executable, "-m", "jupyterlab", "--no-browser", "--allow-root",
                "--ip=127.0.0.1", f"--port={self.port}", "--ServerApp.port_retries=0",
@@ -195,7 +233,8 @@ JS_OUTPUT_ERRORS = f"""() => {{
   // errors rendered inside widgets (an Output widget's traceback) are not in the cell model
   w.content.widgets.forEach((cell, i) => {{
     cell.node.querySelectorAll('.jupyter-widgets [data-mime-type="application/vnd.jupyter.stderr"]')
-      .forEach(n => found.push(`cell ${{i}} widget output: ${{n.textContent}}`.slice(0, 400)));
+      .forEach(n => found.push(
+        `cell ${{i}} widget output: ...${{n.textContent.trim().slice(-300)}}`));
   }});
   return found;
 }}"""
@@ -258,8 +297,18 @@ def collect(page, server: LabServer, name: str, console: list[str], log_start: i
     report.console = console[console_start:]
     log = server.log_text(log_start)
     for m in KERNEL_TRACEBACK.finditer(log):
-        report.kernel.append(log[m.start():m.start() + 1500].strip())
+        report.kernel.append(_traceback_at(log, m.start()))
     return report
+
+
+def _traceback_at(log: str, start: int) -> str:
+    """The traceback starting at ``start``: its first line, then its last frame and the
+    exception line (the first unindented line after the frames)."""
+    lines = log[start:].splitlines()
+    for k, line in enumerate(lines[1:], 1):
+        if line and not line[0].isspace() and not line.startswith("Traceback"):
+            return "\n".join([lines[0], *lines[max(1, k - 2):k + 1]])
+    return "\n".join(lines[:12])
 
 
 def save_and_reopen(page, server: LabServer, name: str, console: list[str]) -> Report:
