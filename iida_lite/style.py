@@ -143,3 +143,21 @@ def live_figure(draw: Callable[..., str | None], controls: Mapping[str, Any] | N
     for control in controls.values():
         control.observe(redraw, names="value")
     return box
+
+
+def panel_grid(n: int, ncols: int = 2, panel_height: float = 3.8,
+               width: float = COLUMN_WIDTH_IN) -> tuple[Any, list[Any]]:
+    """A figure of ``n`` panels, at most ``ncols`` per row, as wide as the notebook column
+    (``width`` inches); returns ``(fig, axes)`` with the ``n`` axes in reading order (unused
+    cells of the grid are removed)."""
+    import matplotlib.pyplot as plt
+
+    if n < 1:
+        raise ValueError(f"panel_grid needs at least one panel; got {n}")
+    cols = min(n, ncols)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(width, panel_height * rows), squeeze=False)
+    flat = list(axes.flat)
+    for ax in flat[n:]:
+        ax.remove()
+    return fig, flat[:n]

@@ -14,6 +14,7 @@ from iida_lite.style import (
     live_figure,
     method_color,
     method_label,
+    panel_grid,
 )
 
 __all__ = [
@@ -28,5 +29,6 @@ __all__ = [
     "method_color",
     "method_label",
     "notebook_setup",
+    "panel_grid",
     "smoke_mode",
 ]

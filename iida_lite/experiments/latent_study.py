@@ -326,33 +326,29 @@ def render_study(res: dict[str, Any]) -> str:
     scale = paper.TABLE_I_SCALE[cfg["task"]]
     sizes, sc_sizes = first["sweep"]["sizes"], first["self_consistency"]["sizes"]
     n_train = res.get("n_context", 8)
+    # Tables are transposed (one row per N, one column per model) to stay under ~100
+    # characters: JupyterLab wraps a wider output line anywhere, mid-number.
     lines = [f"latent study: {cfg['task']}, {cfg['scale']} scale, steps={cfg['steps']}, "
-             f"seeds {sorted(int(k) for k in res['seeds'])}, test set "
-             f"{first['test_set']['n_envs']} envs x {first['test_set']['per_env']}",
-             f"test MSE (x{scale:.0e}) against test context size N (trained at N={n_train} or "
-             "variable N):",
-             f"  {'model':<34}" + "".join(f"{'N=' + str(n):>15}" for n in sizes)]
-    for name, arr in s["sweep"].items():
-        lines.append(f"  {_name(name, method_label):<34}" + "".join(
-            f"{m / scale:>8.2f}±{d / scale:<6.2f}" for m, d in zip(arr.mean(0), arr.std(0),
-                                                                  strict=True)))
-    lines.append("  paper (robot, trained N=4, x1e-3), N=2/4/8/16: " + "; ".join(
-        f"{method_label(m)} " + "/".join(f"{v:.1f}" for v in paper.CONTEXT_SWEEP[m])
-        for m in paper.IIDA))
+             f"seeds {sorted(int(k) for k in res['seeds'])},",
+             f"  test set {first['test_set']['n_envs']} envs x {first['test_set']['per_env']}",
+             f"test MSE (x{scale:.0e}, mean±std over seeds) against test context size N",
+             f"  (trained at N={n_train}, or variable N):"]
+    lines += _columns("N", sizes, s["sweep"], lambda m, d: f"{m / scale:.2f}±{d / scale:.2f}")
+    lines.append("  paper (robot, trained N=4, x1e-3), N=2/4/8/16:")
+    lines += [f"    {method_label(m):<22}" + "/".join(f"{v:.1f}" for v in paper.CONTEXT_SWEEP[m])
+              for m in paper.IIDA]
     lines.append(f"self-consistency against N (chance {first['self_consistency']['chance']:.3f}"
                  "; paper: above chance, rising with N):")
-    lines.append(f"  {'model':<34}" + "".join(f"{'N=' + str(n):>12}" for n in sc_sizes))
-    for name, arr in s["sc"].items():
-        lines.append(f"  {_name(name, method_label):<34}" + "".join(
-            f"{m:>7.2f}±{d:<4.2f}" for m, d in zip(arr.mean(0), arr.std(0), strict=True)))
+    lines += _columns("N", sc_sizes, s["sc"], lambda m, d: f"{m:.2f}±{d:.2f}")
     lines.append("linear probe z -> e, R^2 on held-out training environments (random-init "
                  "floor in brackets):")
     params = list(next(iter(s["probe"].values())))
-    lines.append(f"  {'parameter':<22}" + "".join(f"{method_label(e):>26}" for e in s["probe"]))
+    width = max(len(p) for p in params) + 2
+    lines.append(f"  {'parameter':<{width}}" + "".join(f"{_short(e):>21}" for e in s["probe"]))
     for p in params:
-        lines.append(f"  {p:<22}" + "".join(
-            f"{s['probe'][e][p].mean():>12.2f}±{s['probe'][e][p].std():<4.2f}"
-            f"({s['probe_floor'][e][p].mean():>5.2f})  " for e in s["probe"]))
+        lines.append(f"  {p:<{width}}" + "".join(
+            f"{s['probe'][e][p].mean():.2f}±{s['probe'][e][p].std():.2f} "
+            f"({s['probe_floor'][e][p].mean():+.2f})".rjust(21) for e in s["probe"]))
     g = res.get("grid")
     if g:
         lines.append(f"train N x test N grid, {method_label(g['method'])}, seed {g['seed']} "
@@ -366,6 +362,30 @@ def render_study(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _short(name: str) -> str:
+    """A model's column header: "average", "LSTM", "LSTM var. N", "random init"."""
+    if name == "random-init":
+        return "random init"
+    base, _, variant = name.partition(" ")
+    short = method_label(base).removeprefix("IIDA (").removesuffix(")")
+    return f"{short} var. N" if variant else short
+
+
+def _columns(key: str, sizes: list[int], table: dict[str, np.ndarray], cell,
+             per_block: int = 4) -> list[str]:
+    """Rows ``key=n``, one column per model of ``table`` (``{name: (seeds, len(sizes))}``),
+    each cell ``cell(mean, std)``; at most ``per_block`` models side by side, further models
+    in a block below (under 90 characters wide)."""
+    names, out = list(table), []
+    for b in range(0, len(names), per_block):
+        block = names[b:b + per_block]
+        out.append(f"  {key:<6}" + "".join(f"{_short(n):>19}" for n in block))
+        for j, n in enumerate(sizes):
+            out.append(f"  {n:<6}" + "".join(
+                f"{cell(table[m][:, j].mean(), table[m][:, j].std()):>19}" for m in block))
+    return out
+
+
 def _name(name: str, label) -> str:
     if name.endswith(" (variable N)"):
         return label(name[: -len(" (variable N)")]) + " (variable N)"
@@ -376,15 +396,16 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     """Three panels: test MSE against N (mean over seeds, bars: min-max range over seeds),
     self-consistency against N (chance dashed, random init dotted), grid heat map. Returns the
     figure."""
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+
+    from iida_lite.style import panel_grid
 
     cfg, s = res["config"], summary(res)
     first = next(iter(res["seeds"].values()))
     scale = paper.TABLE_I_SCALE[cfg["task"]]
     unit = "m²" if cfg["task"] == "slide_puck" else "state units²"
-    if axes is None:
-        fig, axes = plt.subplots(1, 3, figsize=(17, 4.4))
+    if axes is None:  # two panels per row: the figure fits a ~1000 px notebook column
+        _, axes = panel_grid(3, panel_height=3.8)
     fig = axes[0].figure
     sizes = first["sweep"]["sizes"]
     plot_sweep(axes[0], {k: v.mean(0) for k, v in s["sweep"].items()}, sizes,

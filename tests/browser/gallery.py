@@ -24,4 +24,17 @@ def add_to_gallery(png: Path) -> Path:
         if im.width > WIDTH:
             im = im.resize((WIDTH, round(im.height * WIDTH / im.width)), Image.LANCZOS)
         im.save(out, "JPEG", quality=70, optimize=True, progressive=True)
+    write_index()
     return out
+
+
+def write_index() -> None:
+    """``docs/gallery/README.md``: every screenshot in the gallery, in course order."""
+    lines = ["# The course in JupyterLab: the latest screenshots", "",
+             "Made by the browser test (`pytest -m browser tests/browser -n 0`, see the main",
+             "README): each notebook run in smoke mode in JupyterLab with chromium, its widgets",
+             "moved, shot at 1280 px wide and downscaled to 900 px. Full-size PNGs are left in",
+             "`results/browser/` by the test, not committed.", ""]
+    for shot in sorted(GALLERY.glob("*.jpg")):
+        lines += [f"## {shot.stem}", "", f"![{shot.stem} in JupyterLab]({shot.name})", ""]
+    (GALLERY / "README.md").write_text("\n".join(lines))
