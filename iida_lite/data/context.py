@@ -213,9 +213,10 @@ class ContextDataset:
     def __repr__(self) -> str:
         fam = self.meta.get("family", "?")
         split = self.meta.get("split", "?")
-        return (f"ContextDataset(family={fam}, split={split}, envs={self.n_envs}, "
-                f"transitions={self.n_transitions}, state_dim={self.state_dim}, "
-                f"action_dim={self.action_dim}, params={self.param_names})")
+        # short enough for one line of a notebook column (param_names lists the parameters)
+        return (f"ContextDataset({fam}/{split}: {self.n_envs} envs, {self.n_transitions} "
+                f"transitions, state_dim={self.state_dim}, action_dim={self.action_dim}, "
+                f"{len(self.param_names)} params)")
 
     def env_counts(self) -> np.ndarray:
         """Transitions per environment, shape ``(E,)``."""
