@@ -154,6 +154,8 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
                    label="paper")
     ax.set_xticks(x, [method_label(n) for n in names], rotation=30, ha="right")
     n_seeds = max(len(v) for v in mse.values())
-    ax.set(ylabel=f"test MSE (×{scale:.0e})",
-           title=f"{task} ({res['config']['scale']} scale, {n_seeds} seed(s))")
-    ax.legend(fontsize=8)
+    ax.set_ylabel(f"test MSE (×{scale:.0e})")
+    # the legend in one row between the bars and the title, never on the bars (ours can fill
+    # the whole height, as in smoke mode)
+    ax.set_title(f"{task} ({res['config']['scale']} scale, {n_seeds} seed(s))", pad=20)
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=2)

@@ -153,7 +153,8 @@ class LabServer:
         return len(self.log_text())
 
     def lab_url(self, name: str) -> str:
-        return f"{self.url}/lab/tree/{name}?token={self.token}"
+        # reset: a fresh workspace, so no tab of an earlier notebook is restored beside it
+        return f"{self.url}/lab/tree/{name}?reset&token={self.token}"
 
     def close(self) -> None:
         if self.proc.poll() is None:
@@ -363,6 +364,10 @@ JS_CELL_STATE = f"""(label) => {{
       .filter(l => l.textContent.trim() === label);
     if (!labels.length) continue;
     const ctl = labels[0].closest('.widget-inline-hbox') || labels[0].parentElement;
+    // mark the control for the Python side (other notebooks may be in the DOM too)
+    document.querySelectorAll('[data-iida-target]')
+      .forEach(n => n.removeAttribute('data-iida-target'));
+    ctl.setAttribute('data-iida-target', label);
     const readout = ctl.querySelector('.widget-readout');
     const select = ctl.querySelector('select');
     const value = readout ? (readout.value !== undefined && readout.value !== ''
@@ -394,9 +399,7 @@ def move_widget(page, move: Move, timeout_s: float = 60.0) -> tuple[dict, dict, 
     """Move one control; wait (no fixed sleep) until the cell's image source changes and the
     printed text contains the control's new value. Returns (before, after, seconds)."""
     before = widget_state(page, move.label)
-    cell = page.locator(".jp-Notebook .jp-Cell").nth(before["cell"])
-    box = cell.locator(".widget-inline-hbox", has=page.locator(
-        ".widget-label", has_text=re.compile(rf"^\s*{re.escape(move.label)}\s*$"))).first
+    box = page.locator("[data-iida-target]")  # marked by widget_state
     t0 = time.monotonic()
     if move.option is not None:
         select = box.locator("select")
