@@ -379,10 +379,10 @@ def _columns(key: str, sizes: list[int], table: dict[str, np.ndarray], cell,
     names, out = list(table), []
     for b in range(0, len(names), per_block):
         block = names[b:b + per_block]
-        out.append(f"  {key:<6}" + "".join(f"{_short(n):>19}" for n in block))
+        out.append(f"  {key:<6}" + "".join(f"{_short(n):>20}" for n in block))
         for j, n in enumerate(sizes):
             out.append(f"  {n:<6}" + "".join(
-                f"{cell(table[m][:, j].mean(), table[m][:, j].std()):>19}" for m in block))
+                f"{cell(table[m][:, j].mean(), table[m][:, j].std()):>20}" for m in block))
     return out
 
 
@@ -405,7 +405,7 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     scale = paper.TABLE_I_SCALE[cfg["task"]]
     unit = "m²" if cfg["task"] == "slide_puck" else "state units²"
     if axes is None:  # two panels per row: the figure fits a ~1000 px notebook column
-        _, axes = panel_grid(3, panel_height=3.8)
+        _, axes = panel_grid(3 if res.get("grid") else 2, panel_height=3.8)
     fig = axes[0].figure
     sizes = first["sweep"]["sizes"]
     plot_sweep(axes[0], {k: v.mean(0) for k, v in s["sweep"].items()}, sizes,
@@ -444,7 +444,7 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
                     title=f"{g['method']}: test MSE (×{scale:.0e} {unit}), seed {g['seed']}")
         axes[2].grid(False)
         fig.colorbar(im, ax=axes[2], label=f"test MSE (×{scale:.0e} {unit})")
-    else:
+    elif len(axes) > 2:
         axes[2].set_axis_off()
     if fig.get_layout_engine() is None:  # the course style uses constrained layout already
         fig.tight_layout()
