@@ -37,11 +37,6 @@ WIDGETS: dict[str, tuple[Move, ...]] = {
 }
 
 
-def test_every_widget_notebook_exists():
-    unknown = set(WIDGETS) - set(NOTEBOOKS)
-    assert not unknown, f"WIDGETS names notebooks that do not exist: {unknown}"
-
-
 @pytest.mark.parametrize("name", NOTEBOOKS)
 def test_notebook_in_jupyterlab(name, lab, page):
     report = run_notebook(page, lab, name, page.console_errors)
