@@ -52,7 +52,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import library_versions, read_json_file, write_json
-from iida_lite.style import method_label, variant_color
+from iida_lite.style import method_label, panel_grid, variant_color
 from iida_lite.train.cached import train_method
 
 
@@ -397,8 +397,6 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     self-consistency against N (chance dashed, random init dotted), grid heat map. Returns the
     figure."""
     from matplotlib.colors import LogNorm
-
-    from iida_lite.style import panel_grid
 
     cfg, s = res["config"], summary(res)
     first = next(iter(res["seeds"].values()))
