@@ -139,4 +139,7 @@ def plot_open_loop(ax, res: dict) -> None:
     ax.set(yscale="log", xlabel="steps predicted open loop $k$",
            ylabel="MSE of $s_{t+k}$ (mixed units)",
            title=f"{res['config']['task']} ({res['config']['scale']} scale, {n} seed(s))")
-    ax.legend(fontsize=8)
+    # the legend above the curves: a third more height (log axis) kept free for it
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(lo, hi * (hi / lo) ** 0.35)
+    ax.legend(fontsize=7, loc="upper left", ncols=2)
