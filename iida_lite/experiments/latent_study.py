@@ -402,7 +402,8 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     first = next(iter(res["seeds"].values()))
     scale = paper.TABLE_I_SCALE[cfg["task"]]
     unit = "m²" if cfg["task"] == "slide_puck" else "state units²"
-    if axes is None:  # two panels per row: the figure fits a ~1000 px notebook column
+    own = axes is None
+    if own:  # two panels per row: the figure fits a ~1000 px notebook column
         _, axes = panel_grid(3 if res.get("grid") else 2, panel_height=3.8)
     fig = axes[0].figure
     sizes = first["sweep"]["sizes"]
@@ -419,7 +420,7 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
     trained = {k: v.mean(0) for k, v in s["sc"].items() if k != "random-init"}
     plot_sweep(axes[1], trained, sc_sizes, ylabel="self-consistency (fraction)",
                       chance=first["self_consistency"]["chance"],
-                      title="nearest other latent from the same environment")
+                      title="nearest other latent: same environment?")
     if "random-init" in s["sc"]:
         axes[1].plot(sc_sizes, s["sc"]["random-init"].mean(0), "k:", marker="x",
                      label="random-init encoder (overlap floor)")
@@ -444,6 +445,15 @@ def plot_study(res: dict[str, Any], axes: Any = None) -> Any:
         fig.colorbar(im, ax=axes[2], label=f"test MSE (×{scale:.0e} {unit})")
     elif len(axes) > 2:
         axes[2].set_axis_off()
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
+
+    if own and isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine):
+        # one legend below the figure: on the panels it covered the curves
+        for ax in axes[:2]:
+            if ax.get_legend() is not None:
+                ax.get_legend().remove()
+        fig.legend(*axes[1].get_legend_handles_labels(), loc="outside lower center", ncols=3,
+                   fontsize=8)
     if fig.get_layout_engine() is None:  # the course style uses constrained layout already
         fig.tight_layout()
     return fig
