@@ -7,7 +7,15 @@ from __future__ import annotations
 
 from iida_lite.course.exercises import ExerciseError, check
 from iida_lite.course.setup import NotebookConfig, environment_report, notebook_setup, smoke_mode
-from iida_lite.style import METHOD_COLORS, SPLIT_COLORS, apply_style, method_color, method_label
+from iida_lite.style import (
+    METHOD_COLORS,
+    SPLIT_COLORS,
+    apply_style,
+    live_figure,
+    method_color,
+    method_label,
+    panel_grid,
+)
 
 __all__ = [
     "ExerciseError",
@@ -17,9 +25,11 @@ __all__ = [
     "apply_style",
     "check",
     "environment_report",
+    "live_figure",
     "method_color",
     "method_label",
     "notebook_setup",
+    "panel_grid",
     "smoke_mode",
 ]
 
