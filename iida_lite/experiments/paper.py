@@ -31,7 +31,9 @@ TABLE_I_SCALE: dict[str, float] = {"slide_puck": 1e-4, "push_box": 1e-3, "hopper
                                    "swimmer": 1e-3, "humanoid": 1e-1, "robot_slide": 1e-3}
 #: Error reduction of the best IIDA model against the best baseline without parameters (text).
 REDUCTION: dict[str, float] = {"slide_puck": 0.84, "push_box": 0.43, "hopper": 0.25,
-                               "swimmer": 0.93, "humanoid": 0.72}
+                               "swimmer": 0.93, "humanoid": 0.72,
+                               # not in the text: from the Robot row (IIDA average vs DR)
+                               "robot_slide": round(1 - 3.44 / 6.30, 2)}
 #: Robot context sweep, trained with 4 points: test MSE x1e-3 at N = 2, 4, 8, 16.
 CONTEXT_SWEEP_N = (2, 4, 8, 16)
 CONTEXT_SWEEP: dict[str, tuple[float, ...]] = {"iida-mean": (4.5, 4.4, 3.9, 3.8),
