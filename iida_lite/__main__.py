@@ -148,7 +148,8 @@ def _table2(args: argparse.Namespace) -> int:
                         use_camera=not args.no_camera, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
     res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]),
-                     only_seeds=tuple(args.only_seeds) if args.only_seeds else None)
+                     only_seeds=tuple(args.only_seeds) if args.only_seeds else None,
+                     wait_for_models=60.0 * args.wait_for_models)
     print(render_table2(res))
     print(f"results: {out}")
     return 0
@@ -265,6 +266,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
     p.add_argument("--only-seeds", nargs="*", type=int, default=None,
                    help="run only these seeds' blocks (several processes may share one file)")
+    p.add_argument("--wait-for-models", type=float, default=0.0, metavar="MINUTES",
+                   help="run blocks with cached models first; wait this long for the others")
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
     p.set_defaults(func=_table2)

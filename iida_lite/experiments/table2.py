@@ -61,7 +61,7 @@ from iida_lite.robot.catalogue import default_limits
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
-from iida_lite.train.cached import train_method
+from iida_lite.train.cached import cached_model_path, train_method
 
 TABLE2_FORMAT = "iida-lite-table2"
 TABLE2_VERSION = 1
@@ -252,12 +252,15 @@ def load_table2(path: str | Path) -> dict[str, Any]:
 
 def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
                command: str | None = None, cache: bool = True,
-               only_seeds: tuple[int, ...] | None = None) -> dict[str, Any]:
+               only_seeds: tuple[int, ...] | None = None,
+               wait_for_models: float = 0.0) -> dict[str, Any]:
     """Run (or resume) Table II, writing ``path`` after every (row, seed, N) block.
 
     ``only_seeds`` runs only the blocks of those seeds (several processes may fill one file:
     every block is added under the file's lock, and a block another process finished is
-    skipped).
+    skipped). ``wait_for_models`` (s): run first the blocks whose models are already in the
+    cache, and wait up to that long for the others (trained by another process, e.g. a
+    ``table1`` run) before training them here.
 
     Returns ``{"format", "version", "config", "command", "versions", "created", "blocks":
     {"row/seed/N": {"trials": [...], "wall_time_s"}}, "wall_time_s"}``; every trial records the
@@ -280,14 +283,25 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     if only_seeds is not None and not set(only_seeds) <= set(config.seeds):
         raise ValueError(f"only_seeds {list(only_seeds)} must be among the seeds "
                          f"{list(config.seeds)}")
-    for row, seed, n in config.blocks():
-        if only_seeds is not None and seed not in only_seeds:
-            continue
+    queue = [b for b in config.blocks() if only_seeds is None or b[1] in only_seeds]
+    waited = 0.0
+    while queue:
+        row, seed, n = queue.pop(0)
         key = _key(row, seed, n)
         if path.exists():
             res = load_table2(path)
         if key in res["blocks"]:
             continue
+        if wait_for_models and row not in REFERENCE_ROWS and (row, seed) not in models:
+            cfg = exp.train_config(row, seed)
+            ready = cached_model_path(row, data["train"], data["val"], cfg, seed,
+                                      exp.method_overrides(row)).exists()
+            if not ready and waited < wait_for_models:
+                queue.append((row, seed, n))  # another process is training it: later
+                if all(r not in REFERENCE_ROWS and (r, s) not in models for r, s, _ in queue):
+                    time.sleep(30.0)
+                    waited += 30.0
+                continue
         t0 = time.perf_counter()
         model = None
         if row not in REFERENCE_ROWS:

@@ -13,6 +13,7 @@ import json
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,15 @@ def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: i
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def cached_model_path(method: str, train: ContextDataset, val: ContextDataset,
+                      config: TrainConfig, seed: int = 0,
+                      overrides: Mapping[str, Any] | None = None) -> Path:
+    """Where ``train_method`` keeps (or will keep) this model in the cache."""
+    config = config.replace(seed=seed)
+    key = _key(method, dict(overrides or {}), config, seed, train, val)
+    return cache_dir() / "models" / f"{method}-{key}.pt"
+
+
 def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
                  seed: int = 0, overrides: Mapping[str, Any] | None = None,
                  cache: bool = True) -> Trained:
@@ -75,8 +85,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
     model = make_model(method, train.state_dim, train.action_dim,
                        None if train.params is None else train.params.shape[1], seed=seed,
                        **overrides)  # bad names or fields fail here, before any work
-    path = (cache_dir() / "models" /
-            f"{method}-{_key(method, overrides, config, seed, train, val)}.pt")
+    path = cached_model_path(method, train, val, config, seed, overrides)
     if cache and path.exists():
         try:
             loaded = load_model(path, device=config.device)
