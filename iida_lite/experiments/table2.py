@@ -370,7 +370,9 @@ def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 20
             continue
         per_goal_s, per_goal_m = succ.mean(axis=0), miss.mean(axis=0)
         boot = rng.integers(0, len(goals), size=(n_boot, len(goals)))
+        within_2cm = (miss <= 0.02) & (succ > 0)  # a finer radius from the same trials
         entry = {"success": 100 * float(succ.mean()),
+                 "success_2cm": 100 * float(within_2cm.mean()),
                  "success_ci": (100 * np.percentile(per_goal_s[boot].mean(1), [2.5, 97.5])
                                 ).tolist(),
                  "success_per_seed": (100 * succ.mean(axis=1)).tolist(),
@@ -431,7 +433,7 @@ def render_table2(res: dict[str, Any]) -> str:
              f"{'on' if cfg['use_camera'] else 'off'}; N = {cfg['n_context']}; success = within "
              f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)",
              f"  {'row':<18}{'success %':>10}{'95% CI*':>16}{'miss cm':>9}{'95% CI*':>14}"
-             f"{'seeds':>6}{'paper %':>9}   vs DR per seed (points)"]
+             f"{'<2 cm %':>8}{'seeds':>6}{'paper %':>9}   vs DR per seed (points)"]
     for row, e in s.items():
         ref = paper.TABLE_II_OVERALL.get(row)
         vs = ("" if "vs_dr_per_seed" not in e else
@@ -439,7 +441,7 @@ def render_table2(res: dict[str, Any]) -> str:
               f"  ({e['vs_dr_agree']}/{len(e['vs_dr_seeds'])} agree)")
         lines.append(f"  {row:<18}{e['success']:>10.1f}  [{e['success_ci'][0]:5.1f}, "
                      f"{e['success_ci'][1]:5.1f}]{e['miss_cm']:>9.1f}  [{e['miss_ci'][0]:4.1f}, "
-                     f"{e['miss_ci'][1]:4.1f}]{e['n_seeds']:>6}"
+                     f"{e['miss_ci'][1]:4.1f}]{e['success_2cm']:>8.1f}{e['n_seeds']:>6}"
                      f"{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
     iida = [m for m in paper.IIDA if m in s]
     if iida and "dr" in s:
@@ -456,5 +458,6 @@ def render_table2(res: dict[str, Any]) -> str:
             "success_ci"][1]]
         lines.append(f"  oracle interval lower bound {lo:.1f}%; rows above the oracle's "
                      f"interval: {above or 'none'}")
-    lines.append("  * 95% bootstrap interval over goals (goals of one object are correlated)")
+    lines.append("  * 95% bootstrap interval over goals (goals of one object are correlated); "
+                 "<2 cm: the same trials at a 2 cm radius")
     return "\n".join(lines)
