@@ -42,7 +42,7 @@ def table1_config(args: argparse.Namespace):
     return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                             scale=args.scale, n_context=args.n_context, steps=args.steps,
                             device=args.device, overrides=_parse_overrides(args.override),
-                            edits=args.edits)
+                            edits=args.edits, select_on=args.select)
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -169,6 +169,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
                    help="bodies: 'original' compiles Hopper/Swimmer environments with the "
                         "original code's runtime edits (stale inertia), to measure their effect")
+    p.add_argument("--select", choices=["all", "at_rest"], default=None,
+                   help="validation MSE that keeps a checkpoint (default: at_rest for "
+                        "single-step tasks, all for the bodies; 'all' is the old rule)")
     p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                    help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
     p.set_defaults(func=_table1)

@@ -9,7 +9,10 @@ Shapes (``M`` transitions, ``E`` environments, ``ds`` state dim, ``da`` action d
 * ``states``, ``next_states``: ``(M, ds)`` float32, in the task's physical units;
 * ``actions``: ``(M, da)`` float32;
 * ``env_ids``: ``(M,)`` int64 in ``[0, E)``;
-* ``params``: ``(E, dp)`` float64 true parameters (for analysis and Explicit ID only), or None.
+* ``params``: ``(E, dp)`` float64 true parameters (for analysis and Explicit ID only), or None;
+* ``status`` (single-step data only, stored in ``meta["status"]``): ``(M,)`` end status of every
+  transition, one of ``iida_lite.envs.task.STATUS_*`` (0 at rest, 1 never stopped within the
+  cap, 2 off the table, 3 start overlap); ``None`` for data without end statuses (the bodies).
 
 A context point is the concatenation ``[s, a, s']`` of width ``2 * ds + da``.
 """
@@ -31,6 +34,8 @@ from iida_lite.checks import is_int, positive_int
 from iida_lite.io import atomic_path, check_writable, digest, json_default
 
 FORMAT_VERSION = 2
+#: ``meta`` entries with one value per transition (kept aligned by ``subset_envs``).
+PER_TRANSITION_META: tuple[str, ...] = ("status", "duration_s")
 #: Environments with more transitions than this draw contexts by rejection (``_distinct_draws``).
 LARGE_ENV = 4096
 
@@ -230,6 +235,38 @@ class ContextDataset:
                                                  self.env_ids, params, names)
         return self._cache["content_hash"]
 
+    @property
+    def status(self) -> np.ndarray | None:
+        """End status of every transition, ``(M,)`` int8 (``envs.task.STATUS_*``), or None when
+        the data records none (multi-step bodies, whose transitions have no end)."""
+        raw = self.meta.get("status")
+        if raw is None:
+            return None
+        if "status" not in self._cache:
+            arr = np.asarray(raw, dtype=np.int8).reshape(-1)
+            if arr.shape[0] != self.n_transitions:
+                raise ValueError(f"meta['status'] has {arr.shape[0]} entries but the dataset "
+                                 f"has {self.n_transitions} transitions; it must have one per "
+                                 "transition")
+            self._cache["status"] = arr
+        return self._cache["status"]
+
+    def at_rest(self) -> np.ndarray:
+        """``(M,)`` bool: transitions whose object came to rest (``STATUS_OK``). Data without
+        statuses (``status is None``) raises ``ValueError``: "at rest" means nothing there."""
+        if self.status is None:
+            raise ValueError(f"{self!r} records no end statuses (only single-step simulation "
+                             "data does); at-rest subsets exist only for those")
+        return self.status == 0
+
+    def status_counts(self) -> dict[str, int] | None:
+        """``{status name: count}`` over every status name (zeros included), or None when the
+        data records no statuses."""
+        if self.status is None:
+            return None
+        from iida_lite.envs.task import STATUS_NAMES  # envs sits above data: no cycle
+        return {name: int(np.sum(self.status == code)) for code, name in STATUS_NAMES.items()}
+
     def env_counts(self) -> np.ndarray:
         """Transitions per environment, shape ``(E,)``."""
         return np.bincount(self.env_ids, minlength=self.n_envs)
@@ -254,8 +291,12 @@ class ContextDataset:
         remap[envs] = np.arange(envs.size)
         keep = remap[self.env_ids] >= 0
         p = None if self.params is None else self.params[envs]
+        meta = dict(self.meta)
+        for key in PER_TRANSITION_META:  # per-transition lists follow their transitions
+            if meta.get(key) is not None:
+                meta[key] = np.asarray(meta[key])[keep].tolist()
         return ContextDataset(self.states[keep], self.actions[keep], self.next_states[keep],
-                              remap[self.env_ids[keep]], p, self.param_names, dict(self.meta))
+                              remap[self.env_ids[keep]], p, self.param_names, meta)
 
     # ------------------------------------------------------------------ sampling
     def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

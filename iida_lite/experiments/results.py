@@ -124,6 +124,9 @@ def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     """True when two experiment configs differ at most in their methods and seeds."""
     def strip(c: dict[str, Any]) -> dict[str, Any]:
         c = {"edits": "mjspec", **c}  # files written before the field existed
+        if c.get("select_on") is None:  # files before the field: the old rule, "all"
+            c["select_on"] = ("all" if "select_on" not in c else
+                              ExperimentConfig(task=c["task"], scale=c["scale"]).selection)
         if c.get("n_context") is None:  # the default, as the file or the command spells it
             c["n_context"] = ExperimentConfig(task=c["task"], scale=c["scale"]).context_size
         return {k: v for k, v in c.items() if k not in EXTENSIBLE}

@@ -89,6 +89,11 @@ class ExperimentConfig:
         overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
         edits: multi-step bodies only: ``"mjspec"`` (ours) or ``"original"`` (Hopper and
             Swimmer environments edited as the original code did, ``envs.original_edits``).
+        select_on: which validation MSE keeps a checkpoint (``TrainConfig.select_on``); None:
+            ``"at_rest"`` for single-step tasks (slides that never stop, whose errors are
+            10-100x the rest, no longer decide the kept step), ``"all"`` for the bodies (their
+            transitions have no end status). ``"all"`` is the rule of the files made before
+            the change.
     """
 
     task: str = "slide_puck"
@@ -100,6 +105,7 @@ class ExperimentConfig:
     device: str = "auto"
     overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
     edits: str = "mjspec"
+    select_on: str | None = None
 
     def __post_init__(self) -> None:
         if self.scale not in SCALES:
@@ -116,6 +122,12 @@ class ExperimentConfig:
         if self.edits != "mjspec" and self.task not in BODIES:
             raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
                              f"{self.task!r}")
+        if self.select_on is not None and self.select_on not in ("all", "at_rest"):
+            raise ValueError(f"unknown select_on {self.select_on!r}; allowed: 'all', 'at_rest' "
+                             "or None (the task's default)")
+        if self.select_on == "at_rest" and self.task in BODIES:
+            raise ValueError(f"select_on='at_rest' needs end statuses; {self.task!r} is a "
+                             "multi-step body whose transitions have none: use 'all'")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be a positive int or None, got {self.steps}")
         if self.n_context is not None and (not is_int(self.n_context) or self.n_context < 0):
@@ -142,6 +154,20 @@ class ExperimentConfig:
             if bad:
                 raise ValueError(f"{method} has no field(s) {bad}; its fields are "
                                  f"{sorted(known)}")
+
+    @property
+    def selection(self) -> str:
+        """``select_on``, or the task's default (``"at_rest"`` single-step, ``"all"`` bodies)."""
+        if self.select_on is not None:
+            return self.select_on
+        return "all" if self.task in BODIES else "at_rest"
+
+    @property
+    def scale_label(self) -> str:
+        """The scale a reader should see: ``"cpu"`` also for ``scale="paper"`` runs of a
+        single-step task shortened with ``steps`` to exactly the CPU scale's training (the
+        shipped single-step files were made that way), else ``scale``."""
+        return scale_label(self.to_json())
 
     @property
     def context_size(self) -> int:
@@ -184,7 +210,19 @@ class ExperimentConfig:
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
         return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
-                           seed=seed, device=self.device, **t, **decay)
+                           seed=seed, device=self.device, select_on=self.selection, **t,
+                           **decay)
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def scale_label(config: dict[str, Any]) -> str:
+    """The scale label of a results file's ``config``: its ``scale``, except that a single-step
+    ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000) *is* the CPU scale
+    (same data, same steps and LR decay) and is labelled ``"cpu"``."""
+    task, scale, steps = config.get("task"), config.get("scale"), config.get("steps")
+    if (scale == "paper" and task in CPU_TRAINING and task not in BODIES
+            and steps == CPU_TRAINING[task]["steps"]):
+        return "cpu"
+    return str(scale)

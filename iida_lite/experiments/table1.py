@@ -9,6 +9,12 @@ a run with the same settings and more seeds or methods extends the file.
 
 As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
 environments and actions.
+
+Single-step runs keep the checkpoint of the best *at-rest* validation MSE by default
+(``ExperimentConfig.select_on``; ``--select all`` restores the old rule) and record, per run,
+the test MSE over all transitions (``test_mse``) and over those at rest
+(``metrics["test_mse_at_rest"]``), and per seed the end-status counts of every split
+(``data[seed]["status"]``), so that every shipped number says how many slides never stopped.
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ from iida_lite.experiments.results import load_results, new_results, record_run,
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable
 from iida_lite.train.cached import train_method
-from iida_lite.train.loop import evaluate, evaluation_seed
+from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
 
 def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,
@@ -64,6 +70,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         if all((m, seed) in done for m in config.methods):
             continue
         data = task_datasets(config.task, config.scale, seed, progress, config.edits)
+        facts = dataset_facts(data)
         for method in config.methods:
             if path.exists():  # another process may have finished it meanwhile
                 res = load_results(path)
@@ -72,20 +79,50 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
             train_cfg = config.train_config(method, seed).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                config.method_overrides(method), cache=cache)
-            test_mse = evaluate(out.model, data["test"], config.context_size,
-                                seed=evaluation_seed(seed))
-            best_step = out.history["step"][int(np.argmin(out.history["val_mse"]))]
+            test = evaluate_subsets(out.model, data["test"], config.context_size,
+                                    seed=evaluation_seed(seed))
+            test_mse = test["mse"]
             run = {"method": method, "seed": seed, "test_mse": test_mse,
-                   "best_val_mse": out.best_val_mse, "best_step": best_step,
+                   "best_val_mse": out.best_val_mse,
+                   "best_step": selected_step(out.history, train_cfg.select_on),
                    "steps_done": out.history["step"][-1],
-                   "wall_time_s": round(out.wall_time_s, 2)}
-            res = record_run(path, config.to_json(), run, command)
+                   "wall_time_s": round(out.wall_time_s, 2),
+                   "metrics": run_metrics(out.history, train_cfg.select_on, test)}
+            res = record_run(path, config.to_json(), run, command,
+                             data={seed: facts} if facts else None)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
-                      f"(best val {out.best_val_mse:.3e} at step {best_step}, "
+                      f"(best val {out.best_val_mse:.3e} at step {run['best_step']}, "
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
+
+
+def selected_step(history: dict[str, list[float]], select_on: str) -> int:
+    """The step of the checkpoint ``fit`` kept under ``select_on`` (first minimum)."""
+    key = "val_mse" if select_on == "all" else "val_mse_at_rest"
+    return int(history["step"][int(np.nanargmin(history[key]))])
+
+
+def run_metrics(history: dict[str, list[float]], select_on: str,
+                test: dict[str, Any]) -> dict[str, Any]:
+    """The ``metrics`` of one run: the selection rule, the validation MSE (all and at rest)
+    of the kept checkpoint, and the test MSE at rest with the counts behind both test MSEs."""
+    i = history["step"].index(selected_step(history, select_on))
+    out: dict[str, Any] = {"select_on": select_on, "best_val_mse_all": history["val_mse"][i],
+                           "n_test": test["n"]}
+    if "val_mse_at_rest" in history:
+        out.update(best_val_mse_at_rest=history["val_mse_at_rest"][i],
+                   test_mse_at_rest=test["mse_at_rest"], n_test_at_rest=test["n_at_rest"])
+    return out
+
+
+def dataset_facts(data: dict[str, Any]) -> dict[str, Any]:
+    """``{"status": {split: {status name: count}}}`` of datasets with end statuses, else {}."""
+    counts = {split: d.status_counts() for split, d in data.items()}
+    if any(c is None for c in counts.values()):
+        return {}
+    return {"status": counts}
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,

@@ -7,7 +7,14 @@
   best-validation weights loaded back at the end (paper: "we test on the model with the best
   validation loss").
 * ``evaluate(model, dataset, n_context)`` -- MSE in the original units over every transition and
-  state dimension (the quantity of the paper's tables), with reproducible contexts.
+  state dimension (the quantity of the paper's tables), with reproducible contexts;
+  ``subset="at_rest"`` averages only over the transitions whose object came to rest
+  (``ContextDataset.at_rest``; contexts are still drawn from every transition), and
+  ``evaluate_subsets`` returns both from one pass.
+* Model selection (``TrainConfig.select_on``): the validation MSE over all transitions
+  (``"all"``, the paper's rule and the default of ``fit``) or over those at rest
+  (``"at_rest"``, the Table I runner's default for single-step tasks: a few slides that never
+  stop carry errors 10-100x the rest and would otherwise decide which checkpoint is kept).
 * ``save_model`` / ``load_model`` -- checkpoints that rebuild the model through ``make_model``.
 """
 
@@ -29,6 +36,9 @@ from iida_lite.data.context import DEFAULT_SAMPLING, ContextDataset, ContextSamp
 from iida_lite.models.dynamics import DynamicsModel
 
 # ---------------------------------------------------------------------- configuration
+#: Transitions an MSE averages over: every one, or only those whose object came to rest.
+SUBSETS: tuple[str, ...] = ("all", "at_rest")
+
 
 
 @dataclass(frozen=True)
@@ -58,6 +68,9 @@ class TrainConfig:
         max_seconds: stop after this wall time (then validate once more); default: no limit.
         target_val_mse: stop as soon as a validation MSE is at or below this (time-to-quality).
         eval_batch_size: queries per evaluation batch.
+        select_on: which validation MSE picks the kept checkpoint (and meets
+            ``target_val_mse``): ``"all"`` transitions, or only those ``"at_rest"`` (needs a
+            validation set with end statuses, i.e. single-step simulation data).
     """
 
     steps: int = 2000
@@ -79,6 +92,7 @@ class TrainConfig:
     max_seconds: float | None = None
     target_val_mse: float | None = None
     eval_batch_size: int = 1024
+    select_on: str = "all"
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):  # numpy scalars -> Python (checkpoints store plain)
@@ -130,6 +144,9 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.device must be a string like 'auto', 'cpu' or "
                              f"'cuda'; got {self.device!r}")
         resolve_device(self.device)  # fails early on a malformed device string
+        if self.select_on not in SUBSETS:
+            raise ValueError(f"TrainConfig.select_on must be one of {list(SUBSETS)}; got "
+                             f"{self.select_on!r}")
 
     def _check_range(self) -> None:
         rng = self.n_context_range
@@ -236,12 +253,52 @@ def evaluation_seed(training_seed: int) -> int:
     return 1000 + int(training_seed)
 
 
+def _check_subset(subset: str, dataset: ContextDataset, what: str = "dataset") -> None:
+    if subset not in SUBSETS:
+        raise ValueError(f"subset must be one of {list(SUBSETS)}; got {subset!r}")
+    if subset == "at_rest":
+        if dataset.status is None:
+            raise ValueError(f"{what} records no end statuses (multi-step data, or built "
+                             "without them): an at-rest MSE needs single-step simulation data; "
+                             "use subset='all'")
+        if not dataset.at_rest().any():
+            raise ValueError(f"{what} has no transition at rest: its at-rest MSE is undefined")
+
+
+def subset_means(err: np.ndarray, dataset: ContextDataset) -> dict[str, Any]:
+    """``{"mse", "n", "mse_at_rest", "n_at_rest"}`` of per-transition errors ``err`` ``(M,)``
+    of ``dataset``; the at-rest entries are None when the data records no statuses (and the
+    MSE is None when no transition is at rest)."""
+    out: dict[str, Any] = {"mse": float(err.mean()), "n": int(err.size),
+                           "mse_at_rest": None, "n_at_rest": None}
+    if dataset.status is not None:
+        rest = dataset.at_rest()
+        out["n_at_rest"] = int(rest.sum())
+        out["mse_at_rest"] = float(err[rest].mean()) if rest.any() else None
+    return out
+
+
+def evaluate_subsets(model: DynamicsModel, dataset: ContextDataset, n_context: int,
+                     seed: int = 0, batch_size: int = 1024,
+                     sampling: ContextSampling = DEFAULT_SAMPLING) -> dict[str, Any]:
+    """MSE over all transitions and over those at rest, from one pass with the contexts of
+    ``evaluate`` (``subset_means``)."""
+    err = per_transition_mse(model, dataset, n_context, seed, batch_size, sampling)
+    return subset_means(err, dataset)
+
+
 def evaluate(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
-             batch_size: int = 1024, sampling: ContextSampling = DEFAULT_SAMPLING) -> float:
+             batch_size: int = 1024, sampling: ContextSampling = DEFAULT_SAMPLING,
+             subset: str = "all") -> float:
     """Mean squared error in original units over all transitions and state dims (as the
-    paper's tables); contexts of ``n_context`` points, reproducible under ``seed``."""
-    return float(per_transition_mse(model, dataset, n_context, seed, batch_size,
-                                    sampling).mean())
+    paper's tables); contexts of ``n_context`` points, reproducible under ``seed``.
+
+    ``subset="at_rest"`` averages over the transitions whose object came to rest only
+    (``ContextDataset.at_rest``); every query still gets the same contexts, drawn from all of its
+    environment's transitions (a robot sees the slides that did not stop, too)."""
+    _check_subset(subset, dataset)
+    err = per_transition_mse(model, dataset, n_context, seed, batch_size, sampling)
+    return float(err.mean() if subset == "all" else err[dataset.at_rest()].mean())
 
 
 def per_env_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int = 0,
@@ -262,8 +319,9 @@ class TrainResult:
         model: the trained model, holding the best-validation weights, in eval mode.
         history: lists with one entry per evaluation: ``step``, ``train_loss`` (mean training
             loss since the previous evaluation, normalised space), ``val_mse`` (original
-            units), ``time_s`` (wall seconds since the start of ``fit``), ``lr``.
-        best_step: step of the best validation MSE.
+            units, all transitions), ``time_s`` (wall seconds since the start of ``fit``),
+            ``lr``; and ``val_mse_at_rest`` when the validation data records end statuses.
+        best_step: step of the best validation MSE (``config.select_on``'s).
         best_val_mse: that MSE, original units.
         wall_time_s: total wall time of ``fit``.
         config: the ``TrainConfig`` used.
@@ -324,6 +382,8 @@ def fit(model: DynamicsModel, train: ContextDataset, val: ContextDataset,
     check_data(model, train, n_max, config.sampling, "train")
     check_data(model, val, config.val_n_context, config.sampling,
                "val")
+    if config.select_on != "all":
+        _check_subset(config.select_on, val, "val")
     device = resolve_device(config.device)
     model.to(device)
     model.fit_normalizer(train)
@@ -341,19 +401,27 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
     opt = _make_optimizer(params, config.lr, device)
     sched = _make_scheduler(opt, config)
     rng = np.random.default_rng(config.seed)
-    history: dict[str, list[float]] = {k: [] for k in ("step", "train_loss", "val_mse",
-                                                        "time_s", "lr")}
+    keys = ["step", "train_loss", "val_mse", "time_s", "lr"]
+    if val.status is not None:
+        keys.append("val_mse_at_rest")
+    select_key = "val_mse" if config.select_on == "all" else "val_mse_at_rest"
+    history: dict[str, list[float]] = {k: [] for k in keys}
     best = (math.inf, 0, None)  # (val_mse, step, state_dict)
     running, count, step, stop_reason = torch.zeros((), device=device), 0, 0, "steps"
     bar = tqdm(total=config.steps, disable=not config.progress, desc=model.name)
 
     def validate() -> float:
         nonlocal running, count, best
-        val_mse = evaluate(model, val, config.val_n_context, config.eval_seed,
-                           config.eval_batch_size, config.sampling)
+        means = subset_means(per_transition_mse(model, val, config.val_n_context,
+                                                config.eval_seed, config.eval_batch_size,
+                                                config.sampling), val)
         history["step"].append(step)
         history["train_loss"].append(float(running) / count if count else math.nan)
-        history["val_mse"].append(val_mse)
+        history["val_mse"].append(means["mse"])
+        if "val_mse_at_rest" in history:
+            rest = means["mse_at_rest"]
+            history["val_mse_at_rest"].append(math.nan if rest is None else rest)
+        val_mse = history[select_key][-1]
         history["time_s"].append(time.perf_counter() - t0)
         history["lr"].append(opt.param_groups[0]["lr"])
         running, count = torch.zeros((), device=device), 0
