@@ -133,6 +133,17 @@ def _openloop(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stops(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.stops_study import run_stops_study
+    from iida_lite.paths import results_dir
+
+    out = Path(args.out) if args.out else results_dir() / "stops-slide_puck.json"
+    res = run_stops_study(tuple(args.seeds), args.census_n,
+                          command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+    print(f"census: {res['census']}\nresults: {out}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.experiments.results import load_results, merge_results, render_table
 
@@ -154,6 +165,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
     p.set_defaults(func=_datasets)
+
+    p = sub.add_parser("stops", help="Slide Puck: how slides end per seed and split, and why "
+                                     "some never stop (wind off / tilt off re-simulation)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--census-n", type=int, default=1000,
+                   help="parameter draws of the rest-force census")
+    p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
+    p.set_defaults(func=_stops)
 
     p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
     p.add_argument("--task", choices=tasks, default="slide_puck")

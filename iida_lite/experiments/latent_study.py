@@ -208,10 +208,11 @@ def _models(config: LatentStudyConfig, data: dict[str, ContextDataset], seed: in
     n = exp.context_size
     models = {}
     for method in config.encoders:
-        cfg = exp.train_config(method, seed)
+        cfg = exp.train_config(method, seed, data["val"])
         models[method] = train_method(method, data["train"], data["val"], cfg, seed).model
     for method in config.variable_n:
-        cfg = exp.train_config(method, seed).replace(variable_n=True, n_context_range=(0, n + 1))
+        cfg = exp.train_config(method, seed, data["val"]).replace(variable_n=True,
+                                                                  n_context_range=(0, n + 1))
         models[variable_name(method)] = train_method(method, data["train"], data["val"], cfg,
                                                      seed).model
     return models
@@ -256,7 +257,7 @@ def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[s
     t0 = time.perf_counter()
     data = task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
-    base = config.experiment().train_config(config.grid_method, seed)
+    base = config.experiment().train_config(config.grid_method, seed, data["val"])
     mse = train_test_grid(config.grid_method, data, base, config.grid_train_sizes,
                                  config.sizes, seed=seed, test=test)
     return {"method": config.grid_method, "seed": seed,

@@ -84,8 +84,8 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
             continue
         data = task_datasets(body, scale, seed, progress)
         for method in todo:
-            out = train_method(method, data["train"], data["val"],
-                               cfg.train_config(method, seed).replace(progress=progress), seed,
+            train_cfg = cfg.train_config(method, seed, data["val"]).replace(progress=progress)
+            out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                cfg.method_overrides(method))
             err = open_loop_error(out.model, family, data["test"], horizon=horizon,
                                   n_starts=n_starts, n_context=cfg.context_size,

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.experiments import paper
-from iida_lite.experiments.scales import ExperimentConfig
+from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import library_versions, update_json
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import method_color, method_label
@@ -133,12 +133,87 @@ def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     return strip(old) == strip(new)
 
 
-def summarize(res: dict[str, Any]) -> dict[str, np.ndarray]:
-    """``{method: array of test MSE over seeds}`` in the file's method order."""
-    out: dict[str, list[float]] = {}
+#: What ``summarize`` and ``paired`` can read from a run: its test MSE over all transitions,
+#: or over those at rest (``metrics["test_mse_at_rest"]``, single-step files since issue 14).
+MEASURES: tuple[str, ...] = ("all", "at_rest")
+
+
+def _measure(run: dict[str, Any], measure: str) -> float | None:
+    if measure not in MEASURES:
+        raise ValueError(f"measure must be one of {list(MEASURES)}; got {measure!r}")
+    if measure == "all":
+        return float(run["test_mse"])
+    value = run.get("metrics", {}).get("test_mse_at_rest")
+    return None if value is None else float(value)
+
+
+def summarize(res: dict[str, Any], measure: str = "all") -> dict[str, np.ndarray]:
+    """``{method: array of test MSE over seeds}`` in the file's method order (seeds in the
+    order of the runs); ``measure="at_rest"`` reads the at-rest test MSE and leaves out
+    methods whose runs do not all record it."""
+    out: dict[str, list[float | None]] = {}
     for r in res["runs"]:
-        out.setdefault(r["method"], []).append(r["test_mse"])
-    return {m: np.asarray(v) for m, v in out.items()}
+        out.setdefault(r["method"], []).append(_measure(r, measure))
+    return {m: np.asarray(v, dtype=float) for m, v in out.items()
+            if all(x is not None for x in v)}
+
+
+def per_seed(res: dict[str, Any], measure: str = "all") -> dict[str, dict[int, float]]:
+    """``{method: {seed: test MSE}}`` (``measure`` as in ``summarize``)."""
+    out: dict[str, dict[int, float]] = {}
+    for r in res["runs"]:
+        value = _measure(r, measure)
+        if value is not None:
+            out.setdefault(r["method"], {})[int(r["seed"])] = value
+    return out
+
+
+def paired(res: dict[str, Any], method: str, reference: str,
+           measure: str = "all") -> dict[str, Any] | None:
+    """Per-seed paired comparison of ``method`` against ``reference`` on the seeds both ran.
+
+    Returns ``{"seeds", "diff" (method - reference per seed, original units), "ratio"
+    (method / reference per seed), "n_lower" (seeds where method is lower), "n", "all_agree"
+    (every seed has the same sign), "sign" ("lower", "higher" or "mixed")}``, or None when they
+    share no seed. Seeds are data seeds: seed k of both methods saw the same datasets.
+    """
+    table = per_seed(res, measure)
+    if method not in table or reference not in table:
+        return None
+    seeds = sorted(set(table[method]) & set(table[reference]))
+    if not seeds:
+        return None
+    diff = [table[method][k] - table[reference][k] for k in seeds]
+    ratio = [table[method][k] / table[reference][k] for k in seeds]
+    lower = sum(d < 0 for d in diff)
+    higher = sum(d > 0 for d in diff)
+    sign = "lower" if lower == len(seeds) else "higher" if higher == len(seeds) else "mixed"
+    return {"seeds": seeds, "diff": diff, "ratio": ratio, "n_lower": lower, "n": len(seeds),
+            "all_agree": sign != "mixed", "sign": sign}
+
+
+def best_baseline(mse: dict[str, np.ndarray]) -> str | None:
+    """The context-free baseline (DR or iMAML) of lowest mean test MSE, or None."""
+    base = [m for m in paper.CONTEXT_FREE if m in mse]
+    return min(base, key=lambda m: mse[m].mean()) if base else None
+
+
+def status_lines(res: dict[str, Any]) -> list[str]:
+    """One line per seed with the end-status counts of each split (files since issue 14)."""
+    lines = []
+    for seed, facts in sorted(res.get("data", {}).items(), key=lambda kv: int(kv[0])):
+        status = facts.get("status")
+        if not status:
+            continue
+        parts = []
+        for split, counts in status.items():
+            total = sum(counts.values())
+            not_rest = total - counts.get("ok", 0)
+            parts.append(f"{split} {not_rest}/{total} not at rest "
+                         f"({counts.get('not_stopped', 0)} never stopped, "
+                         f"{counts.get('off_table', 0)} off the table)")
+        lines.append(f"  seed {seed}: " + "; ".join(parts))
+    return lines
 
 
 def best_reduction(mse: dict[str, np.ndarray]) -> tuple[str, str, float] | None:
@@ -158,8 +233,18 @@ def describe_change(reduction: float) -> str:
     return f"{100 * abs(reduction):.0f}% {word} error"
 
 
+def _paired_text(pair: dict[str, Any], scale: float) -> str:
+    diffs = " ".join(f"{d / scale:+.2f}" for d in pair["diff"])
+    return f"{diffs} ({pair['n_lower']}/{pair['n']} lower)"
+
+
 def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
-    """Ours beside the paper's Table I, one block per task, in the paper's scale."""
+    """Ours beside the paper's Table I, one block per task, in the paper's scale.
+
+    Each block: mean ± std over seeds of the test MSE on all transitions and, where the file
+    records it, at rest; the paper's value; then, per method, the paired per-seed differences
+    against DR and against the best context-free baseline with how many seeds are lower (a
+    claim "as the paper" needs every seed to agree); then the end-status counts per seed."""
     if isinstance(results, dict):
         results = [results]
     lines = []
@@ -167,28 +252,73 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         task = res["config"]["task"]
         scale = paper.TABLE_I_SCALE[task]
         mse = summarize(res)
+        rest = summarize(res, "at_rest")
         n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
         edits = res["config"].get("edits", "mjspec")
-        lines.append(f"{task} (test MSE x{scale:g}; ours: {res['config']['scale']} scale, "
-                     f"{n_seeds} seed(s)"
-                     f"{'' if edits == 'mjspec' else f', {edits} edits'})")
-        lines.append(f"  {'method':<18}{'ours':>18}{'seeds':>7}{'paper':>18}")
+        select = selection_rule(res)
+        variant = res.get("variant", "")
+        lines.append(f"{task} (test MSE x{scale:g}; ours: {scale_label(res['config'])} scale, "
+                     f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
+                     f"{'' if edits == 'mjspec' else f', {edits} edits'}"
+                     f"{f', {variant}' if variant else ''})")
+        lines.append(f"  {'method':<18}{'ours, all':>18}{'ours, at rest':>18}{'seeds':>7}"
+                     f"{'paper':>18}")
         for m, v in mse.items():
             ref = paper.TABLE_I.get(task, {}).get(m)
             ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
+            r = rest.get(m)
+            rest_s = "—" if r is None else f"{r.mean() / scale:.2f} ± {r.std() / scale:.2f}"
             lines.append(f"  {m:<18}{v.mean() / scale:>10.2f} ± {v.std() / scale:<6.2f}"
-                         f"{len(v):>7}{ref_s:>18}")
+                         f"{rest_s:>18}{len(v):>7}{ref_s:>18}")
         red = best_reduction(mse)
         if red:
             lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
                          f"{describe_change(red[2])} (paper: "
                          f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}% less)")
+        for measure, table in (("all", mse), ("at rest", rest)):
+            refs = [x for x in dict.fromkeys(["dr", best_baseline(table)]) if x in table]
+            if not refs or len(table) < 2:
+                continue
+            lines.append(f"  paired per-seed differences, {measure} (x{scale:g}; method - "
+                         "reference, seed order):")
+            for m in table:
+                parts = []
+                for ref in refs:
+                    pair = None if m == ref else paired(res, m, ref, measure.replace(" ", "_"))
+                    if pair:
+                        parts.append(f"vs {ref} {_paired_text(pair, scale)}")
+                if parts:
+                    lines.append(f"    {m:<18}" + "; ".join(parts))
+        lines += status_lines(res)
     return "\n".join(lines)
 
 
+def selection_rule(res: dict[str, Any]) -> str:
+    """The validation MSE a results file's runs were selected on: ``"all"`` for files made
+    before the field existed (and bodies), else its ``config["select_on"]`` or the task's
+    default."""
+    config = res["config"]
+    if "select_on" not in config:
+        return "all"
+    if config["select_on"] is not None:
+        return str(config["select_on"])
+    used = {r.get("metrics", {}).get("select_on") for r in res.get("runs", [])} - {None}
+    if len(used) == 1:
+        return used.pop()
+    return ExperimentConfig(task=config["task"], scale=config["scale"]).selection
+
+
+def block_key(res: dict[str, Any]) -> tuple[str, ...]:
+    """(task, scale label, edits, selection rule, variant): files that share it form one
+    table block."""
+    config = res["config"]
+    return (config["task"], scale_label(config), config.get("edits", "mjspec"),
+            selection_rule(res), str(res.get("variant", "")))
+
+
 def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
-    """One results dict per (task, scale, edits): the runs of every file of that block joined,
-    in order of first appearance.
+    """One results dict per ``block_key`` (task, scale label, edits, selection rule, variant):
+    the runs of every file of that block joined, in order of first appearance.
 
     Files of one block may differ in other settings (the shipped iMAML rows were trained with
     fewer steps, say): the merged dict keeps the first file's ``config`` with the union of
@@ -196,13 +326,13 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     the wall time. A (method, seed) present in two files of one block is an error; CPU-scale and
     paper-scale files of a body, or MjSpec and original-code environments, stay apart.
     """
-    merged: dict[tuple[str, str, str], dict[str, Any]] = {}
+    merged: dict[tuple[str, ...], dict[str, Any]] = {}
     for res in results:
         task = res["config"]["task"]
-        key = (task, res["config"]["scale"], res["config"].get("edits", "mjspec"))
+        key = block_key(res)
         if key not in merged:
             merged[key] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
-                           "wall_time_s": 0.0}
+                           "data": {}, "wall_time_s": 0.0}
         out = merged[key]
         have = {(r["method"], r["seed"]) for r in out["runs"]}
         twice = [k for k in ((r["method"], r["seed"]) for r in res["runs"]) if k in have]
@@ -214,6 +344,8 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
                 v for v in res["config"][key] if v not in out["config"][key]]
         out["sources"].append({"command": res.get("command", ""), "note": res.get("note", ""),
                                "config": res["config"]})
+        for seed, facts in res.get("data", {}).items():
+            out.setdefault("data", {}).setdefault(str(seed), {}).update(facts)
         out["wall_time_s"] += float(res.get("wall_time_s", 0.0))
     return list(merged.values())
 
@@ -223,12 +355,14 @@ def shipped_files(pattern: str) -> list[Path]:
     return sorted((DATA_DIR / "results").glob(pattern))
 
 
-def shipped_results(pattern: str = "table1-*.json",
-                    tasks: Sequence[str] | None = None) -> list[dict[str, Any]]:
+def shipped_results(pattern: str = "table1-*.json", tasks: Sequence[str] | None = None,
+                    superseded: bool = False) -> list[dict[str, Any]]:
     """The results files shipped in ``data/results/`` whose names match ``pattern``, merged into
-    blocks (``merge_results``), keeping the blocks of ``tasks`` (None: all)."""
-    files = shipped_files(pattern)
-    blocks = merge_results([load_results(p) for p in files])
+    blocks (``merge_results``), keeping the blocks of ``tasks`` (None: all). Files marked
+    ``superseded_by`` another (made before a change that the other file's runs include) are
+    left out unless ``superseded``."""
+    files = [load_results(p) for p in shipped_files(pattern)]
+    blocks = merge_results([r for r in files if superseded or not r.get("superseded_by")])
     return [b for b in blocks if tasks is None or b["config"]["task"] in tasks]
 
 

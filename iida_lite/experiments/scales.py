@@ -92,8 +92,8 @@ class ExperimentConfig:
         select_on: which validation MSE keeps a checkpoint (``TrainConfig.select_on``); None:
             ``"at_rest"`` for single-step tasks (slides that never stop, whose errors are
             10-100x the rest, no longer decide the kept step), ``"all"`` for the bodies (their
-            transitions have no end status). ``"all"`` is the rule of the files made before
-            the change.
+            transitions have no end status, and for any data without statuses). ``"all"`` is
+            the rule of the files made before the change.
     """
 
     task: str = "slide_puck"
@@ -185,11 +185,14 @@ class ExperimentConfig:
         out.update(dict(dict(self.overrides).get(method, ())))
         return out
 
-    def train_config(self, method: str, seed: int) -> TrainConfig:
+    def train_config(self, method: str, seed: int, val: Any = None) -> TrainConfig:
         """The ``TrainConfig`` of one run.
 
         ``steps`` overrides every method's steps except where the scale fixes a method's own
-        (smoke and CPU iMAML)."""
+        (smoke and CPU iMAML). ``val``, the validation ``ContextDataset`` when known: with the
+        default ``select_on`` (None), data that records no end statuses is selected on all
+        transitions (there is nothing to leave out); an explicit ``select_on="at_rest"`` on such
+        data fails in ``fit``."""
         if self.scale == "paper":
             t = dict(PAPER_TRAINING[self.task])
             t.update(PAPER_METHOD.get(method, {}).get("train", {}))
@@ -209,9 +212,11 @@ class ExperimentConfig:
             t["steps"] = self.steps
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
+        select = self.selection
+        if self.select_on is None and val is not None and val.status is None:
+            select = "all"
         return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
-                           seed=seed, device=self.device, select_on=self.selection, **t,
-                           **decay)
+                           seed=seed, device=self.device, select_on=select, **t, **decay)
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -219,10 +224,15 @@ class ExperimentConfig:
 
 def scale_label(config: dict[str, Any]) -> str:
     """The scale label of a results file's ``config``: its ``scale``, except that a single-step
-    ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000) *is* the CPU scale
-    (same data, same steps and LR decay) and is labelled ``"cpu"``."""
+    ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000; an iMAML-only file:
+    1 000) is the CPU scale (same data, same steps and LR decay; the iMAML files validated every
+    1 000 steps where ``--scale cpu`` validates every 500) and is labelled ``"cpu"``: the README
+    and the tables say "cpu" for both."""
     task, scale, steps = config.get("task"), config.get("scale"), config.get("steps")
-    if (scale == "paper" and task in CPU_TRAINING and task not in BODIES
-            and steps == CPU_TRAINING[task]["steps"]):
+    if scale != "paper" or task not in CPU_TRAINING or task in BODIES:
+        return str(scale)
+    imaml_only = list(config.get("methods", ())) == ["imaml"]
+    if steps == CPU_TRAINING[task]["steps"] or (
+            imaml_only and steps == CPU_METHOD["imaml"]["train"]["steps"]):
         return "cpu"
     return str(scale)

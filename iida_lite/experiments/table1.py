@@ -76,7 +76,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                 res = load_results(path)
             if (method, seed) in {(r["method"], r["seed"]) for r in res["runs"]}:
                 continue
-            train_cfg = config.train_config(method, seed).replace(progress=progress)
+            train_cfg = config.train_config(method, seed, data["val"]).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                config.method_overrides(method), cache=cache)
             test = evaluate_subsets(out.model, data["test"], config.context_size,
