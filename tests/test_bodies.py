@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from iida_lite.data.relabel import random_transitions, relabel
-from iida_lite.envs.bodies import get_body, gym_asset, size_signature
+from iida_lite.envs.bodies import HumanoidFamily, get_body, gym_asset, size_signature
 from iida_lite.envs.registry import BODIES
 
 SENSITIVITY_TOL = 1e-5
@@ -148,7 +148,17 @@ def test_humanoid_arm_edits_are_symmetric_and_hit_the_right_segment():
         np.testing.assert_allclose(m.body(f"{side}_lower_arm").pos, [0.30, sy * 0.30, -0.30])
         assert 2 * m.geom(f"{side}_uarm1").size[1] == pytest.approx(math.sqrt(3) * 0.28)
         assert m.body(f"{side}_thigh").pos[1] == pytest.approx(sy * 0.2)
-        assert m.body(f"{side}_foot").pos[2] == pytest.approx(-0.5)
+        # the paper's horizontal foot offset: -0.5 puts each foot 0.05 m outward, height kept
+        assert m.body(f"{side}_foot").pos[1] == pytest.approx(sy * 0.05)
+        assert m.body(f"{side}_foot").pos[2] == pytest.approx(-0.45)
+    vertical = HumanoidFamily(foot_axis="vertical")  # the original code's edit, as an option
+    mv = vertical.build_model(vertical.space.from_dict({"foot_offset": -0.5}))
+    for side in ("right", "left"):
+        assert mv.body(f"{side}_foot").pos[2] == pytest.approx(-0.5)
+        assert mv.body(f"{side}_foot").pos[1] == pytest.approx(0.0)
+    assert f.revision != vertical.revision  # their datasets never share a cache entry
+    with pytest.raises(ValueError, match="foot_axis"):
+        HumanoidFamily(foot_axis="diagonal")
 
 
 @pytest.mark.parametrize("name", BODIES)

@@ -135,14 +135,17 @@ def stop_causes(dataset: ContextDataset, nthread: int | None = None) -> dict[str
 
 
 def force_ratio_census(n: int = 1000, seed: int = 0,
-                       wind_bounds: tuple[float, ...] = (5.0, 4.0, 3.0, 2.0, 1.0, 0.0)
-                       ) -> dict[str, Any]:
+                       wind_bounds: tuple[float, ...] = (5.0, 4.0, 3.0, 2.0, 1.0, 0.0),
+                       thresholds: tuple[float, ...] = (0.9, 1.0)) -> dict[str, Any]:
     """Rest-force ratios of ``n`` parameter vectors uniform over Slide Puck's box (the paper's
     ranges), and what bounding the wind range would change.
 
     For each bound ``b`` of ``wind_bounds`` the same draws are used with their wind scaled by
-    ``b / 5`` (uniform over ``[-b, b]`` m/s). Returns ``{"n", "seed", "share_tilt_alone_above_1"
-    (tan(tilt) > mu), "share_above_1": {b: share of environments whose puck cannot rest}}``.
+    ``b / 5`` (uniform over ``[-b, b]`` m/s). Returns ``{"n", "seed", "thresholds",
+    "share_tilt_alone_above_1" (tan(tilt) > mu), "share_above": {b: {threshold: share of
+    environments whose ratio exceeds it}}, "max_ratio": {b: largest ratio}}``. The slides that
+    never stop in our datasets come from environments with ratios of about 0.94 to 1.09
+    (MuJoCo's soft friction lets a puck creep near the limit), hence a threshold below 1.
     """
     if int(n) < 1:
         raise ValueError(f"n must be >= 1, got {n}")
@@ -156,12 +159,15 @@ def force_ratio_census(n: int = 1000, seed: int = 0,
     p = rng.uniform(space.low, space.high, size=(int(n), space.dim))
     mu = 0.5 * (p[:, names.index("floor_friction")] + p[:, names.index("puck_friction")])
     tilt = np.hypot(p[:, names.index("table_tilt_x")], p[:, names.index("table_tilt_y")])
-    out: dict[str, Any] = {"n": int(n), "seed": int(seed),
+    out: dict[str, Any] = {"n": int(n), "seed": int(seed), "thresholds": list(thresholds),
                            "share_tilt_alone_above_1": float(np.mean(
-                               np.tan(np.radians(tilt)) > mu)), "share_above_1": {}}
+                               np.tan(np.radians(tilt)) > mu)),
+                           "share_above": {}, "max_ratio": {}}
     for b in wind_bounds:
         q = p.copy()
         for name in ("wind_x", "wind_y"):
             q[:, names.index(name)] *= b / w_max
-        out["share_above_1"][f"{b:g}"] = float(np.mean(rest_force_ratio(q) > 1))
+        ratio = rest_force_ratio(q)
+        out["share_above"][f"{b:g}"] = {f"{t:g}": float(np.mean(ratio > t)) for t in thresholds}
+        out["max_ratio"][f"{b:g}"] = round(float(ratio.max()), 4)
     return out

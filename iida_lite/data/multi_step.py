@@ -181,8 +181,12 @@ class MultiStepConfig:
         format and the package version."""
         path = policy_path(self.body)
         policy_hash = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
-        blob = json.dumps({"cfg": self.identity(), "split": split, "format": FORMAT_VERSION,
-                           "version": __version__, "policy": policy_hash}, sort_keys=True)
+        fields = {"cfg": self.identity(), "split": split, "format": FORMAT_VERSION,
+                  "version": __version__, "policy": policy_hash}
+        revision = get_body(self.body).revision  # e.g. Humanoid's foot axis
+        if revision:
+            fields["body_revision"] = revision
+        blob = json.dumps(fields, sort_keys=True)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 

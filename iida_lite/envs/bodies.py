@@ -164,6 +164,12 @@ class BodyFamily(abc.ABC):
         self.action_high = m.actuator_ctrlrange[:, 1].copy()
         self.qpos0 = m.qpos0.copy()
 
+    @property
+    def revision(self) -> str:
+        """What this family's data depends on beyond its parameters and Gymnasium's XML, for
+        cache keys ("" when nothing: the keys of data made before the property existed)."""
+        return ""
+
     # ----------------------------------------------------------------- hooks
     def _prepare(self, spec: mujoco.MjSpec) -> None:  # noqa: B027 - optional hook
         """Fixed, parameter-independent edits of the template (none by default)."""
@@ -447,8 +453,13 @@ class HumanoidFamily(BodyFamily):
 
     * ``thigh_offset`` (m): lateral offset of the hips: left thigh body at ``y = +v``, right at
       ``-v`` (Gymnasium 0.1).
-    * ``foot_offset`` (m): z of both foot bodies in their shin frames (Gymnasium -0.45); more
-      negative = longer legs.
+    * ``foot_offset`` (m), range -0.5..-0.4 as the paper's table, which calls it a *horizontal*
+      offset of the feet. ``foot_axis="horizontal"`` (the default since issue 14): both feet
+      move sideways in their shin frames, outward by ``-0.45 - foot_offset`` (so -0.5 puts each
+      foot 0.05 m outward, -0.4 0.05 m inward; the nominal -0.45 is Gymnasium's pose), their
+      height staying at Gymnasium's z = -0.45. ``foot_axis="vertical"``: the original code's
+      edit, z of both foot bodies = ``foot_offset`` (more negative = longer legs); the shipped
+      Humanoid results files before issue 14 were made this way (README, "Differences").
     * ``upper_arm_length`` L (m): per-axis extent of the upper-arm capsule, which runs from the
       shoulder to ``L (1, ∓1, -1)`` (so its length is ``sqrt(3) L``); the elbow (lower-arm body)
       sits at ``(L + 0.02) (1, ∓1, -1)``, as in Gymnasium's 0.16.
@@ -468,6 +479,22 @@ class HumanoidFamily(BodyFamily):
     reset_noise_scale = 1e-2
     terminates = True
     sides = (("right", -1.0), ("left", 1.0))
+    #: The ways ``foot_offset`` can move the feet (see the class docstring).
+    FOOT_AXES = ("horizontal", "vertical")
+    #: Gymnasium's foot height in the shin frame, m (the nominal ``foot_offset``).
+    FOOT_Z0 = -0.45
+
+    def __init__(self, foot_axis: str = "horizontal") -> None:
+        if foot_axis not in self.FOOT_AXES:
+            raise ValueError(f"foot_axis must be one of {list(self.FOOT_AXES)}; got "
+                             f"{foot_axis!r}")
+        self.foot_axis = foot_axis
+        super().__init__()
+
+    @property
+    def revision(self) -> str:
+        """What the data of this family depends on beyond its parameters (cache keys)."""
+        return f"feet-{self.foot_axis}"
 
     def _prepare(self, spec: mujoco.MjSpec) -> None:
         spec.option.solver = mujoco.mjtSolver.mjSOL_NEWTON
@@ -480,7 +507,9 @@ class HumanoidFamily(BodyFamily):
         return ParameterSpace((
             Parameter("thigh_offset", 0.05, 0.2, "m", "hip y offset: left thigh +v, right -v",
                       float(model.body("left_thigh").pos[1])),
-            Parameter("foot_offset", -0.5, -0.4, "m", "z of both feet in their shin frames",
+            Parameter("foot_offset", -0.5, -0.4, "m",
+                      "feet offset: outward by -0.45 - v in the shin frames (horizontal) or "
+                      "their z (vertical, the original code)",
                       float(model.body("left_foot").pos[2])),
             Parameter("upper_arm_length", 0.1, 0.28, "m",
                       "per-axis extent L of both upper arms (capsule length sqrt(3) L)",
@@ -501,7 +530,10 @@ class HumanoidFamily(BodyFamily):
             thigh = spec.body(f"{side}_thigh")
             thigh.pos = [thigh.pos[0], sy * v, thigh.pos[2]]
             foot = spec.body(f"{side}_foot")
-            foot.pos = [foot.pos[0], foot.pos[1], p["foot_offset"]]
+            if self.foot_axis == "vertical":
+                foot.pos = [foot.pos[0], foot.pos[1], p["foot_offset"]]
+            else:
+                foot.pos = [foot.pos[0], sy * (self.FOOT_Z0 - p["foot_offset"]), self.FOOT_Z0]
             uarm = spec.geom(f"{side}_uarm1")
             uarm.fromto = [0.0, 0.0, 0.0, L, sy * L, -L]
             uarm.mass = p["upper_arm_mass"]
