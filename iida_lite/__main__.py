@@ -42,7 +42,7 @@ def table1_config(args: argparse.Namespace):
     return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                             scale=args.scale, n_context=args.n_context, steps=args.steps,
                             device=args.device, overrides=_parse_overrides(args.override),
-                            edits=args.edits, select_on=args.select)
+                            edits=args.edits, select_on=args.select, variant=args.variant)
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -144,6 +144,17 @@ def _stops(args: argparse.Namespace) -> int:
     return 0
 
 
+def _floors(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.floors_study import run_floors_study
+    from iida_lite.paths import results_dir
+
+    out = Path(args.out) if args.out else results_dir() / f"floors-{args.scale}.json"
+    run_floors_study(tuple(args.bodies), args.scale, tuple(args.seeds),
+                     command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+    print(f"results: {out}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.experiments.results import load_results, merge_results, render_table
 
@@ -174,6 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
     p.set_defaults(func=_stops)
 
+    p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
+                                      "(test spread and train-mean bound)")
+    p.add_argument("--bodies", nargs="+", choices=list(BODIES), default=list(BODIES))
+    p.add_argument("--scale", choices=scales, default="cpu")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
+    p.set_defaults(func=_floors)
+
     p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
     p.add_argument("--task", choices=tasks, default="slide_puck")
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
@@ -188,6 +207,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
                    help="bodies: 'original' compiles Hopper/Swimmer environments with the "
                         "original code's runtime edits (stale inertia), to measure their effect")
+    p.add_argument("--variant", default="",
+                   help="label of a control experiment (its own table block), e.g. "
+                        "dr-imaml-budget")
     p.add_argument("--select", choices=["all", "at_rest"], default=None,
                    help="validation MSE that keeps a checkpoint (default: at_rest for "
                         "single-step tasks, all for the bodies; 'all' is the old rule)")

@@ -178,8 +178,12 @@ def test_shipped_results_keep_scales_apart_and_filter_tasks():
     bodies = shipped_results("table1-hopper-*.json", ("hopper",))
     assert sorted(b["config"]["scale"] for b in bodies) == ["cpu", "paper"]
     assert shipped_results("table1-hopper-*.json", ("swimmer",)) == []
-    (single,) = shipped_results("table1-slide_puck-*.json")  # the iMAML file joins its task
+    (single,) = shipped_results("table1-slide_puck-*.json")  # superseded files left out
     assert {r["method"] for r in single["runs"]} >= {"dr", "imaml"}
+    # the push box iMAML file (paper scale, --steps 1000) joins its task's CPU-scale block
+    (box,) = shipped_results("table1-push_box-*.json")
+    assert {r["method"] for r in box["runs"]} >= {"dr", "imaml"}
+    assert len(shipped_results("table1-slide_puck-*.json", superseded=True)) == 2
 
 
 SHIPPED_TABLE1 = sorted((DATA_DIR / "results").glob("table1-*.json")) + sorted(
@@ -195,7 +199,9 @@ def test_a_shipped_results_files_command_finds_its_runs_done(path, tmp_path, mon
     import iida_lite.experiments.table1 as table1_mod
     from iida_lite.__main__ import build_parser, table1_config
 
-    command = load_results(path)["command"].split(" (")[0]  # some add a note in brackets
+    res = load_results(path)
+    # a file made before a default changed states the command that reproduces it now
+    command = res.get("reproduce") or res["command"].split(" (")[0]  # some add a note
     argv = shlex.split(command)[3:]  # drop "python -m iida_lite"
     args = build_parser().parse_args(argv)
     copy = tmp_path / path.name

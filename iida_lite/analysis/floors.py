@@ -78,3 +78,43 @@ def floor_comparison(family: BodyFamily, dataset, nthread: int | None = None
     s, a = dataset.states[first], dataset.actions[first]
     orig = relabel(family, original_code_models(family, dataset.params), s, a, nthread=nthread)
     return {"mjspec": ours, "original": spread_floor(orig, s)}
+
+
+def train_mean_floor(family: BodyFamily, train_params: np.ndarray, dataset,
+                     nthread: int | None = None) -> dict[str, float]:
+    """The error of a predictor that knows only the *training* environments: on the test
+    split's ``(s, a)`` it predicts the mean next state over the training environments.
+
+    ``context_free_floor`` bounds a context-free model by the spread of the test environments
+    around *their own* mean; but a model trained on other environments predicts (at best) the
+    training environments' mean, and the shift from that mean to the test environments' mean is
+    error that identification can remove too. This bound is
+
+        train_mean = mean over test (s, a), test e and dims of (s'_e - mean_{e' in train} s'_e')^2
+                   = spread (context_free_floor) + shift (squared train-to-test mean gap)
+
+    Args:
+        family: the body family.
+        train_params: ``(E_train, dp)`` the training split's environment parameters.
+        dataset: the relabelled test ``ContextDataset`` (as ``context_free_floor``).
+
+    Returns:
+        ``{"train_mean", "spread", "shift", "delta_ms"}`` (original units; ``train_mean ==
+        spread + shift`` up to rounding).
+    """
+    spread = context_free_floor(dataset)
+    params = np.asarray(train_params, dtype=np.float64)
+    if params.ndim != 2 or params.shape[0] < 1:
+        raise ValueError(f"train_params must be (E_train >= 1, dp); got shape {params.shape}")
+    n_env = dataset.n_envs
+    m = dataset.n_transitions // n_env
+    order = np.argsort(dataset.env_ids, kind="stable")
+    s = dataset.states[order][:m].astype(np.float64)
+    a = dataset.actions[order][:m].astype(np.float64)
+    test_next = dataset.next_states[order].reshape(n_env, m, -1).astype(np.float64)
+    train_next = relabel(family, family.build_models(params), s, a, nthread=nthread)
+    pred = train_next.mean(axis=0)
+    train_mean = float(((test_next - pred[None]) ** 2).mean())
+    shift = float(((test_next.mean(axis=0) - pred) ** 2).mean())
+    return {"train_mean": train_mean, "spread": spread["floor"], "shift": shift,
+            "delta_ms": spread["delta_ms"]}

@@ -123,7 +123,7 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
 def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     """True when two experiment configs differ at most in their methods and seeds."""
     def strip(c: dict[str, Any]) -> dict[str, Any]:
-        c = {"edits": "mjspec", **c}  # files written before the field existed
+        c = {"edits": "mjspec", "variant": "", **c}  # files written before the fields existed
         if c.get("select_on") is None:  # files before the field: the old rule, "all"
             c["select_on"] = ("all" if "select_on" not in c else
                               ExperimentConfig(task=c["task"], scale=c["scale"]).selection)
@@ -256,7 +256,7 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
         edits = res["config"].get("edits", "mjspec")
         select = selection_rule(res)
-        variant = res.get("variant", "")
+        variant = res["config"].get("variant", "")
         lines.append(f"{task} (test MSE x{scale:g}; ours: {scale_label(res['config'])} scale, "
                      f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
                      f"{'' if edits == 'mjspec' else f', {edits} edits'}"
@@ -270,7 +270,8 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
             rest_s = "—" if r is None else f"{r.mean() / scale:.2f} ± {r.std() / scale:.2f}"
             lines.append(f"  {m:<18}{v.mean() / scale:>10.2f} ± {v.std() / scale:<6.2f}"
                          f"{rest_s:>18}{len(v):>7}{ref_s:>18}")
-        red = best_reduction(mse)
+        # only methods that finished every seed of the block: means over one set of seeds
+        red = best_reduction({m: v for m, v in mse.items() if len(v) == n_seeds})
         if red:
             lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
                          f"{describe_change(red[2])} (paper: "
@@ -313,7 +314,7 @@ def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     table block."""
     config = res["config"]
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
-            selection_rule(res), str(res.get("variant", "")))
+            selection_rule(res), str(config.get("variant", "")))
 
 
 def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

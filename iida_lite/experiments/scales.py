@@ -94,6 +94,8 @@ class ExperimentConfig:
             10-100x the rest, no longer decide the kept step), ``"all"`` for the bodies (their
             transitions have no end status, and for any data without statuses). ``"all"`` is
             the rule of the files made before the change.
+        variant: a label for a control experiment (e.g. ``"dr-imaml-budget"``: DR with
+            iMAML's network and step count); a non-empty variant is its own table block.
     """
 
     task: str = "slide_puck"
@@ -106,6 +108,7 @@ class ExperimentConfig:
     overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
     edits: str = "mjspec"
     select_on: str | None = None
+    variant: str = ""
 
     def __post_init__(self) -> None:
         if self.scale not in SCALES:
@@ -122,6 +125,10 @@ class ExperimentConfig:
         if self.edits != "mjspec" and self.task not in BODIES:
             raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
                              f"{self.task!r}")
+        if not isinstance(self.variant, str) or not all(
+                c.isalnum() or c in "-_." for c in self.variant):
+            raise ValueError(f"variant must be a short label of letters, digits, '-', '_' or "
+                             f"'.'; got {self.variant!r}")
         if self.select_on is not None and self.select_on not in ("all", "at_rest"):
             raise ValueError(f"unknown select_on {self.select_on!r}; allowed: 'all', 'at_rest' "
                              "or None (the task's default)")
