@@ -155,6 +155,14 @@ def _floors(args: argparse.Namespace) -> int:
     return 0
 
 
+def _readme(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.readme import README, write_readme
+
+    changed = write_readme(README)
+    print(f"{README}: results block {'rewritten' if changed else 'already up to date'}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.experiments.results import load_results, merge_results, render_table
 
@@ -184,6 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameter draws of the rest-force census")
     p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
     p.set_defaults(func=_stops)
+
+    p = sub.add_parser("readme", help="rewrite the README's generated results block from "
+                                      "data/results/")
+    p.set_defaults(func=_readme)
 
     p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
                                       "(test spread and train-mean bound)")

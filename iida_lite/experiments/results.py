@@ -257,7 +257,7 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
         edits = res["config"].get("edits", "mjspec")
         select = selection_rule(res)
         variant = res["config"].get("variant", "")
-        lines.append(f"{task} (test MSE x{scale:g}; ours: {scale_label(res['config'])} scale, "
+        lines.append(f"{task} (test MSE x{scale:g}; ours: {block_key(res)[1]} scale, "
                      f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
                      f"{'' if edits == 'mjspec' else f', {edits} edits'}"
                      f"{f', {variant}' if variant else ''})")
@@ -312,6 +312,8 @@ def selection_rule(res: dict[str, Any]) -> str:
 def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     """(task, scale label, edits, selection rule, variant): files that share it form one
     table block."""
+    if "block" in res:  # a merged block keeps the key of its files
+        return tuple(res["block"])
     config = res["config"]
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
             selection_rule(res), str(config.get("variant", "")))
@@ -333,7 +335,7 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
         key = block_key(res)
         if key not in merged:
             merged[key] = {**res, "config": dict(res["config"]), "runs": [], "sources": [],
-                           "data": {}, "wall_time_s": 0.0}
+                           "data": {}, "wall_time_s": 0.0, "block": list(key)}
         out = merged[key]
         have = {(r["method"], r["seed"]) for r in out["runs"]}
         twice = [k for k in ((r["method"], r["seed"]) for r in res["runs"]) if k in have]
@@ -344,7 +346,8 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
             out["config"][key] = list(out["config"][key]) + [
                 v for v in res["config"][key] if v not in out["config"][key]]
         out["sources"].append({"command": res.get("command", ""), "note": res.get("note", ""),
-                               "config": res["config"]})
+                               "config": res["config"],
+                               "made_before": list(res.get("made_before", []))})
         for seed, facts in res.get("data", {}).items():
             out.setdefault("data", {}).setdefault(str(seed), {}).update(facts)
         out["wall_time_s"] += float(res.get("wall_time_s", 0.0))

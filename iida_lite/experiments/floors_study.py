@@ -1,0 +1,68 @@
+"""The context-free floors of the bodies as a results file: for every body and seed, the
+spread floor of the test split (``analysis.context_free_floor``: the test environments' own
+spread, what no context-free model can remove) and the train-mean bound
+(``analysis.train_mean_floor``: the error of predicting the training environments' mean next
+state, which adds the train-to-test shift that identification can also remove).
+
+``python -m iida_lite floors --scale cpu --seeds 0 1 2`` writes ``data/results/floors-cpu.json``;
+the README and notebook 08 read their floor figures from it.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from iida_lite.analysis.floors import context_free_floor, train_mean_floor
+from iida_lite.checks import is_int
+from iida_lite.envs.bodies import get_body
+from iida_lite.envs.registry import BODIES
+from iida_lite.experiments.table1 import task_datasets
+from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+
+FLOORS_FORMAT = "iida-lite-floors"
+FLOORS_VERSION = 1
+
+
+def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
+                     seeds: tuple[int, ...] = (0, 1, 2), command: str = "",
+                     path: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
+    """``{"format", "version", "command", "config", "versions", "floors": {body: {seed:
+    {"spread", "train_mean", "shift", "delta_ms"}}}, "wall_time_s"}`` (original units, test
+    split), written to ``path`` after every (body, seed) when given."""
+    bad = [b for b in bodies if b not in BODIES]
+    if bad or not bodies:
+        raise ValueError(f"floors are defined on relabelled bodies {list(BODIES)}; got "
+                         f"{list(bodies)}")
+    if not seeds or not all(is_int(s) and s >= 0 for s in seeds):
+        raise ValueError(f"seeds must be ints >= 0; got {list(seeds)}")
+    if path is not None:
+        path = Path(path)
+        check_writable(path.parent, "results")
+    start = time.perf_counter()
+    out: dict[str, Any] = {"format": FLOORS_FORMAT, "version": FLOORS_VERSION,
+                           "command": command,
+                           "config": {"bodies": list(bodies), "scale": scale,
+                                      "seeds": [int(s) for s in seeds], "split": "test"},
+                           "versions": library_versions(),
+                           "created": time.strftime("%Y-%m-%d %H:%M:%S"), "floors": {}}
+    for body in bodies:
+        for seed in seeds:
+            data = task_datasets(body, scale, int(seed), progress)
+            spread = context_free_floor(data["test"])
+            bound = train_mean_floor(get_body(body), data["train"].params, data["test"])
+            out["floors"].setdefault(body, {})[str(seed)] = {
+                "spread": spread["floor"], "train_mean": bound["train_mean"],
+                "shift": bound["shift"], "delta_ms": spread["delta_ms"]}
+            if progress:
+                print(f"{body} seed {seed}: {out['floors'][body][str(seed)]}")
+            out["wall_time_s"] = round(time.perf_counter() - start, 1)
+            if path is not None:
+                write_json(path, out)
+    return out
+
+
+def load_floors(path: str | Path) -> dict[str, Any]:
+    """Read a floors file; refuses other formats and versions."""
+    return read_json_file(path, FLOORS_FORMAT, FLOORS_VERSION, "floors")
