@@ -38,9 +38,12 @@ profile (10 m/s^2 up and down, cruise at the velocity) over ``PUSH_DISTANCE`` = 
 angle. A start whose pusher sphere overlaps the box's footprint (1 mm clearance) is not simulated:
 ``STATUS_START_OVERLAP``, ``s' = s``.
 
-Data-collection actions (as the paper): a start on a circle of radius 0.2 m around the box
-centre at angle theta1 ~ U(-pi, pi), pushing towards the point of that circle at
-theta2 ~ N(theta1 + pi, 0.5), speed ``U(0.1, 0.25)`` m/s. The circle clears the box's corners
+Data-collection actions (ours; the paper gives no values, only "a push ... for a fixed
+distance"): a start on a circle of radius 0.2 m around the box centre (the original code: 0.15 m)
+at angle theta1 ~ U(-pi, pi), pushing towards the point of that circle at
+theta2 ~ N(theta1 + pi, 0.5) (the original code's spread), speed ``U(0.1, 0.25)`` m/s (the
+original code's real speeds), for 0.3 m (the original code: 0.5 m). README, "Differences from
+the paper and the original code". The circle clears the box's corners
 (0.1 sqrt 2 + 0.05 = 0.191 m), so sampled starts never overlap.
 
 End: the first step after the push at which the box is at rest (planar speed < 1e-3 m/s and yaw
@@ -133,7 +136,8 @@ class PushBox(SingleStepTask):
         return np.column_stack([xy, np.sin(yaw), np.cos(yaw)])
 
     def sample_actions(self, states: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """``(n, 4)`` paper-style pushes: start on the 0.2 m circle at theta1, aimed at the
+        """``(n, 4)`` pushes (original-code style, our sizes): start on the 0.2 m circle at
+        theta1, aimed at the
         circle point at theta2 ~ N(theta1 + pi, 0.5), speed ``U(0.1, 0.25)`` m/s."""
         s = self.validate_states(states).reshape(-1, self.state_dim)
         n = len(s)

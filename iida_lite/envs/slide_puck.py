@@ -32,24 +32,34 @@ Scene (built through ``MjSpec``; every varied value is edited in one template an
   (0.31 / 0.69 / 4.5 mm); RK4 at 0.5 ms versus 1 ms: 0.06 mm median. With the frictionless pusher
   contact and elliptic cones, slide lengths after the push match v^2 / (2 mu g) within 2%.
 
-State ``s`` = puck (x, y) on the table, m (``ds = 2``). Initial states: ``U(-0.3, 0.3)^2``.
+State ``s`` = puck (x, y) on the table, m (``ds = 2``; the original code: an 18-d state of puck
+pose and velocities and pusher). Initial states: ``U(-0.3, 0.3)^2`` (the original: +-0.5 m).
 
 Action ``a`` = (angle [rad, -pi..pi], velocity [m/s, 0.1..0.4]): the push direction in the table
 frame and the tool speed, exactly the robot's learnable action. The push start is derived: the
 pusher starts just behind the puck on the push line, at
 ``puck - (0.025 + 0.01 + 1e-4) (cos a, sin a)`` (0.1 mm gap). It follows a trapezoidal speed
 profile (20 m/s^2 up, cruise at v, 20 m/s^2 down) over 0.05 m; the puck separates as the pusher
-decelerates and slides on.
+decelerates and slides on. (The paper gives none of these values; the original code pushed
+0.2 m from a start 0.21 m from the puck, at 0.1-0.3 m/s.)
 
 Nominal parameters (``space.nominal()``): 0.2 kg, both frictions 0.05, no wind, no tilt,
 damping 0.0375 N s/m (mid-range, so that the nominal point lies inside every range and mass acts
 through b/m).
 
 End: planar puck speed < 1e-3 m/s (with a speed change below 0.01 m/s^2 x dt over the last
-step) after the push (``STATUS_OK``), a 10 s cap
-(``STATUS_NOT_STOPPED``: at low friction the combined tilt of up to sqrt(2) degrees can exceed
-the friction angle, tan 1.41 deg = 0.0247 > 0.02), or ``|x|``, ``|y|`` > 1.5 m
-(``STATUS_OFF_TABLE``). ``s'`` = puck (x, y) at the end.
+step) after the push (``STATUS_OK``), a 10 s cap (``STATUS_NOT_STOPPED``), or ``|x|``, ``|y|``
+> 1.5 m (``STATUS_OFF_TABLE``). ``s'`` = puck (x, y) at the end. Every transition keeps its
+status (``ContextDataset.status``).
+
+Why some slides never stop (measured, ``analysis.stops``, ``data/results/stops-slide_puck.json``):
+not tilt beyond the friction angle alone -- tan(tilt)/mu stays below 1 in every environment
+where it happens -- but wind drag *plus* the tilted gravity against static friction: their
+environments have a rest-force ratio (wind drag + m g sin(tilt), over mu m g) near or above 1,
+where MuJoCo's soft friction lets the puck creep. Re-simulated with the tilt off, every one of
+them stops; with the wind off, nearly all. They are a small tail of the paper's ranges (kept
+unchanged: README, "Differences"); Table I reports the MSE over all slides and over those at
+rest, and selects checkpoints on the at-rest validation MSE.
 """
 
 from __future__ import annotations
