@@ -54,8 +54,12 @@ def _table1(args: argparse.Namespace) -> int:
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
-    res = run_experiment(cfg, out, resume=not args.restart,
-                         command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    if args.reuse:
+        from iida_lite.experiments.table1 import reuse_identical_runs
+
+        reuse_identical_runs(cfg, out, args.reuse, command)
+    res = run_experiment(cfg, out, resume=not args.restart, command=command)
     print(render_table(res))
     print(f"results: {out}")
     return 0
@@ -222,6 +226,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--variant", default="",
                    help="label of a control experiment (its own table block), e.g. "
                         "dr-imaml-budget")
+    p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
+                   help="copy the runs of an older all-slides-selected file that the at-rest "
+                        "rule cannot change (every val and test slide at rest) instead of "
+                        "training them again")
     p.add_argument("--select", choices=["all", "at_rest"], default=None,
                    help="validation MSE that keeps a checkpoint (default: at_rest for "
                         "single-step tasks, all for the bodies; 'all' is the old rule)")

@@ -29,7 +29,13 @@ import numpy as np
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs.registry import BODIES
-from iida_lite.experiments.results import load_results, new_results, record_run, same_settings
+from iida_lite.experiments.results import (
+    load_results,
+    new_results,
+    record_run,
+    same_settings,
+    selection_rule,
+)
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable
 from iida_lite.train.cached import train_method
@@ -96,6 +102,77 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
+
+
+def _experiment_of(config: dict[str, Any]) -> ExperimentConfig:
+    """The ``ExperimentConfig`` a results file's ``config`` describes."""
+    fields = {k: v for k, v in config.items() if k in ExperimentConfig.__dataclass_fields__}
+    fields["methods"] = tuple(fields.get("methods", ()))
+    fields["seeds"] = tuple(fields.get("seeds", ()))
+    fields["overrides"] = tuple((m, tuple((f, tuple(v) if isinstance(v, list) else v)
+                                          for f, v in fv))
+                                for m, fv in fields.get("overrides", ()))
+    return ExperimentConfig(**fields)
+
+
+def reuse_identical_runs(config: ExperimentConfig, path: str | Path, old_path: str | Path,
+                         command: str = "", progress: bool = True) -> list[tuple[str, int]]:
+    """Copy into the results file at ``path`` the runs of an older file (``old_path``, made with
+    the old selection rule) whose results the at-rest rule *cannot* change, instead of training
+    them again; returns the copied (method, seed) pairs.
+
+    A run qualifies when the older file selected on all transitions, ``config`` selects at rest,
+    both describe the same training of that method (``train_config`` and model fields equal up
+    to the selection rule; the same datasets), and the seed's validation *and* test splits hold
+    only slides at rest: then the at-rest validation MSE equals the all-slides one at every
+    evaluation, so the same checkpoint is kept, and the at-rest test MSE equals the test MSE.
+    Training is deterministic under its seed, so a rerun would reproduce the number bit for bit
+    (``tests/test_readme_numbers.py`` checks this on the runs that were trained again). Copied
+    runs carry ``metrics["reused_from"]``.
+    """
+    old = load_results(old_path)
+    old_exp = _experiment_of(old["config"])
+    if selection_rule(old) != "all" or config.selection != "at_rest":
+        raise ValueError("reuse copies runs of an all-slides-selected file into an at-rest-"
+                         f"selected one; {old_path} / this configuration do not fit")
+    if old_exp.task != config.task or DatasetConfig.for_mode(
+            old_exp.task, old_exp.scale == "smoke") != DatasetConfig.for_mode(
+            config.task, config.scale == "smoke"):
+        raise ValueError(f"{old_path} was made on other datasets ({old_exp.task}, "
+                         f"{old_exp.scale}); nothing can be reused")
+    copied = []
+    for r in old["runs"]:
+        method, seed = r["method"], int(r["seed"])
+        if method not in config.methods or seed not in config.seeds:
+            continue
+        if Path(path).exists() and (method, seed) in {
+                (x["method"], x["seed"]) for x in load_results(path)["runs"]}:
+            continue
+        data = task_datasets(config.task, config.scale, seed, progress)
+        if not all(d.status is not None and bool(d.at_rest().all())
+                   for d in (data["val"], data["test"])):
+            continue  # a slide not at rest in val or test: the rule can change the result
+        same_training = (old_exp.train_config(method, seed).replace(select_on="all")
+                         == config.train_config(method, seed, data["val"]).replace(
+                             select_on="all"))
+        if not same_training or old_exp.method_overrides(method) != config.method_overrides(
+                method) or old_exp.context_size != config.context_size:
+            continue
+        n = data["test"].n_transitions
+        run = {**{k: r[k] for k in ("method", "seed", "test_mse", "best_val_mse", "best_step",
+                                    "steps_done", "wall_time_s") if k in r},
+               "metrics": {"select_on": "at_rest", "best_val_mse_all": r["best_val_mse"],
+                           "best_val_mse_at_rest": r["best_val_mse"], "n_test": n,
+                           "test_mse_at_rest": r["test_mse"], "n_test_at_rest": n,
+                           "reused_from": Path(old_path).name}}
+        record_run(path, config.to_json(), run, command,
+                   data={seed: dataset_facts(data)})
+        copied.append((method, seed))
+        if progress:
+            print(f"{config.task} {method} seed {seed}: reused from {Path(old_path).name} "
+                  "(every val and test slide at rest: the at-rest rule keeps the same "
+                  "checkpoint)")
+    return copied
 
 
 def selected_step(history: dict[str, list[float]], select_on: str) -> int:
