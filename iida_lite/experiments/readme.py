@@ -154,6 +154,32 @@ def block_facts(block: dict[str, Any]) -> list[str]:
     return out
 
 
+def budget_facts() -> list[str]:
+    """The DR controls trained with iMAML's budget (variant ``dr-imaml-budget``) against the
+    iMAML runs of the same task, paired by data seed."""
+    out = []
+    blocks = _blocks()
+    for control in blocks:
+        task, scale_name, _, _, variant = block_key(control)
+        if variant != "dr-imaml-budget":
+            continue
+        main = [b for b in blocks if block_key(b)[0] == task and not block_key(b)[4]
+                and "imaml" in summarize(b)]
+        if not main:
+            continue
+        runs = [r for r in main[0]["runs"] if r["method"] in ("imaml", "dr")] + [
+            {**r, "method": "dr-budget"} for r in control["runs"] if r["method"] == "dr"]
+        pseudo = {"runs": runs}
+        for other in ("imaml", "dr"):
+            p = paired(pseudo, other, "dr-budget")
+            if p:
+                name = "iMAML" if other == "imaml" else "DR (full budget)"
+                out.append(f"{LABELS[task]}, {scale_name} scale: {name} is lower than DR with "
+                           f"iMAML's network and step count on {p['n_lower']} of {p['n']} "
+                           "seeds.")
+    return out
+
+
 def status_facts() -> list[str]:
     """End-status counts per seed and split of the Slide Puck rows, and their causes."""
     out = []
@@ -252,7 +278,7 @@ def results_block() -> str:
     facts = []
     for block in _blocks():
         facts += block_facts(block)
-    facts += status_facts() + open_loop_facts() + floor_facts()
+    facts += budget_facts() + status_facts() + open_loop_facts() + floor_facts()
     lines += [f"- {f}" for f in facts]
     lines += ["", END]
     return "\n".join(lines)
