@@ -1,0 +1,111 @@
+"""Every number of the README's results section comes from a shipped file (or is the paper's,
+or a setting), and editing one by hand -- in the README or in a file -- fails."""
+
+import json
+import shutil
+
+import pytest
+
+import iida_lite.experiments.readme as readme
+import iida_lite.experiments.results as results_mod
+from iida_lite.envs.slide_puck import SLIDE_PUCK_SPACE
+from iida_lite.experiments import scales
+from iida_lite.experiments.readme import (
+    BEGIN,
+    END,
+    README,
+    numbers_in,
+    replace_block,
+    results_block,
+    results_section,
+    unbacked_numbers,
+)
+from iida_lite.experiments.results import load_results
+from iida_lite.paths import DATA_DIR
+
+
+def settings() -> set[str]:
+    """Numbers the prose may state because they are settings, read from the code: training
+    lengths, context sizes, iMAML's reduced budget, network widths, the wind range, and small
+    counts (seeds, "k of n")."""
+    out = {str(n) for n in range(11)}
+    for table in (scales.PAPER_TRAINING, scales.CPU_TRAINING):
+        for t in table.values():
+            out |= {str(t["steps"]), str(t["lr_decay_step"])}
+    out |= {str(n) for n in scales.PAPER_N_CONTEXT.values()}
+    out |= {str(n) for n in scales.CPU_N_CONTEXT.values()}
+    imaml = scales.CPU_METHOD["imaml"]
+    out |= {str(imaml["train"]["steps"]), str(imaml["train_bodies"]["steps"]),
+            str(imaml["train"]["batch_size"]), *map(str, imaml["overrides"]["hidden"])}
+    out |= {"256", "512", "5000"}  # DR's and the paper's iMAML widths; the iMAML run to do
+    out |= {f"{SLIDE_PUCK_SPACE.high[SLIDE_PUCK_SPACE.names.index('wind_x')]:g}"}
+    out |= {"64000", "40000", "20000", "10000", "2000", "1000"}  # also written with spaces
+    return out
+
+
+def test_the_readme_holds_exactly_the_block_generated_from_the_shipped_files():
+    text = README.read_text()
+    i, j = text.find(BEGIN), text.find(END)
+    assert 0 <= i < j, "the README lacks the generated results block"
+    assert text[i:j + len(END)] == results_block(), (
+        "README results block differs from data/results/: run `python -m iida_lite readme`")
+
+
+def test_every_number_of_the_results_prose_is_backed():
+    assert unbacked_numbers(README.read_text(), settings()) == []
+
+
+def test_a_number_edited_by_hand_in_the_readme_fails():
+    text = README.read_text()
+    block = results_block()
+    nums = [n for n in numbers_in(block) if "." in n]
+    assert nums, "the generated block shows no measured number"
+    first = nums[0]
+    edited = replace_block(text, block.replace(first, f"{float(first) + 0.01:.2f}", 1))
+    i, j = edited.find(BEGIN), edited.find(END)
+    assert edited[i:j + len(END)] != results_block()  # the block test catches it
+    prose = edited.replace("**How to read it.**", "**How to read it.** (DR 12.34 here)")
+    assert "12.34" in unbacked_numbers(prose, settings())  # the prose test catches it
+    with pytest.raises(ValueError, match="markers"):
+        replace_block("no markers here", block)
+    assert results_section(text).startswith("## Results so far")
+
+
+def test_a_shipped_number_edited_by_hand_changes_the_generated_block(tmp_path, monkeypatch):
+    copy = tmp_path / "data"
+    shutil.copytree(DATA_DIR / "results", copy / "results")
+    path = copy / "results" / "table1-hopper-cpu.json"
+    res = json.loads(path.read_text())
+    res["runs"][0]["test_mse"] *= 1.5
+    path.write_text(json.dumps(res))
+    before = results_block()
+    monkeypatch.setattr(results_mod, "DATA_DIR", copy)
+    monkeypatch.setattr(readme, "DATA_DIR", copy)
+    assert results_block() != before
+
+
+SLIDE = DATA_DIR / "results" / "table1-slide_puck-cpu.json"
+OLD = DATA_DIR / "results" / "table1-slide_puck-paper.json"
+
+
+@pytest.mark.skipif(not (SLIDE.exists() and OLD.exists()), reason="no Slide Puck files")
+def test_runs_the_at_rest_rule_cannot_change_reproduce_the_old_rule_bit_for_bit():
+    """The justification of ``--reuse``: on a seed whose validation and test slides all stop,
+    a run trained again under the at-rest rule gives exactly the old file's test MSE."""
+    new, old = load_results(SLIDE), load_results(OLD)
+    old_runs = {(r["method"], r["seed"]): r for r in old["runs"]}
+    checked = 0
+    for r in new["runs"]:
+        status = new["data"][str(r["seed"])]["status"]
+        all_rest = all(sum(status[s].values()) == status[s]["ok"] for s in ("val", "test"))
+        if "reused_from" in r["metrics"] or not all_rest or (r["method"], r["seed"]) not in (
+                old_runs):
+            continue
+        assert r["test_mse"] == old_runs[(r["method"], r["seed"])]["test_mse"]
+        checked += 1
+    assert checked >= 3  # DR, explicit ID and IIDA average were trained again on seed 0
+    reused = [r for r in new["runs"] if "reused_from" in r["metrics"]]
+    for r in reused:
+        status = new["data"][str(r["seed"])]["status"]
+        assert all(sum(status[s].values()) == status[s]["ok"] for s in ("val", "test"))
+        assert r["metrics"]["test_mse_at_rest"] == r["test_mse"]
