@@ -236,10 +236,10 @@ def open_loop_facts() -> list[str]:
             for m in curves:
                 if order.index(m) != ranked.index(m):
                     first[m] = j + 2
-        second = ranked[1]
+        best, second = ranked[0], ranked[1]
         out.append(f"{body}, open-loop MSE after k = {k} chained steps (mean over seeds): "
-                   f"{text}; {METHOD_LABELS[second]} is second from k = "
-                   f"{first.get(second, 1)} on.")
+                   f"{text}; {METHOD_LABELS[best]} is lowest from k = {first.get(best, 1)} "
+                   f"on, {METHOD_LABELS[second]} second from k = {first.get(second, 1)} on.")
     return out
 
 
