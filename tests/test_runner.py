@@ -178,8 +178,12 @@ def test_shipped_results_keep_scales_apart_and_filter_tasks():
     bodies = shipped_results("table1-hopper-*.json", ("hopper",))
     assert sorted(b["config"]["scale"] for b in bodies) == ["cpu", "paper"]
     assert shipped_results("table1-hopper-*.json", ("swimmer",)) == []
-    (single,) = shipped_results("table1-slide_puck-*.json")  # superseded files left out
+    from iida_lite.experiments.results import block_key
+
+    blocks = shipped_results("table1-slide_puck-*.json")  # superseded files left out
+    (single,) = [b for b in blocks if not block_key(b)[4]]  # control variants: own blocks
     assert {r["method"] for r in single["runs"]} >= {"dr", "imaml"}
+    assert all(block_key(b)[4] for b in blocks if b is not single)
     # the push box iMAML file (paper scale, --steps 1000) joins its task's CPU-scale block
     (box,) = shipped_results("table1-push_box-*.json")
     assert {r["method"] for r in box["runs"]} >= {"dr", "imaml"}
