@@ -187,7 +187,9 @@ def test_shipped_results_keep_scales_apart_and_filter_tasks():
     # the push box iMAML file (paper scale, --steps 1000) joins its task's CPU-scale block
     (box,) = shipped_results("table1-push_box-*.json")
     assert {r["method"] for r in box["runs"]} >= {"dr", "imaml"}
-    assert len(shipped_results("table1-slide_puck-*.json", superseded=True)) == 2
+    old = [b for b in shipped_results("table1-slide_puck-*.json", superseded=True)
+           if block_key(b) not in {block_key(x) for x in blocks}]
+    assert len(old) == 1 and block_key(old[0])[3] == "all"  # the old rule's files, kept apart
 
 
 SHIPPED_TABLE1 = sorted((DATA_DIR / "results").glob("table1-*.json")) + sorted(

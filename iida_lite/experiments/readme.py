@@ -180,6 +180,29 @@ def budget_facts() -> list[str]:
     return out
 
 
+def faithful_facts() -> list[str]:
+    """The paper's transformer block (variant ``faithful-transformer``) against the standard
+    block of the main rows, paired by data seed."""
+    out = []
+    blocks = _blocks()
+    for control in blocks:
+        task, scale_name, _, _, variant = block_key(control)
+        if variant != "faithful-transformer":
+            continue
+        main = [b for b in blocks if block_key(b)[0] == task and not block_key(b)[4]
+                and "iida-transformer" in summarize(b)]
+        if not main:
+            continue
+        runs = [r for r in main[0]["runs"] if r["method"] == "iida-transformer"] + [
+            {**r, "method": "faithful"} for r in control["runs"]
+            if r["method"] == "iida-transformer"]
+        p = paired({"runs": runs}, "faithful", "iida-transformer")
+        if p:
+            out.append(f"{LABELS[task]}, {scale_name} scale: the paper's transformer block is "
+                       f"lower than the standard block on {p['n_lower']} of {p['n']} seeds.")
+    return out
+
+
 def status_facts() -> list[str]:
     """End-status counts per seed and split of the Slide Puck rows, and their causes."""
     out = []
@@ -278,7 +301,8 @@ def results_block() -> str:
     facts = []
     for block in _blocks():
         facts += block_facts(block)
-    facts += budget_facts() + status_facts() + open_loop_facts() + floor_facts()
+    facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
+              + floor_facts())
     lines += [f"- {f}" for f in facts]
     lines += ["", END]
     return "\n".join(lines)
