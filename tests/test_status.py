@@ -147,3 +147,20 @@ def test_shipped_never_stopping_slides_stop_with_the_tilt_off_and_nearly_all_wit
         np.testing.assert_array_equal(got, want, err_msg=variant)
     assert all(r["status"]["as drawn"] != STATUS_OK for _, _, r in pick)
     assert all(r["status"]["tilt off"] == STATUS_OK for _, _, r in pick)
+
+
+def test_the_default_rule_is_at_rest_only_where_simulation_records_statuses():
+    from iida_lite.experiments.scales import ExperimentConfig
+
+    assert ExperimentConfig(task="slide_puck", scale="smoke").selection == "at_rest"
+    assert ExperimentConfig(task="hopper", scale="smoke").selection == "all"
+    toy = toy_split(4, 5, 0, "val")  # no statuses: the runner's rule falls back to "all"
+    cfg = ExperimentConfig(task="slide_puck", scale="smoke")
+    assert cfg.train_config("dr", 0, toy).select_on == "all"
+    assert cfg.train_config("dr", 0).select_on == "at_rest"
+    assert ExperimentConfig(task="slide_puck", scale="smoke", select_on="all").train_config(
+        "dr", 0).select_on == "all"
+    with pytest.raises(ValueError, match="end statuses"):
+        ExperimentConfig(task="hopper", select_on="at_rest")
+    with pytest.raises(ValueError, match="select_on"):
+        ExperimentConfig(task="slide_puck", select_on="rest")

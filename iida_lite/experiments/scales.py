@@ -16,6 +16,9 @@ from iida_lite.models.registry import MODEL_REGISTRY, model_fields
 from iida_lite.train.loop import TrainConfig, resolve_device
 
 SCALES = ("smoke", "cpu", "paper")
+#: Tasks whose simulated transitions record an end status (at rest, never stopped, off the
+#: table): their runs select checkpoints on the at-rest validation MSE by default.
+AT_REST_TASKS = ("slide_puck", "push_box")
 
 #: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
 #: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
@@ -164,10 +167,13 @@ class ExperimentConfig:
 
     @property
     def selection(self) -> str:
-        """``select_on``, or the task's default (``"at_rest"`` single-step, ``"all"`` bodies)."""
+        """``select_on``, or the task's default: ``"at_rest"`` for the simulated single-step
+        tasks (``AT_REST_TASKS``), ``"all"`` for every other (the bodies, and tasks whose data
+        record no end statuses), so a caller that passes no validation set gets the same rule
+        as the runner."""
         if self.select_on is not None:
             return self.select_on
-        return "all" if self.task in BODIES else "at_rest"
+        return "at_rest" if self.task in AT_REST_TASKS else "all"
 
     @property
     def scale_label(self) -> str:
