@@ -39,12 +39,22 @@ METHOD_LABELS = {"dr": "DR", "imaml": "iMAML", "explicit": "explicit ID",
 ORDER = ("slide_puck", "push_box", "hopper", "swimmer", "humanoid")
 
 
+def _label(task: str) -> str:
+    return LABELS.get(task, task.replace("_", " ").capitalize())
+
+
+def _scale(task: str) -> float:
+    """The paper's Table I scale of ``task`` (a task the paper's table lacks: 1)."""
+    return paper.TABLE_I_SCALE.get(task, paper.TABLE_I_SCALE.get(task.split("_")[0], 1.0))
+
+
 def _blocks() -> list[dict[str, Any]]:
     blocks = shipped_results("table1-*.json") + shipped_results("edits-*.json")
 
     def rank(b: dict[str, Any]) -> tuple:
         task, scale, edits, _, variant = block_key(b)
-        return (ORDER.index(task), variant != "", {"cpu": 0, "paper": 1}.get(scale, 2),
+        first = ORDER.index(task) if task in ORDER else len(ORDER)
+        return (first, task, variant != "", {"cpu": 0, "paper": 1}.get(scale, 2),
                 edits != "mjspec", variant)
     return sorted(blocks, key=rank)
 
@@ -55,8 +65,8 @@ def _fmt(v: np.ndarray, scale: float) -> str:
 
 def _row_label(block: dict[str, Any], measure: str, n_seeds: int) -> str:
     task, scale, edits, select, variant = block_key(block)
-    exp = f"{paper.TABLE_I_SCALE[task]:.0e}".replace("e-0", "e-")
-    parts = [f"{LABELS[task]} ({exp})", "ours", f"{scale} scale"]
+    exp = f"{_scale(task):.0e}".replace("e-0", "e-")
+    parts = [f"{_label(task)} ({exp})", "ours", f"{scale} scale"]
     if edits != "mjspec":
         parts.append(f"{edits}-code edits")
     if variant:
@@ -80,7 +90,7 @@ def table_rows() -> list[str]:
     blocks = _blocks()
     for i, block in enumerate(blocks):
         task = block["config"]["task"]
-        scale = paper.TABLE_I_SCALE[task]
+        scale = _scale(task)
         for measure in ("all", "at_rest"):
             mse = summarize(block, measure)
             if not mse:
@@ -99,7 +109,7 @@ def table_rows() -> list[str]:
                 cells.append(f"**{text}**" if m == best and len(ours) > 1 else text)
             rows.append(f"| {_row_label(block, measure, n_seeds)} | " + " | ".join(cells) + " |")
         nxt = blocks[i + 1]["config"]["task"] if i + 1 < len(blocks) else None
-        if nxt != task and task not in done_paper:
+        if nxt != task and task not in done_paper and paper.TABLE_I.get(task):
             done_paper.add(task)
             ref = paper.TABLE_I[task]
             best = min((m for m in ref if ref[m]), key=lambda m: ref[m][0])
@@ -108,7 +118,7 @@ def table_rows() -> list[str]:
                 text = f"{ref[m][0]:.2f} ± {ref[m][1]:.2f}" if ref.get(m) else "—"
                 cells.append(f"**{text}**" if m == best else text)
             exp = f"{scale:.0e}".replace("e-0", "e-")
-            rows.append(f"| {LABELS[task]} ({exp}), paper | " + " | ".join(cells) + " |")
+            rows.append(f"| {_label(task)} ({exp}), paper | " + " | ".join(cells) + " |")
     return head + rows
 
 
@@ -117,7 +127,7 @@ def block_facts(block: dict[str, Any]) -> list[str]:
     (paper's reduction beside it) and, per IIDA encoder, on how many seeds it is lower than DR
     and than that baseline (paired by data seed)."""
     task, scale_name, edits, _, variant = block_key(block)
-    name = ", ".join([LABELS[task], f"{scale_name} scale"]
+    name = ", ".join([_label(task), f"{scale_name} scale"]
                      + ([f"{edits}-code edits"] if edits != "mjspec" else [])
                      + ([variant] if variant else []))
     out = []
@@ -174,7 +184,7 @@ def budget_facts() -> list[str]:
             p = paired(pseudo, other, "dr-budget")
             if p:
                 name = "iMAML" if other == "imaml" else "DR (full budget)"
-                out.append(f"{LABELS[task]}, {scale_name} scale: {name} is lower than DR with "
+                out.append(f"{_label(task)}, {scale_name} scale: {name} is lower than DR with "
                            f"iMAML's network and step count on {p['n_lower']} of {p['n']} "
                            "seeds.")
     return out
@@ -198,7 +208,7 @@ def faithful_facts() -> list[str]:
             if r["method"] == "iida-transformer"]
         p = paired({"runs": runs}, "faithful", "iida-transformer")
         if p:
-            out.append(f"{LABELS[task]}, {scale_name} scale: the paper's transformer block is "
+            out.append(f"{_label(task)}, {scale_name} scale: the paper's transformer block is "
                        f"lower than the standard block on {p['n_lower']} of {p['n']} seeds.")
     return out
 
@@ -251,7 +261,7 @@ def open_loop_facts() -> list[str]:
         curves = {m: np.mean(np.asarray(c), axis=0) for m, c in res["curves"].items()}
         k = len(next(iter(curves.values())))
         ranked = sorted(curves, key=lambda m: curves[m][-1])
-        body = LABELS[res["config"]["task"]]
+        body = _label(res["config"]["task"])
         text = ", ".join(f"{METHOD_LABELS[m]} {curves[m][-1]:.3g}" for m in ranked)
         first = {}
         for j in range(k):  # from which k on each method keeps its rank
@@ -281,7 +291,7 @@ def floor_facts() -> list[str]:
     for body, per in res["floors"].items():
         spread = np.mean([v["spread"] for v in per.values()])
         bound = np.mean([v["train_mean"] for v in per.values()])
-        text = (f"{LABELS[body]} ({len(per)} seeds, CPU-scale test splits): test-spread floor "
+        text = (f"{_label(body)} ({len(per)} seeds, CPU-scale test splits): test-spread floor "
                 f"{spread:.2g}, train-mean bound {bound:.2g}")
         if dr.get(body) is not None:
             d = dr[body].mean()
