@@ -45,7 +45,7 @@ def table1_config(args: argparse.Namespace):
     return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                             scale=args.scale, n_context=args.n_context, steps=args.steps,
                             device=args.device, overrides=_parse_overrides(args.override),
-                            edits=args.edits)
+                            edits=args.edits, select_on=args.select, variant=args.variant)
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -57,8 +57,12 @@ def _table1(args: argparse.Namespace) -> int:
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
-    res = run_experiment(cfg, out, resume=not args.restart,
-                         command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    if args.reuse:
+        from iida_lite.experiments.table1 import reuse_identical_runs
+
+        reuse_identical_runs(cfg, out, args.reuse, command)
+    res = run_experiment(cfg, out, resume=not args.restart, command=command)
     print(render_table(res))
     print(f"results: {out}")
     return 0
@@ -155,6 +159,28 @@ def _table2(args: argparse.Namespace) -> int:
     return 0
 
 
+def _stops(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.stops_study import run_stops_study
+    from iida_lite.paths import results_dir
+
+    out = Path(args.out) if args.out else results_dir() / "stops-slide_puck.json"
+    res = run_stops_study(tuple(args.seeds), args.census_n,
+                          command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+    print(f"census: {res['census']}\nresults: {out}")
+    return 0
+
+
+def _floors(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.floors_study import run_floors_study
+    from iida_lite.paths import results_dir
+
+    out = Path(args.out) if args.out else results_dir() / f"floors-{args.scale}.json"
+    run_floors_study(tuple(args.bodies), args.scale, tuple(args.seeds),
+                     command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+    print(f"results: {out}")
+    return 0
+
+
 def _robot_latent(args: argparse.Namespace) -> int:
     import matplotlib
     import numpy as np
@@ -182,6 +208,14 @@ def _robot_latent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _readme(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.readme import README, write_readme
+
+    changed = write_readme(README)
+    print(f"{README}: results block {'rewritten' if changed else 'already up to date'}")
+    return 0
+
+
 def _show(args: argparse.Namespace) -> int:
     from iida_lite.experiments.results import load_results, merge_results, render_table
 
@@ -204,6 +238,26 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
     p.set_defaults(func=_datasets)
 
+    p = sub.add_parser("stops", help="Slide Puck: how slides end per seed and split, and why "
+                                     "some never stop (wind off / tilt off re-simulation)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--census-n", type=int, default=1000,
+                   help="parameter draws of the rest-force census")
+    p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
+    p.set_defaults(func=_stops)
+
+    p = sub.add_parser("readme", help="rewrite the README's generated results block from "
+                                      "data/results/")
+    p.set_defaults(func=_readme)
+
+    p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
+                                      "(test spread and train-mean bound)")
+    p.add_argument("--bodies", nargs="+", choices=list(BODIES), default=list(BODIES))
+    p.add_argument("--scale", choices=scales, default="cpu")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
+    p.set_defaults(func=_floors)
+
     p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
     p.add_argument("--task", choices=tasks, default="slide_puck")
     p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
@@ -218,6 +272,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
                    help="bodies: 'original' compiles Hopper/Swimmer environments with the "
                         "original code's runtime edits (stale inertia), to measure their effect")
+    p.add_argument("--variant", default="",
+                   help="label of a control experiment (its own table block), e.g. "
+                        "dr-imaml-budget")
+    p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
+                   help="copy the runs of an older all-slides-selected file that the at-rest "
+                        "rule cannot change (every val and test slide at rest) instead of "
+                        "training them again")
+    p.add_argument("--select", choices=["all", "at_rest"], default=None,
+                   help="validation MSE that keeps a checkpoint (default: at_rest for "
+                        "single-step tasks, all for the bodies; 'all' is the old rule)")
     p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                    help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
     p.set_defaults(func=_table1)

@@ -16,6 +16,9 @@ from iida_lite.models.registry import MODEL_REGISTRY, model_fields
 from iida_lite.train.loop import TrainConfig, resolve_device
 
 SCALES = ("smoke", "cpu", "paper")
+#: Tasks whose simulated transitions record an end status (at rest, never stopped, off the
+#: table): their runs select checkpoints on the at-rest validation MSE by default.
+AT_REST_TASKS = ("slide_puck", "push_box")
 
 #: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
 #: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
@@ -94,6 +97,13 @@ class ExperimentConfig:
         overrides: ``((method, ((field, value), ...)), ...)`` model overrides.
         edits: multi-step bodies only: ``"mjspec"`` (ours) or ``"original"`` (Hopper and
             Swimmer environments edited as the original code did, ``envs.original_edits``).
+        select_on: which validation MSE keeps a checkpoint (``TrainConfig.select_on``); None:
+            ``"at_rest"`` for single-step tasks (slides that never stop, whose errors are
+            10-100x the rest, no longer decide the kept step), ``"all"`` for the bodies (their
+            transitions have no end status, and for any data without statuses). ``"all"`` is
+            the rule of the files made before the change.
+        variant: a label for a control experiment (e.g. ``"dr-imaml-budget"``: DR with
+            iMAML's network and step count); a non-empty variant is its own table block.
     """
 
     task: str = "slide_puck"
@@ -105,6 +115,8 @@ class ExperimentConfig:
     device: str = "auto"
     overrides: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = field(default=())
     edits: str = "mjspec"
+    select_on: str | None = None
+    variant: str = ""
 
     def __post_init__(self) -> None:
         if self.scale not in SCALES:
@@ -121,6 +133,16 @@ class ExperimentConfig:
         if self.edits != "mjspec" and self.task not in BODIES:
             raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
                              f"{self.task!r}")
+        if not isinstance(self.variant, str) or not all(
+                c.isalnum() or c in "-_." for c in self.variant):
+            raise ValueError(f"variant must be a short label of letters, digits, '-', '_' or "
+                             f"'.'; got {self.variant!r}")
+        if self.select_on is not None and self.select_on not in ("all", "at_rest"):
+            raise ValueError(f"unknown select_on {self.select_on!r}; allowed: 'all', 'at_rest' "
+                             "or None (the task's default)")
+        if self.select_on == "at_rest" and self.task in BODIES:
+            raise ValueError(f"select_on='at_rest' needs end statuses; {self.task!r} is a "
+                             "multi-step body whose transitions have none: use 'all'")
         if self.steps is not None and self.steps < 1:
             raise ValueError(f"steps must be a positive int or None, got {self.steps}")
         if self.n_context is not None and (not is_int(self.n_context) or self.n_context < 0):
@@ -149,6 +171,23 @@ class ExperimentConfig:
                                  f"{sorted(known)}")
 
     @property
+    def selection(self) -> str:
+        """``select_on``, or the task's default: ``"at_rest"`` for the simulated single-step
+        tasks (``AT_REST_TASKS``), ``"all"`` for every other (the bodies, and tasks whose data
+        record no end statuses), so a caller that passes no validation set gets the same rule
+        as the runner."""
+        if self.select_on is not None:
+            return self.select_on
+        return "at_rest" if self.task in AT_REST_TASKS else "all"
+
+    @property
+    def scale_label(self) -> str:
+        """The scale a reader should see: ``"cpu"`` also for ``scale="paper"`` runs of a
+        single-step task shortened with ``steps`` to exactly the CPU scale's training (the
+        shipped single-step files were made that way), else ``scale``."""
+        return scale_label(self.to_json())
+
+    @property
     def context_size(self) -> int:
         """``n_context``, or the task's default at this scale."""
         if self.n_context is not None:
@@ -164,11 +203,14 @@ class ExperimentConfig:
         out.update(dict(dict(self.overrides).get(method, ())))
         return out
 
-    def train_config(self, method: str, seed: int) -> TrainConfig:
+    def train_config(self, method: str, seed: int, val: Any = None) -> TrainConfig:
         """The ``TrainConfig`` of one run.
 
         ``steps`` overrides every method's steps except where the scale fixes a method's own
-        (smoke and CPU iMAML)."""
+        (smoke and CPU iMAML). ``val``, the validation ``ContextDataset`` when known: with the
+        default ``select_on`` (None), data that records no end statuses is selected on all
+        transitions (there is nothing to leave out); an explicit ``select_on="at_rest"`` on such
+        data fails in ``fit``."""
         if self.scale == "paper":
             t = dict(PAPER_TRAINING[self.task])
             t.update(PAPER_METHOD.get(method, {}).get("train", {}))
@@ -188,8 +230,27 @@ class ExperimentConfig:
             t["steps"] = self.steps
             if decay and decay["lr_decay_step"] >= self.steps:
                 decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
+        select = self.selection
+        if self.select_on is None and val is not None and val.status is None:
+            select = "all"
         return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
-                           seed=seed, device=self.device, **t, **decay)
+                           seed=seed, device=self.device, select_on=select, **t, **decay)
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def scale_label(config: dict[str, Any]) -> str:
+    """The scale label of a results file's ``config``: its ``scale``, except that a single-step
+    ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000; an iMAML-only file:
+    1 000) is the CPU scale (same data, same steps and LR decay; the iMAML files validated every
+    1 000 steps where ``--scale cpu`` validates every 500) and is labelled ``"cpu"``: the README
+    and the tables say "cpu" for both."""
+    task, scale, steps = config.get("task"), config.get("scale"), config.get("steps")
+    if scale != "paper" or task not in CPU_TRAINING or task in BODIES:
+        return str(scale)
+    imaml_only = list(config.get("methods", ())) == ["imaml"]
+    if steps == CPU_TRAINING[task]["steps"] or (
+            imaml_only and steps == CPU_METHOD["imaml"]["train"]["steps"]):
+        return "cpu"
+    return str(scale)

@@ -9,6 +9,12 @@ a run with the same settings and more seeds or methods extends the file.
 
 As in the paper, the seed is also the data seed: seed ``k`` generates its own ribbon split,
 environments and actions.
+
+Single-step runs keep the checkpoint of the best *at-rest* validation MSE by default
+(``ExperimentConfig.select_on``; ``--select all`` restores the old rule) and record, per run,
+the test MSE over all transitions (``test_mse``) and over those at rest
+(``metrics["test_mse_at_rest"]``), and per seed the end-status counts of every split
+(``data[seed]["status"]``), so that every shipped number says how many slides never stopped.
 """
 
 from __future__ import annotations
@@ -24,13 +30,19 @@ from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.ribbons import SPLITS
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs.registry import BODIES, ROBOT_TASKS
-from iida_lite.experiments.results import load_results, new_results, record_run, same_settings
+from iida_lite.experiments.results import (
+    load_results,
+    new_results,
+    record_run,
+    same_settings,
+    selection_rule,
+)
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable
 from iida_lite.paths import DATA_DIR
 from iida_lite.robot.dataset import log_to_dataset
 from iida_lite.train.cached import train_method
-from iida_lite.train.loop import evaluate, evaluation_seed, per_transition_mse
+from iida_lite.train.loop import evaluate_subsets, evaluation_seed, per_transition_mse
 
 ROBOT_LOG = DATA_DIR / "robot" / "sim_slides.jsonl"
 """The shipped simulated collection behind the ``robot_slide`` task (``data/robot/README.md``)."""
@@ -70,26 +82,30 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         if all((m, seed) in done for m in config.methods):
             continue
         data = task_datasets(config.task, config.scale, seed, progress, config.edits)
+        facts = dataset_facts(data)
         for method in config.methods:
             if path.exists():  # another process may have finished it meanwhile
                 res = load_results(path)
             if (method, seed) in {(r["method"], r["seed"]) for r in res["runs"]}:
                 continue
-            train_cfg = config.train_config(method, seed).replace(progress=progress)
+            train_cfg = config.train_config(method, seed, data["val"]).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
                                config.method_overrides(method), cache=cache)
-            test_mse = evaluate(out.model, data["test"], config.context_size,
-                                seed=evaluation_seed(seed))
-            best_step = out.history["step"][int(np.argmin(out.history["val_mse"]))]
+            test = evaluate_subsets(out.model, data["test"], config.context_size,
+                                    seed=evaluation_seed(seed))
+            test_mse = test["mse"]
             run = {"method": method, "seed": seed, "test_mse": test_mse,
-                   "best_val_mse": out.best_val_mse, "best_step": best_step,
+                   "best_val_mse": out.best_val_mse,
+                   "best_step": selected_step(out.history, train_cfg.select_on),
                    "steps_done": out.history["step"][-1],
                    "wall_time_s": round(out.wall_time_s, 2),
-                   "metrics": extra_metrics(config, out.model, data["test"], seed)}
-            res = record_run(path, config.to_json(), run, command)
+                   "metrics": {**run_metrics(out.history, train_cfg.select_on, test),
+                               **extra_metrics(config, out.model, data["test"], seed)}}
+            res = record_run(path, config.to_json(), run, command,
+                             data={seed: facts} if facts else None)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
-                      f"(best val {out.best_val_mse:.3e} at step {best_step}, "
+                      f"(best val {out.best_val_mse:.3e} at step {run['best_step']}, "
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
@@ -103,6 +119,104 @@ def extra_metrics(config: ExperimentConfig, model: Any, test: Any, seed: int) ->
         return {}
     err = per_transition_mse(model, test, config.context_size, seed=evaluation_seed(seed))
     return {"mean_euclidean_m": float(np.sqrt(2.0 * err).mean())}  # err: mean over x and y
+
+
+def _experiment_of(config: dict[str, Any]) -> ExperimentConfig:
+    """The ``ExperimentConfig`` a results file's ``config`` describes."""
+    fields = {k: v for k, v in config.items() if k in ExperimentConfig.__dataclass_fields__}
+    fields["methods"] = tuple(fields.get("methods", ()))
+    fields["seeds"] = tuple(fields.get("seeds", ()))
+    fields["overrides"] = tuple((m, tuple((f, tuple(v) if isinstance(v, list) else v)
+                                          for f, v in fv))
+                                for m, fv in fields.get("overrides", ()))
+    return ExperimentConfig(**fields)
+
+
+def reuse_identical_runs(config: ExperimentConfig, path: str | Path, old_path: str | Path,
+                         command: str = "", progress: bool = True) -> list[tuple[str, int]]:
+    """Copy into the results file at ``path`` the runs of an older file (``old_path``, made with
+    the old selection rule) whose results the at-rest rule *cannot* change, instead of training
+    them again; returns the copied (method, seed) pairs.
+
+    A run qualifies when the older file selected on all transitions, ``config`` selects at rest,
+    both describe the same training of that method (``train_config`` and model fields equal up
+    to the selection rule; the same datasets), and the seed's validation *and* test splits hold
+    only slides at rest: then the at-rest validation MSE equals the all-slides one at every
+    evaluation, so the same checkpoint is kept, and the at-rest test MSE equals the test MSE.
+    Training is deterministic under its seed, so a rerun would reproduce the number bit for bit
+    (``tests/test_readme_numbers.py`` checks this on the runs that were trained again). Copied
+    runs carry ``metrics["reused_from"]``.
+    """
+    old = load_results(old_path)
+    old_exp = _experiment_of(old["config"])
+    if selection_rule(old) != "all" or config.selection != "at_rest":
+        raise ValueError("reuse copies runs of an all-slides-selected file into an at-rest-"
+                         f"selected one; {old_path} / this configuration do not fit")
+    if old_exp.task != config.task or DatasetConfig.for_mode(
+            old_exp.task, old_exp.scale == "smoke") != DatasetConfig.for_mode(
+            config.task, config.scale == "smoke"):
+        raise ValueError(f"{old_path} was made on other datasets ({old_exp.task}, "
+                         f"{old_exp.scale}); nothing can be reused")
+    copied = []
+    for r in old["runs"]:
+        method, seed = r["method"], int(r["seed"])
+        if method not in config.methods or seed not in config.seeds:
+            continue
+        if Path(path).exists() and (method, seed) in {
+                (x["method"], x["seed"]) for x in load_results(path)["runs"]}:
+            continue
+        data = task_datasets(config.task, config.scale, seed, progress)
+        if not all(d.status is not None and bool(d.at_rest().all())
+                   for d in (data["val"], data["test"])):
+            continue  # a slide not at rest in val or test: the rule can change the result
+        same_training = (old_exp.train_config(method, seed).replace(select_on="all")
+                         == config.train_config(method, seed, data["val"]).replace(
+                             select_on="all"))
+        if not same_training or old_exp.method_overrides(method) != config.method_overrides(
+                method) or old_exp.context_size != config.context_size:
+            continue
+        n = data["test"].n_transitions
+        run = {**{k: r[k] for k in ("method", "seed", "test_mse", "best_val_mse", "best_step",
+                                    "steps_done", "wall_time_s") if k in r},
+               "metrics": {"select_on": "at_rest", "best_val_mse_all": r["best_val_mse"],
+                           "best_val_mse_at_rest": r["best_val_mse"], "n_test": n,
+                           "test_mse_at_rest": r["test_mse"], "n_test_at_rest": n,
+                           "reused_from": Path(old_path).name}}
+        record_run(path, config.to_json(), run, command,
+                   data={seed: dataset_facts(data)})
+        copied.append((method, seed))
+        if progress:
+            print(f"{config.task} {method} seed {seed}: reused from {Path(old_path).name} "
+                  "(every val and test slide at rest: the at-rest rule keeps the same "
+                  "checkpoint)")
+    return copied
+
+
+def selected_step(history: dict[str, list[float]], select_on: str) -> int:
+    """The step of the checkpoint ``fit`` kept under ``select_on`` (first minimum)."""
+    key = "val_mse" if select_on == "all" else "val_mse_at_rest"
+    return int(history["step"][int(np.nanargmin(history[key]))])
+
+
+def run_metrics(history: dict[str, list[float]], select_on: str,
+                test: dict[str, Any]) -> dict[str, Any]:
+    """The ``metrics`` of one run: the selection rule, the validation MSE (all and at rest)
+    of the kept checkpoint, and the test MSE at rest with the counts behind both test MSEs."""
+    i = history["step"].index(selected_step(history, select_on))
+    out: dict[str, Any] = {"select_on": select_on, "best_val_mse_all": history["val_mse"][i],
+                           "n_test": test["n"]}
+    if "val_mse_at_rest" in history:
+        out.update(best_val_mse_at_rest=history["val_mse_at_rest"][i],
+                   test_mse_at_rest=test["mse_at_rest"], n_test_at_rest=test["n_at_rest"])
+    return out
+
+
+def dataset_facts(data: dict[str, Any]) -> dict[str, Any]:
+    """``{"status": {split: {status name: count}}}`` of datasets with end statuses, else {}."""
+    counts = {split: d.status_counts() for split, d in data.items()}
+    if any(c is None for c in counts.values()):
+        return {}
+    return {"status": counts}
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,
