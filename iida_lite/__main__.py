@@ -197,7 +197,7 @@ def _robot_latent(args: argparse.Namespace) -> int:
 
     cfg = RobotLatentConfig(seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
                             device=args.device)
-    out = Path(args.out) if args.out else results_dir() / f"latent-robot_slide-{args.scale}.json"
+    out = Path(args.out) if args.out else results_dir() / f"robot-latent-{args.scale}.json"
     res = run_robot_latent(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]))
     apply_style()
     save_figure(plot_robot_latent(res)[0].figure, out.with_suffix(".png"))
@@ -342,7 +342,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scale", choices=scales, default="cpu")
     p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
     p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="JSON (default: results/latent-robot_slide-...)")
+    p.add_argument("--out", default=None, help="JSON (default: results/robot-latent-...)")
     p.set_defaults(func=_robot_latent)
 
     sub.add_parser("policy", add_help=False,

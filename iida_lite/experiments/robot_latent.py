@@ -10,7 +10,7 @@ cache entries, nothing is retrained after a Table I run):
   ``N = 4``), with each latent's object and surface (table, cloth, foam), and of the *training*
   latents, coloured by whether the object slid on cloth (the appendix's figure).
 
-``run_robot_latent(...)`` writes one JSON file (``data/results/latent-robot_slide-cpu.json``).
+``run_robot_latent(...)`` writes one JSON file (``data/results/robot-latent-cpu.json``).
 """
 
 from __future__ import annotations
