@@ -150,8 +150,9 @@ def upward_imports(graph: dict[str, list[tuple[str, int, bool]]]) -> list[str]:
 
 
 def test_there_is_no_import_cycle():
-    """Module-level imports only: a function-local import runs after every module has loaded."""
-    graph = {m: sorted({t for t, _, top in deps if top and t in GRAPH and t != m})
+    """Every import counts, function-local ones too: a lazy import that leads back to where it
+    started is still a cycle in the design, even if Python tolerates it at run time."""
+    graph = {m: sorted({t for t, _, _top in deps if t in GRAPH and t != m})
              for m, deps in GRAPH.items()}
     cycle = find_cycle(graph)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)

@@ -21,8 +21,8 @@ from iida_lite.robot.contract import (
     UnreachablePoseError,
     check_robot,
     make_plan,
-    make_robot,
 )
+from iida_lite.robot.factory import make_robot
 
 ENV = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parent.parent)}
 

@@ -39,8 +39,8 @@ from iida_lite.robot.contract import (
     UnreachablePoseError,
     check_robot,
     make_plan,
-    make_robot,
 )
+from iida_lite.robot.factory import make_robot
 from iida_lite.robot.log import read_log
 
 __all__ = [

@@ -74,7 +74,7 @@ def _objects(args: argparse.Namespace) -> list[ObjectInfo]:
 
 def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
     # lazy: a robot command loads only the backend and vision code it needs
-    from iida_lite.robot.contract import make_robot
+    from iida_lite.robot.factory import make_robot
 
     if args.robot == "sim":
         return make_robot("sim", seed=args.robot_seed, preset=args.preset,
