@@ -17,7 +17,6 @@ from iida_lite.planning import (
     cem,
     plan_with_model,
     plan_with_simulator,
-    random_feasible,
 )
 
 LOW, HIGH = torch.tensor([-2.0, -1.0, 0.0]), torch.tensor([2.0, 3.0, 1.0])
@@ -89,7 +88,9 @@ def test_the_search_box_maps_onto_feasible_actions_only():
     a = BOX.to_action(u)
     assert torch.allclose(a[:, 1], torch.tensor([0.2, 0.6, 0.8, 0.6], dtype=torch.float64))
     assert torch.allclose(BOX.to_search(a), u)
-    acts = random_feasible(BOX, 500, seed=0)
+    u = torch.as_tensor(np.random.default_rng(0).uniform([BOX.angle_min, 0.0],
+                                                         [BOX.angle_max, 1.0], size=(500, 2)))
+    acts = BOX.to_action(u).numpy()
     vmax = np.interp(acts[:, 0], BOX.v_max_angles, BOX.v_max_values)
     assert np.all((acts[:, 1] >= 0.2 - 1e-12) & (acts[:, 1] <= vmax + 1e-12))
     with pytest.raises(ValueError, match="v_min"):

@@ -55,7 +55,6 @@ from iida_lite.planning import (
     action_prior,
     plan_with_model,
     plan_with_simulator,
-    random_feasible,
 )
 from iida_lite.robot.catalogue import default_limits
 from iida_lite.robot.collect import limits_from_bounds
@@ -214,7 +213,8 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                 cem_seed = int(np.random.SeedSequence([seed, e, j]).generate_state(1)[0])
                 predicted = np.full(2, np.nan)
                 if row == "random":
-                    action = random_feasible(box, 1, seed=int(rng.integers(2**31)))[0]
+                    action = robot.limits.sample(1, np.random.default_rng(
+                        int(rng.integers(2**31))))[0]
                 elif row == "oracle":
                     plan = plan_with_simulator(robot.probe, start[None], goal[None], box,
                                                config.oracle_planner, *task.prior,

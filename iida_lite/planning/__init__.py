@@ -13,8 +13,7 @@ from iida_lite.planning.slides import (
     plan_with_model,
     plan_with_simulator,
     predict_ends,
-    random_feasible,
 )
 
 __all__ = ["CEMConfig", "PlannerConfig", "Plans", "VelocityBox", "action_prior", "cem",
-           "plan_with_model", "plan_with_simulator", "predict_ends", "random_feasible"]
+           "plan_with_model", "plan_with_simulator", "predict_ends"]

@@ -263,13 +263,6 @@ def plan_with_simulator(probe: Callable[[np.ndarray, np.ndarray], np.ndarray], s
                  np.concatenate([r.searches for r in rows]), [])
 
 
-def random_feasible(box: VelocityBox, n: int, seed: int = 0) -> np.ndarray:
-    """``(n, 2)`` actions uniform over the search box (angle uniform, fraction uniform)."""
-    rng = np.random.default_rng(seed)
-    u = torch.as_tensor(rng.uniform([box.angle_min, 0.0], [box.angle_max, 1.0], size=(n, 2)))
-    return box.to_action(u).numpy()
-
-
 def action_prior(actions: Sequence[Any], boxes: Sequence[VelocityBox]) -> tuple[np.ndarray,
                                                                               np.ndarray]:
     """Mean and std ``(2,)`` of training actions in search coordinates (each action mapped
