@@ -165,24 +165,31 @@ def block_facts(block: dict[str, Any]) -> list[str]:
     return out
 
 
+def _controls(variant: str, method: str) -> list[tuple[str, str, dict, dict]]:
+    """``(task, scale name, main block, control block)`` for every control block of
+    ``variant`` whose task has a main (variant-less) block with ``method``."""
+    blocks = _blocks()
+    out = []
+    for control in blocks:
+        task, scale_name, _, _, v = block_key(control)
+        if v != variant:
+            continue
+        main = [b for b in blocks if block_key(b)[0] == task and not block_key(b)[4]
+                and method in summarize(b)]
+        if main:
+            out.append((task, scale_name, main[0], control))
+    return out
+
+
 def budget_facts() -> list[str]:
     """The DR controls trained with iMAML's budget (variant ``dr-imaml-budget``) against the
     iMAML runs of the same task, paired by data seed."""
     out = []
-    blocks = _blocks()
-    for control in blocks:
-        task, scale_name, _, _, variant = block_key(control)
-        if variant != "dr-imaml-budget":
-            continue
-        main = [b for b in blocks if block_key(b)[0] == task and not block_key(b)[4]
-                and "imaml" in summarize(b)]
-        if not main:
-            continue
-        runs = [r for r in main[0]["runs"] if r["method"] in ("imaml", "dr")] + [
+    for task, scale_name, main, control in _controls("dr-imaml-budget", "imaml"):
+        runs = [r for r in main["runs"] if r["method"] in ("imaml", "dr")] + [
             {**r, "method": "dr-budget"} for r in control["runs"] if r["method"] == "dr"]
-        pseudo = {"runs": runs}
         for other in ("imaml", "dr"):
-            p = paired(pseudo, other, "dr-budget")
+            p = paired({"runs": runs}, other, "dr-budget")
             if p:
                 name = "iMAML" if other == "imaml" else "DR (full budget)"
                 out.append(f"{_label(task)}, {scale_name} scale: {name} is lower than DR with "
@@ -195,16 +202,9 @@ def faithful_facts() -> list[str]:
     """The paper's transformer block (variant ``faithful-transformer``) against the standard
     block of the main rows, paired by data seed."""
     out = []
-    blocks = _blocks()
-    for control in blocks:
-        task, scale_name, _, _, variant = block_key(control)
-        if variant != "faithful-transformer":
-            continue
-        main = [b for b in blocks if block_key(b)[0] == task and not block_key(b)[4]
-                and "iida-transformer" in summarize(b)]
-        if not main:
-            continue
-        runs = [r for r in main[0]["runs"] if r["method"] == "iida-transformer"] + [
+    for task, scale_name, main, control in _controls("faithful-transformer",
+                                                      "iida-transformer"):
+        runs = [r for r in main["runs"] if r["method"] == "iida-transformer"] + [
             {**r, "method": "faithful"} for r in control["runs"]
             if r["method"] == "iida-transformer"]
         p = paired({"runs": runs}, "faithful", "iida-transformer")
