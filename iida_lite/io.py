@@ -18,7 +18,9 @@ import hashlib
 import json
 import os
 import platform
+import sys
 import tempfile
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
@@ -187,6 +189,15 @@ def read_json_file(path: str | Path, fmt: str, version: int, what: str) -> dict[
     if not isinstance(res, dict) or res.get("format") != fmt or res.get("version") != version:
         raise ValueError(f"{path} is not an iida-lite {what} file of version {version}")
     return res
+
+
+def file_header(fmt: str, version: int, command: str, config: Any) -> dict[str, Any]:
+    """The fields every results file of the course starts with: its ``format`` and
+    ``version``, the ``command`` that made it (default: this process's command line), its
+    ``config``, the library ``versions`` and the ``created`` time."""
+    return {"format": fmt, "version": version, "command": command or " ".join(sys.argv),
+            "config": config, "versions": library_versions(),
+            "created": time.strftime("%Y-%m-%d %H:%M:%S")}
 
 
 def library_versions() -> dict[str, str]:

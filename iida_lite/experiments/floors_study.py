@@ -19,7 +19,7 @@ from iida_lite.checks import is_int
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+from iida_lite.io import check_writable, file_header, read_json_file, write_json
 
 FLOORS_FORMAT = "iida-lite-floors"
 FLOORS_VERSION = 1
@@ -41,12 +41,10 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
         path = Path(path)
         check_writable(path.parent, "results")
     start = time.perf_counter()
-    out: dict[str, Any] = {"format": FLOORS_FORMAT, "version": FLOORS_VERSION,
-                           "command": command,
-                           "config": {"bodies": list(bodies), "scale": scale,
-                                      "seeds": [int(s) for s in seeds], "split": "test"},
-                           "versions": library_versions(),
-                           "created": time.strftime("%Y-%m-%d %H:%M:%S"), "floors": {}}
+    config = {"bodies": list(bodies), "scale": scale, "seeds": [int(s) for s in seeds],
+              "split": "test"}
+    out: dict[str, Any] = {**file_header(FLOORS_FORMAT, FLOORS_VERSION, command, config),
+                           "floors": {}}
     for body in bodies:
         for seed in seeds:
             data = task_datasets(body, scale, int(seed), progress)

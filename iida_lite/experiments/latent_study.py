@@ -39,7 +39,6 @@ if TYPE_CHECKING:
     from iida_lite.train.loop import TrainConfig
 import dataclasses
 import json
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,7 +50,7 @@ from iida_lite.envs.registry import SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.style import method_label, panel_grid, variant_color
 from iida_lite.train.cached import train_method
 
@@ -286,9 +285,7 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
             raise ValueError(f"{path} holds a study of another configuration; use another "
                              f"path or resume=False")
     else:
-        res = {"format": STUDY_FORMAT, "version": STUDY_VERSION,
-               "command": command or " ".join(sys.argv), "config": config.to_json(),
-               "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+        res = {**file_header(STUDY_FORMAT, STUDY_VERSION, command, config.to_json()),
                "n_context": config.experiment().context_size, "seeds": {}, "grid": None}
     grid_seed = config.seeds[0]  # the grid is always the first seed's, resumed or not
     for seed in config.seeds:

@@ -25,7 +25,7 @@ import numpy as np
 
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
-from iida_lite.io import library_versions, read_json, update_json
+from iida_lite.io import file_header, read_json, update_json
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import method_color, method_label
 
@@ -77,9 +77,8 @@ def load_results(path: str | Path) -> dict[str, Any]:
 
 def new_results(config: dict[str, Any], command: str) -> dict[str, Any]:
     """An empty version-2 results dict for ``config`` (``ExperimentConfig.to_json()``)."""
-    return {"format": RESULTS_FORMAT, "version": RESULTS_VERSION, "command": command,
-            "config": config, "versions": library_versions(),
-            "created": time.strftime("%Y-%m-%d %H:%M:%S"), "runs": [], "data": {}}
+    return {**file_header(RESULTS_FORMAT, RESULTS_VERSION, command, config), "runs": [],
+            "data": {}}
 
 
 def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],

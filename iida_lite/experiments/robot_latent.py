@@ -15,7 +15,6 @@ cache entries, nothing is retrained after a Table I run):
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -27,7 +26,7 @@ from iida_lite.analysis.latent import chance_level, collect_latents, embed, self
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.style import method_color, method_label
 from iida_lite.train.cached import train_method
 
@@ -102,9 +101,8 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
                     tsne[split] = {"xy": embed(z, "tsne", seed=seed).tolist(),
                                    "object": [names[i] for i in labels],
                                    "surface": [surfaces[i] for i in labels]}
-    res = {"format": ROBOT_LATENT_FORMAT, "version": ROBOT_LATENT_VERSION,
-           "command": command or " ".join(sys.argv), "config": config.to_json(),
-           "versions": library_versions(), "created": time.strftime("%Y-%m-%d %H:%M:%S"),
+    res = {**file_header(ROBOT_LATENT_FORMAT, ROBOT_LATENT_VERSION, command,
+                         config.to_json()),
            "sizes": list(config.sizes), "sc": sc, "chance": chance, "tsne": tsne,
            "wall_time_s": round(time.perf_counter() - t0, 1)}
     if path is not None:

@@ -17,7 +17,7 @@ from typing import Any
 from iida_lite.analysis.stops import force_ratio_census, stop_causes
 from iida_lite.checks import is_int
 from iida_lite.data.single_step import DatasetConfig, build_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+from iida_lite.io import check_writable, file_header, read_json_file, write_json
 
 STOPS_FORMAT = "iida-lite-stops"
 STOPS_VERSION = 1
@@ -40,12 +40,10 @@ def run_stops_study(seeds: tuple[int, ...] = (0, 1, 2), census_n: int = 1000,
         path = Path(path)
         check_writable(path.parent, "results")
     start = time.perf_counter()
-    out: dict[str, Any] = {"format": STOPS_FORMAT, "version": STOPS_VERSION,
-                           "command": command,
-                           "config": {"task": "slide_puck", "seeds": [int(s) for s in seeds],
-                                      "sizes": "paper", "census_n": int(census_n)},
-                           "versions": library_versions(),
-                           "created": time.strftime("%Y-%m-%d %H:%M:%S"), "seeds": {}}
+    config = {"task": "slide_puck", "seeds": [int(s) for s in seeds], "sizes": "paper",
+              "census_n": int(census_n)}
+    out: dict[str, Any] = {**file_header(STOPS_FORMAT, STOPS_VERSION, command, config),
+                           "seeds": {}}
     for seed in seeds:
         data = build_datasets(DatasetConfig.paper("slide_puck", int(seed)), progress=progress)
         per = {}

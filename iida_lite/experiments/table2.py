@@ -32,7 +32,6 @@ The results file is written after every (row, seed, N) block and resumes from it
 
 from __future__ import annotations
 
-import sys
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
@@ -47,7 +46,7 @@ from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import ROBOT_LOG, task_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, update_json
+from iida_lite.io import check_writable, file_header, read_json_file, update_json
 from iida_lite.planning import (
     CEMConfig,
     PlannerConfig,
@@ -270,9 +269,8 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     if path.is_dir():
         raise IsADirectoryError(f"{path} is a folder; the results file needs a file name")
     check_writable(path.parent, "results")
-    header = {"format": TABLE2_FORMAT, "version": TABLE2_VERSION, "config": config.to_json(),
-              "command": command or " ".join(sys.argv), "versions": library_versions(),
-              "created": time.strftime("%Y-%m-%d %H:%M:%S"), "blocks": {}, "wall_time_s": 0.0}
+    header = {**file_header(TABLE2_FORMAT, TABLE2_VERSION, command, config.to_json()),
+              "blocks": {}, "wall_time_s": 0.0}
     res = load_table2(path) if path.exists() else header
     if res["config"] != config.to_json():
         raise ValueError(f"{path} holds a Table II of another configuration; use another path")
