@@ -5,7 +5,8 @@
         robot.set_object(robot.catalogue.get("green_cup"))
         result = robot.slide(SlideAction(angle=1.57, velocity=0.5))
 
-Modules: ``contract`` (values, errors, base class, factory, contract check; numpy only),
+Modules: ``contract`` (values, errors, base class, contract check; numpy only), ``factory``
+(``make_robot``, importing backends lazily),
 ``catalogue`` (the frozen task: workspace, limits, noise presets, the 42 objects), ``vision``
 (ArUco calibration and blob detection, OpenCV), ``sim`` (the simulated arm on Slide Puck's
 physics), ``ur`` (the UR backend through ur_rtde, imported lazily), ``log`` (the append-only
