@@ -223,6 +223,25 @@ def _show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _checkpoints(args: argparse.Namespace) -> int:
+    # lazy: the notebook stack is needed by this command only
+    from iida_lite.course.checkpoints import build_checkpoints, format_manifest, verify_checkpoints
+
+    if args.action == "build":
+        if not args.notebooks:
+            raise ValueError("checkpoints build needs the notebooks to run, e.g. "
+                             "notebooks/03_average_pooling.ipynb")
+        build_checkpoints(args.notebooks, timeout_s=args.timeout)
+    if args.action in ("build", "list"):
+        print(format_manifest())
+    problems = verify_checkpoints()
+    for line in problems:
+        print(f"problem: {line}")
+    if args.action == "verify" and not problems:
+        print("every shipped checkpoint matches the manifest")
+    return 1 if problems else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
 
     parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
@@ -353,6 +372,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("paths", nargs="+")
     p.set_defaults(func=_show)
 
+    p = sub.add_parser("checkpoints", help="the shipped checkpoints of load mode: build (run "
+                                           "notebooks in load mode, ship what they train), "
+                                           "list, verify")
+    p.add_argument("action", choices=["build", "list", "verify"])
+    p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
+    p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+    p.set_defaults(func=_checkpoints)
+
     from iida_lite.robot.cli import add_parser as add_robot_parser
     add_robot_parser(sub)
     return parser
@@ -365,6 +392,10 @@ def main(argv: list[str] | None = None) -> int:
 
         return policy_main(argv[1:])
     args = build_parser().parse_args(argv)
+    if "IIDA_MODE" not in os.environ and "IIDA_SMOKE" not in os.environ:
+        # the command line trains what it is asked at the scale it names; load mode (shipped
+        # checkpoints instead of training) is the notebooks' default, not the experiments'
+        os.environ["IIDA_MODE"] = "full"
     try:
         return args.func(args)
     except (KeyError, ValueError, OSError) as err:  # bad input: a message, not a traceback

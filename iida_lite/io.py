@@ -143,6 +143,15 @@ def digest(*parts: bytes | np.ndarray | str) -> str:
     return h.hexdigest()
 
 
+def sha256_file(path: str | Path) -> str:
+    """SHA-256 hex digest of a file's bytes (read in 1 MiB blocks)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> Path:
     """``fig.savefig`` to ``path`` atomically (the format from the suffix, e.g. ``.png``)."""
     path = Path(path)

@@ -2,9 +2,10 @@
 
     cfg = iida_lite.notebook_setup()
 
-reads ``IIDA_SMOKE`` (``1`` = small and fast, ``0`` or unset = paper scale), seeds Python, numpy
-and torch, picks ``cuda`` when available (else ``cpu``), makes MuJoCo render offscreen when no
-display is attached, applies the figure style and prints a one-line summary.
+reads the run mode (``iida_lite.modes``: ``IIDA_MODE=smoke|load|full``, or ``IIDA_SMOKE=1`` for
+smoke and ``IIDA_SMOKE=0`` for full; nothing set means load), seeds Python, numpy and torch,
+picks ``cuda`` when available (else ``cpu``), makes MuJoCo render offscreen when no display is
+attached, applies the figure style and prints a one-line summary.
 """
 
 from __future__ import annotations
@@ -20,22 +21,12 @@ import numpy as np
 from iida_lite import __version__
 from iida_lite.checks import is_int
 from iida_lite.gl import configure_rendering
+from iida_lite.modes import MODES, run_mode, smoke_mode  # noqa: F401 - smoke_mode re-exported
 from iida_lite.style import apply_style
 
 T = TypeVar("T")
 
-_SMOKE_VALUES = {"1": True, "true": True, "yes": True, "0": False, "false": False, "no": False}
-
-
-def smoke_mode() -> bool:
-    """Whether ``IIDA_SMOKE`` asks for smoke mode; an unknown value raises ``ValueError``."""
-    raw = os.environ.get("IIDA_SMOKE", "0").strip().lower()
-    if raw not in _SMOKE_VALUES:  # an empty value too: it would silently mean paper scale
-        raise ValueError(
-            f"IIDA_SMOKE={os.environ['IIDA_SMOKE']!r} is not understood; use IIDA_SMOKE=1 for "
-            "smoke mode (small and fast) or IIDA_SMOKE=0 (or unset) for the full experiment"
-        )
-    return _SMOKE_VALUES[raw]
+_UNSET = object()
 
 
 def seed_everything(seed: int) -> None:
@@ -59,24 +50,39 @@ class NotebookConfig:
     """What ``notebook_setup`` decided, passed on to every experiment of a notebook.
 
     Attributes:
-        smoke: True in smoke mode (shrunk data, epochs, seeds and populations).
+        mode: ``"smoke"`` (tiny models trained on the spot), ``"load"`` (shipped checkpoints,
+            the default) or ``"full"`` (paper scale, everything retrained).
         seed: the seed everything was seeded with.
         device: ``"cuda"`` or ``"cpu"``.
         render_backend: value of ``MUJOCO_GL`` used for offscreen rendering.
     """
 
-    smoke: bool
+    mode: str
     seed: int
     device: str
     render_backend: str
 
-    def pick(self, smoke: T, full: T) -> T:
-        """Return ``smoke`` in smoke mode and ``full`` otherwise (sizes, epochs, seeds...)."""
-        return smoke if self.smoke else full
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"unknown mode {self.mode!r}; allowed: {list(MODES)}")
 
     @property
-    def mode(self) -> str:
-        return "smoke" if self.smoke else "full"
+    def smoke(self) -> bool:
+        """True in smoke mode (shrunk data, epochs, seeds and populations)."""
+        return self.mode == "smoke"
+
+    @property
+    def load(self) -> bool:
+        """True in load mode (the chapters' models come from shipped checkpoints)."""
+        return self.mode == "load"
+
+    def pick(self, smoke: T, full: T, load: T | object = _UNSET) -> T:
+        """The value for this mode: ``smoke``, ``full``, or ``load`` (default: ``full``)."""
+        if self.mode == "smoke":
+            return smoke
+        if self.mode == "load" and load is not _UNSET:
+            return load  # type: ignore[return-value]
+        return full
 
 
 def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
@@ -92,7 +98,7 @@ def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
     if not is_int(seed):
         raise ValueError(f"notebook_setup(seed=...) needs an int seed, e.g. seed=0; got "
                          f"{seed!r} ({type(seed).__name__})")
-    smoke = smoke_mode()  # fail on a bad IIDA_SMOKE before doing anything else
+    mode = run_mode()  # fail on a bad IIDA_MODE / IIDA_SMOKE before doing anything else
     backend = configure_rendering()
     missing = []
     for name in ("torch", "mujoco", "matplotlib"):
@@ -111,12 +117,12 @@ def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
     seed_everything(seed)
     device = pick_device()
     apply_style()
-    cfg = NotebookConfig(smoke=smoke, seed=seed, device=device, render_backend=backend)
+    cfg = NotebookConfig(mode=mode, seed=seed, device=device, render_backend=backend)
     if verbose:
         print(
             f"iida-lite {__version__} | python {platform.python_version()} | torch "
             f"{torch.__version__} | mujoco {mujoco.__version__} | device {device} | "
-            f"mode {cfg.mode} (IIDA_SMOKE={os.environ.get('IIDA_SMOKE', '0')}) | seed {seed}"
+            f"mode {cfg.mode} | seed {seed}"
         )
     return cfg
 

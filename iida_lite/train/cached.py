@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -20,8 +21,10 @@ import numpy as np
 
 from iida_lite import __version__
 from iida_lite.data.context import ContextDataset
+from iida_lite.io import file_header, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
+from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode
 from iida_lite.paths import cache_dir
 from iida_lite.train.checkpoints import load_model, save_model
 from iida_lite.train.loop import TrainConfig, evaluate, evaluation_seed, fit, resolve_device
@@ -48,14 +51,25 @@ class Trained:
     wall_time_s: float
 
 
+#: Training-config fields that do not change the trained model, left out of its key.
+_NOT_IN_KEY = ("progress",)
+#: The shipped checkpoints' index (``python -m iida_lite checkpoints list`` prints it).
+MANIFEST = "manifest.json"
+MANIFEST_FORMAT = "iida-lite-checkpoints"
+#: A checkpoint ships in float16 when that moves its validation MSE by at most this fraction.
+HALF_TOLERANCE = 1e-3
+
+
 def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
-         train: ContextDataset, val: ContextDataset) -> str:
+         train: ContextDataset, val: ContextDataset, device: str | None = None) -> str:
     """Cache key of one trained model: method, overrides, training settings, seed, and the
     training and validation data by content (``ContextDataset.content_hash``), so no two
-    different datasets ever share a model, whatever their metadata say."""
+    different datasets ever share a model, whatever their metadata say. ``device`` replaces
+    the resolved device (shipped checkpoints are keyed as trained on ``"cpu"``)."""
     fields = dataclasses.asdict(config)
-    fields.pop("progress")  # a progress bar does not change the model
-    fields["device"] = str(resolve_device(config.device))
+    for name in _NOT_IN_KEY:
+        fields.pop(name)
+    fields["device"] = device or str(resolve_device(config.device))
     blob = json.dumps({"m": method, "o": dict(overrides), "c": fields, "s": seed,
                        "d": [train.content_hash(), val.content_hash()], "v": __version__},
                       sort_keys=True, default=str)
@@ -71,14 +85,35 @@ def cached_model_path(method: str, train: ContextDataset, val: ContextDataset,
     return cache_dir() / "models" / f"{method}-{key}.pt"
 
 
+def shipped_model_path(method: str, train: ContextDataset, val: ContextDataset,
+                       config: TrainConfig, seed: int = 0,
+                       overrides: Mapping[str, Any] | None = None) -> Path:
+    """Where load mode looks for this model among the shipped checkpoints
+    (``iida_lite.modes.checkpoint_dir()``); keyed as trained on the CPU, so a GPU reader
+    loads the same files."""
+    config = config.replace(seed=seed)
+    key = _key(method, dict(overrides or {}), config, seed, train, val, device="cpu")
+    return checkpoint_dir() / f"{method}-{key}.pt"
+
+
+def _load_trained(path: Path, method: str, seed: int, device: str) -> Trained:
+    loaded = load_model(path, device=device)
+    extra = loaded.checkpoint_extra
+    return Trained(method, seed, loaded, extra["history"], extra["best_val_mse"],
+                   extra["wall_time_s"])
+
+
 def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
                  seed: int = 0, overrides: Mapping[str, Any] | None = None,
                  cache: bool = True) -> Trained:
-    """Train ``method`` (weights and batches seeded by ``seed``), or load it from the cache.
+    """Train ``method`` (weights and batches seeded by ``seed``), or load it.
 
-    A cache entry that cannot be read (damaged, or from another version) is trained again. A
-    cache that cannot be written warns and returns the trained model anyway: training is never
-    lost to a full disk or a read-only folder.
+    In load mode (``iida_lite.modes.run_mode()``) a shipped checkpoint comes first; then the
+    model cache; then training (load mode warns that it is training a model nobody shipped, and
+    with ``IIDA_CHECKPOINTS_BUILD=1`` ships what it trained). A cache entry that cannot be read
+    (damaged, or from another version) is trained again. A cache that cannot be written warns
+    and returns the trained model anyway: training is never lost to a full disk or a read-only
+    folder.
     """
     overrides = dict(overrides or {})
     config = config.replace(seed=seed)
@@ -86,15 +121,28 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                        None if train.params is None else train.params.shape[1], seed=seed,
                        **overrides)  # bad names or fields fail here, before any work
     path = cached_model_path(method, train, val, config, seed, overrides)
+    load_mode = cache and run_mode() == "load"
+    shipped = shipped_model_path(method, train, val, config, seed, overrides)
+    if load_mode and shipped.exists():
+        try:
+            return _load_trained(shipped, method, seed, config.device)
+        except (ValueError, KeyError, TypeError) as err:
+            warnings.warn(f"shipped checkpoint {shipped.name} is unreadable ({err}); using the "
+                          "cache or training instead", stacklevel=2)
     if cache and path.exists():
         try:
-            loaded = load_model(path, device=config.device)
-            extra = loaded.checkpoint_extra
-            return Trained(method, seed, loaded, extra["history"], extra["best_val_mse"],
-                           extra["wall_time_s"])
+            trained = _load_trained(path, method, seed, config.device)
         except (ValueError, KeyError, TypeError) as err:
             warnings.warn(f"cached model {path.name} is unreadable ({err}); training again",
                           stacklevel=2)
+        else:
+            if load_mode and building_checkpoints():
+                ship_model(trained, shipped, val, config, overrides)
+            return trained
+    if load_mode and not building_checkpoints():
+        warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
+                      f"{config.steps} steps) in {shipped.parent}; training it now. "
+                      "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
     result = fit(model, train, val, config)
     if cache:
         try:
@@ -104,8 +152,50 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         except OSError as err:
             warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
                           "is returned but will be trained again next time", stacklevel=2)
-    return Trained(method, seed, result.model, result.history, result.best_val_mse,
-                   result.wall_time_s)
+    trained = Trained(method, seed, result.model, result.history, result.best_val_mse,
+                      result.wall_time_s)
+    if load_mode and building_checkpoints():
+        ship_model(trained, shipped, val, config, overrides)
+    return trained
+
+
+def ship_model(trained: Trained, path: Path, val: ContextDataset, config: TrainConfig,
+               overrides: Mapping[str, Any]) -> Path:
+    """Write ``trained`` as a shipped checkpoint and record it in the folder's manifest.
+
+    float16 parameters when that moves the validation MSE (N = ``config.n_context``, the
+    evaluation seed of training) by at most ``HALF_TOLERANCE`` of itself, float32 otherwise;
+    both MSEs go into the manifest with the file's sha256, size, training settings, the
+    command that made it (``IIDA_CHECKPOINTS_COMMAND``, set by ``checkpoints build``) and the
+    library versions.
+    """
+    extra = {"history": trained.history, "best_val_mse": trained.best_val_mse,
+             "wall_time_s": trained.wall_time_s}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    n = config.n_context
+    full_mse = evaluate(trained.model, val, n, seed=config.seed)
+    save_model(trained.model, path, extra=extra, half=True)
+    half_mse = evaluate(load_model(path, device=config.device), val, n, seed=config.seed)
+    half = abs(half_mse - full_mse) <= HALF_TOLERANCE * abs(full_mse)
+    if not half:
+        save_model(trained.model, path, extra=extra)
+    entry = {"method": trained.method, "seed": trained.seed, "overrides": dict(overrides),
+             "steps": config.steps, "n_context": config.n_context,
+             "precision": "float16" if half else "float32",
+             "val_mse_float32": full_mse, "val_mse_float16": half_mse,
+             "best_val_mse": trained.best_val_mse, "wall_time_s": trained.wall_time_s,
+             "bytes": path.stat().st_size, "sha256": sha256_file(path)}
+    command = os.environ.get("IIDA_CHECKPOINTS_COMMAND", "IIDA_CHECKPOINTS_BUILD=1 (by hand)")
+
+    def change(old: Any) -> dict[str, Any]:
+        doc = old if isinstance(old, dict) else {"models": {}}
+        doc.update({k: v for k, v in file_header(MANIFEST_FORMAT, 1, command, None).items()
+                    if k not in ("config",)})
+        doc["models"][path.name] = {**entry, "command": command}
+        return doc
+
+    update_json(path.parent / MANIFEST, change)
+    return path
 
 
 def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],

@@ -46,12 +46,14 @@ def _check_plain(obj: Any, where: str) -> None:
 
 
 def save_model(model: DynamicsModel, path: str | Path, extra: dict[str, Any] | None = None,
-               config: TrainConfig | None = None) -> Path:
+               config: TrainConfig | None = None, half: bool = False) -> Path:
     """Write a checkpoint atomically (``iida_lite.io.atomic_path``).
 
     Stores ``model.spec`` (name + build arguments), the full ``state_dict`` (normaliser
     included), the training config (``config`` or the one ``fit`` attached to the model) and
-    ``extra`` (plain values only: dict, list, str, numbers, None, tensors).
+    ``extra`` (plain values only: dict, list, str, numbers, None, tensors). ``half=True`` stores
+    the float32 parameters (not the buffers: normaliser statistics keep full precision) as
+    float16, half the size; ``load_model`` casts them back to float32.
     """
     if getattr(model, "spec", None) is None:
         raise ValueError("this model has no spec; build it with make_model(...) so that "
@@ -61,7 +63,7 @@ def save_model(model: DynamicsModel, path: str | Path, extra: dict[str, Any] | N
         "format": CHECKPOINT_FORMAT,
         "version": CHECKPOINT_VERSION,
         "spec": model.spec,
-        "state_dict": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+        "state_dict": _state(model, half),
         "config": None if config is None else dataclasses.asdict(config),
         "extra": extra,
     }
@@ -76,6 +78,17 @@ def save_model(model: DynamicsModel, path: str | Path, extra: dict[str, Any] | N
     with atomic_path(path) as tmp:
         tmp.write_bytes(header.encode() + body)
     return path
+
+
+def _state(model: DynamicsModel, half: bool) -> dict[str, torch.Tensor]:
+    params = {name for name, _ in model.named_parameters()}
+    state = {}
+    for k, v in model.state_dict().items():
+        v = v.detach().cpu().clone()
+        if half and k in params and v.dtype == torch.float32:
+            v = v.to(torch.float16)
+        state[k] = v
+    return state
 
 
 def load_checkpoint(path: str | Path) -> dict[str, Any]:

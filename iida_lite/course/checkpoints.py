@@ -1,0 +1,119 @@
+"""The shipped checkpoints behind load mode: build them by running notebooks, list and verify them.
+
+    python -m iida_lite checkpoints build notebooks/03_average_pooling.ipynb
+    python -m iida_lite checkpoints list
+    python -m iida_lite checkpoints verify
+
+``build`` executes each notebook in load mode with ``IIDA_CHECKPOINTS_BUILD=1``: every model the
+notebook trains (because no checkpoint was shipped for it) is written into the checkpoint folder
+(``data/checkpoints/``, or ``IIDA_CHECKPOINTS``) with its manifest entry, which records this
+command. Executed notebooks are thrown away (the repository keeps notebooks without outputs).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from iida_lite.io import read_json, sha256_file
+from iida_lite.modes import checkpoint_dir
+from iida_lite.train.cached import MANIFEST, MANIFEST_FORMAT
+from iida_lite.train.checkpoints import load_checkpoint
+
+#: The most the shipped checkpoints may weigh together (the teaching issue's budget).
+MAX_TOTAL_BYTES = 25 * 2**20
+
+
+def build_checkpoints(notebooks: list[str | Path], timeout_s: int = 7200) -> dict[str, float]:
+    """Execute ``notebooks`` in load mode, shipping every model they train; returns wall
+    seconds per notebook. Raises ``FileNotFoundError`` for a missing notebook before running
+    any."""
+    import nbformat  # only the build needs the notebook stack
+    from nbclient import NotebookClient
+
+    paths = [Path(nb).resolve() for nb in notebooks]
+    missing = [str(p) for p in paths if not p.is_file() or p.suffix != ".ipynb"]
+    if missing:
+        raise FileNotFoundError(f"not notebooks: {missing}")
+    checkpoint_dir().mkdir(parents=True, exist_ok=True)
+    saved = {k: os.environ.get(k) for k in ("IIDA_MODE", "IIDA_SMOKE", "IIDA_CHECKPOINTS_BUILD",
+                                            "IIDA_CHECKPOINTS_COMMAND")}
+    times: dict[str, float] = {}
+    try:
+        os.environ.pop("IIDA_SMOKE", None)
+        os.environ["IIDA_MODE"] = "load"
+        os.environ["IIDA_CHECKPOINTS_BUILD"] = "1"
+        for path in paths:
+            os.environ["IIDA_CHECKPOINTS_COMMAND"] = (
+                f"python -m iida_lite checkpoints build notebooks/{path.name}")
+            nb = nbformat.read(path, as_version=4)
+            start = time.perf_counter()
+            NotebookClient(nb, timeout=timeout_s, kernel_name="python3",
+                           resources={"metadata": {"path": str(path.parent)}}).execute()
+            times[path.name] = time.perf_counter() - start
+            print(f"{path.name}: {times[path.name]:.0f} s")
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return times
+
+
+def manifest(folder: Path | None = None) -> dict[str, Any]:
+    """The checkpoint folder's manifest (``{"models": {}}`` when nothing is shipped)."""
+    path = (folder or checkpoint_dir()) / MANIFEST
+    if not path.exists():
+        return {"format": MANIFEST_FORMAT, "models": {}}
+    doc = read_json(path, "checkpoint manifest")
+    if doc.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{path} is not a checkpoint manifest (format {doc.get('format')!r})")
+    return doc
+
+
+def verify_checkpoints(folder: Path | None = None) -> list[str]:
+    """Problems with the shipped checkpoints (empty list: all good): a listed file missing, a
+    digest or size that differs from the manifest, a file the manifest does not list, a file
+    that does not load, or a total over ``MAX_TOTAL_BYTES``."""
+    folder = folder or checkpoint_dir()
+    doc = manifest(folder)
+    problems: list[str] = []
+    listed = doc["models"]
+    for name, entry in listed.items():
+        path = folder / name
+        if not path.is_file():
+            problems.append(f"{name}: listed in the manifest but missing")
+            continue
+        if sha256_file(path) != entry["sha256"] or path.stat().st_size != entry["bytes"]:
+            problems.append(f"{name}: sha256 or size differs from the manifest")
+            continue
+        try:
+            load_checkpoint(path)
+        except ValueError as err:
+            problems.append(f"{name}: {err}")
+    if folder.is_dir():
+        for path in sorted(folder.glob("*.pt")):
+            if path.name not in listed:
+                problems.append(f"{path.name}: not in the manifest")
+    total = sum(e["bytes"] for e in listed.values())
+    if total > MAX_TOTAL_BYTES:
+        problems.append(f"total {total / 2**20:.1f} MiB is over the {MAX_TOTAL_BYTES / 2**20:.0f} "
+                        "MiB budget")
+    return problems
+
+
+def format_manifest(folder: Path | None = None) -> str:
+    """One line per shipped checkpoint and the total size."""
+    doc = manifest(folder)
+    rows = [f"{'file':<40} {'method':<17} {'seed':>4} {'steps':>6} {'prec':<7} {'KiB':>7}  "
+            "command"]
+    total = 0
+    for name, e in sorted(doc["models"].items()):
+        total += e["bytes"]
+        rows.append(f"{name:<40} {e['method']:<17} {e['seed']:>4} {e['steps']:>6} "
+                    f"{e['precision']:<7} {e['bytes'] / 1024:7.0f}  {e['command']}")
+    rows.append(f"{len(doc['models'])} checkpoints, {total / 2**20:.2f} MiB in all")
+    return "\n".join(rows)

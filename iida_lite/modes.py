@@ -1,0 +1,75 @@
+"""The course's three run modes, read from the environment, and where shipped checkpoints live.
+
+* ``smoke`` -- ``IIDA_MODE=smoke`` or ``IIDA_SMOKE=1`` (the test default): tiny data and models
+  trained on the spot, so CI exercises every training path in about a minute per notebook.
+* ``load``  -- nothing set (a reader's default) or ``IIDA_MODE=load``: the chapters' models are
+  read from the small checkpoints shipped in ``data/checkpoints/`` (cpu scale, seed 0), so live
+  cells show well-trained models in seconds; a model without a shipped checkpoint is trained.
+* ``full``  -- ``IIDA_MODE=full`` or ``IIDA_SMOKE=0``: everything retrained at paper scale.
+
+``IIDA_CHECKPOINTS`` points the shipped-checkpoint folder elsewhere; ``IIDA_CHECKPOINTS_BUILD=1``
+makes load mode write every model it had to train into that folder (how
+``python -m iida_lite checkpoints build`` makes them).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from iida_lite.paths import DATA_DIR
+
+MODES = ("smoke", "load", "full")
+_SMOKE_VALUES = {"1": True, "true": True, "yes": True, "0": False, "false": False, "no": False}
+
+
+def run_mode() -> str:
+    """``"smoke"``, ``"load"`` or ``"full"`` from ``IIDA_MODE`` / ``IIDA_SMOKE``.
+
+    Raises ``ValueError`` for a value it does not understand, or when the two disagree.
+    """
+    mode = os.environ.get("IIDA_MODE")
+    smoke = os.environ.get("IIDA_SMOKE")
+    if mode is not None:
+        mode = mode.strip().lower()
+        if mode not in MODES:
+            raise ValueError(f"IIDA_MODE={os.environ['IIDA_MODE']!r} is not understood; allowed: "
+                             f"{', '.join(MODES)} (unset: load)")
+    if smoke is not None:
+        raw = smoke.strip().lower()
+        if raw not in _SMOKE_VALUES:  # an empty value too: it would silently pick a mode
+            raise ValueError(
+                f"IIDA_SMOKE={smoke!r} is not understood; use IIDA_SMOKE=1 for smoke mode "
+                "(small and fast) or IIDA_SMOKE=0 for the full experiment, or unset it and use "
+                "IIDA_MODE=smoke|load|full")
+        implied = "smoke" if _SMOKE_VALUES[raw] else "full"
+        if mode is not None and mode != implied:
+            raise ValueError(f"IIDA_MODE={mode!r} and IIDA_SMOKE={smoke!r} ({implied}) disagree; "
+                             "set only one of them")
+        return implied
+    return mode if mode is not None else "load"
+
+
+def smoke_mode() -> bool:
+    """Whether the run mode is ``smoke``; an unknown value raises ``ValueError``."""
+    return run_mode() == "smoke"
+
+
+def checkpoint_dir() -> Path:
+    """The folder of shipped checkpoints: ``IIDA_CHECKPOINTS`` or ``data/checkpoints``."""
+    raw = os.environ.get("IIDA_CHECKPOINTS")
+    if raw is not None and not raw.strip():
+        raise ValueError("IIDA_CHECKPOINTS is set but empty; set it to a folder or unset it "
+                         f"(default {DATA_DIR / 'checkpoints'})")
+    path = Path(raw).expanduser() if raw is not None else DATA_DIR / "checkpoints"
+    if path.exists() and not path.is_dir():
+        raise NotADirectoryError(f"IIDA_CHECKPOINTS={raw!r} is a file, not a folder")
+    return path
+
+
+def building_checkpoints() -> bool:
+    """Whether ``IIDA_CHECKPOINTS_BUILD=1`` asks load mode to save what it trains."""
+    raw = os.environ.get("IIDA_CHECKPOINTS_BUILD", "0").strip().lower()
+    if raw not in _SMOKE_VALUES:
+        raise ValueError(f"IIDA_CHECKPOINTS_BUILD={raw!r} is not understood; use 1 or 0")
+    return _SMOKE_VALUES[raw]
