@@ -225,13 +225,21 @@ def _show(args: argparse.Namespace) -> int:
 
 def _checkpoints(args: argparse.Namespace) -> int:
     # lazy: the notebook stack is needed by this command only
-    from iida_lite.course.checkpoints import build_checkpoints, format_manifest, verify_checkpoints
+    from iida_lite.course.checkpoints import (
+        build_checkpoints,
+        build_table1,
+        format_manifest,
+        verify_checkpoints,
+    )
 
     if args.action == "build":
-        if not args.notebooks:
-            raise ValueError("checkpoints build needs the notebooks to run, e.g. "
-                             "notebooks/03_average_pooling.ipynb")
-        build_checkpoints(args.notebooks, timeout_s=args.timeout)
+        if not args.notebooks and not args.table1:
+            raise ValueError("checkpoints build needs the notebooks to run (e.g. "
+                             "notebooks/03_average_pooling.ipynb) or --table1 TASK")
+        if args.table1:
+            build_table1(args.table1, args.methods)
+        if args.notebooks:
+            build_checkpoints(args.notebooks, timeout_s=args.timeout)
     if args.action in ("build", "list"):
         print(format_manifest())
     problems = verify_checkpoints()
@@ -378,6 +386,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["build", "list", "verify"])
     p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
     p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+    p.add_argument("--table1", choices=tasks, default=None,
+                   help="build: the seed-0 cpu-scale Table I models of this task")
+    p.add_argument("--methods", nargs="+", choices=list(paper.METHODS), default=None,
+                   help="build --table1: which methods (default: all six)")
     p.set_defaults(func=_checkpoints)
 
     from iida_lite.robot.cli import add_parser as add_robot_parser

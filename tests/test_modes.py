@@ -121,7 +121,7 @@ def test_the_shipped_checkpoints_match_their_manifest_and_budget():
     doc = manifest(folder)
     assert sum(e["bytes"] for e in doc["models"].values()) <= MAX_TOTAL_BYTES
     for entry in doc["models"].values():
-        assert entry["command"].startswith("python -m iida_lite checkpoints build notebooks/")
+        assert entry["command"].startswith("python -m iida_lite checkpoints build ")
         assert entry["seed"] == 0
     if (folder / "manifest.json").exists():
         assert json.loads((folder / "manifest.json").read_text())["versions"]["torch"]

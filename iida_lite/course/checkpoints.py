@@ -1,6 +1,7 @@
 """The shipped checkpoints behind load mode: build them by running notebooks, list and verify them.
 
     python -m iida_lite checkpoints build notebooks/03_average_pooling.ipynb
+    python -m iida_lite checkpoints build --table1 slide_puck --methods dr iida-mean
     python -m iida_lite checkpoints list
     python -m iida_lite checkpoints verify
 
@@ -8,6 +9,9 @@
 notebook trains (because no checkpoint was shipped for it) is written into the checkpoint folder
 (``data/checkpoints/``, or ``IIDA_CHECKPOINTS``) with its manifest entry, which records this
 command. Executed notebooks are thrown away (the repository keeps notebooks without outputs).
+``build --table1 TASK`` trains the seed-0 models of Table I's ``cpu`` scale on ``TASK`` -- the
+models that load mode shows wherever a chapter uses a Table I method -- and prints their test
+MSE beside the shipped cpu-scale results file's seed-0 row.
 """
 
 from __future__ import annotations
@@ -38,29 +42,71 @@ def build_checkpoints(notebooks: list[str | Path], timeout_s: int = 7200) -> dic
     if missing:
         raise FileNotFoundError(f"not notebooks: {missing}")
     checkpoint_dir().mkdir(parents=True, exist_ok=True)
-    saved = {k: os.environ.get(k) for k in ("IIDA_MODE", "IIDA_SMOKE", "IIDA_CHECKPOINTS_BUILD",
-                                            "IIDA_CHECKPOINTS_COMMAND")}
     times: dict[str, float] = {}
-    try:
-        os.environ.pop("IIDA_SMOKE", None)
-        os.environ["IIDA_MODE"] = "load"
-        os.environ["IIDA_CHECKPOINTS_BUILD"] = "1"
-        for path in paths:
-            os.environ["IIDA_CHECKPOINTS_COMMAND"] = (
-                f"python -m iida_lite checkpoints build notebooks/{path.name}")
-            nb = nbformat.read(path, as_version=4)
-            start = time.perf_counter()
+    for path in paths:
+        nb = nbformat.read(path, as_version=4)
+        start = time.perf_counter()
+        with _BuildEnv(f"python -m iida_lite checkpoints build notebooks/{path.name}"):
             NotebookClient(nb, timeout=timeout_s, kernel_name="python3",
                            resources={"metadata": {"path": str(path.parent)}}).execute()
-            times[path.name] = time.perf_counter() - start
-            print(f"{path.name}: {times[path.name]:.0f} s")
-    finally:
-        for k, v in saved.items():
+        times[path.name] = time.perf_counter() - start
+        print(f"{path.name}: {times[path.name]:.0f} s")
+    return times
+
+
+class _BuildEnv:
+    """Load mode with ``IIDA_CHECKPOINTS_BUILD=1`` and ``command`` recorded, restored on exit."""
+
+    KEYS = ("IIDA_MODE", "IIDA_SMOKE", "IIDA_CHECKPOINTS_BUILD", "IIDA_CHECKPOINTS_COMMAND")
+
+    def __init__(self, command: str) -> None:
+        self.command = command
+
+    def __enter__(self) -> _BuildEnv:
+        self.saved = {k: os.environ.get(k) for k in self.KEYS}
+        os.environ.pop("IIDA_SMOKE", None)
+        os.environ.update({"IIDA_MODE": "load", "IIDA_CHECKPOINTS_BUILD": "1",
+                           "IIDA_CHECKPOINTS_COMMAND": self.command})
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for k, v in self.saved.items():
             if v is None:
                 os.environ.pop(k, None)
             else:
                 os.environ[k] = v
-    return times
+
+
+def build_table1(task: str, methods: list[str] | None = None) -> list[dict[str, Any]]:
+    """Train (and ship) the seed-0 ``cpu``-scale Table I models of ``task``; returns the runs,
+    each with the shipped results file's test MSE of the same method and seed beside it
+    (``shipped_test_mse``, None where that file has no such run)."""
+    import tempfile
+
+    # lazy: the experiment runner pulls in MuJoCo and the models; listing needs neither
+    from iida_lite.experiments import paper
+    from iida_lite.experiments.results import load_results
+    from iida_lite.experiments.scales import ExperimentConfig
+    from iida_lite.experiments.table1 import run_experiment
+    from iida_lite.paths import DATA_DIR
+
+    methods = list(methods or paper.METHODS)
+    exp = ExperimentConfig(task=task, methods=tuple(methods), seeds=(0,), scale="cpu")
+    command = (f"python -m iida_lite checkpoints build --table1 {task} --methods "
+               + " ".join(methods))
+    checkpoint_dir().mkdir(parents=True, exist_ok=True)
+    shipped_file = DATA_DIR / "results" / f"table1-{task}-cpu.json"
+    shipped = ({(r["method"], r["seed"]): r["test_mse"]
+                for r in load_results(shipped_file)["runs"]} if shipped_file.exists() else {})
+    with _BuildEnv(command), tempfile.TemporaryDirectory() as tmp:
+        res = run_experiment(exp, Path(tmp) / "runs.json", command=command)
+    runs = []
+    for r in res["runs"]:
+        runs.append({**r, "shipped_test_mse": shipped.get((r["method"], r["seed"]))})
+        ref = runs[-1]["shipped_test_mse"]
+        print(f"{task} {r['method']}: test MSE {r['test_mse']:.4e}" +
+              (f" (shipped cpu-scale file, seed 0: {ref:.4e})" if ref is not None else ""))
+    return runs
 
 
 def manifest(folder: Path | None = None) -> dict[str, Any]:
