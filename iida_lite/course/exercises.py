@@ -2,17 +2,18 @@
 
 Every exercise cell defines a function (or value) for the student to write, then calls
 ``check(name, answer)``. The check compares the answer with a reference on fresh random inputs and
-prints a one-line verdict. A wrong answer raises ``ExerciseError`` with a hint, so teachers can
-grade a notebook by running it. An answer left as ``None`` (not attempted yet) is reported as such
-and the reference solution is checked instead, so an untouched notebook still runs end to end.
+prints a one-line verdict. A wrong answer raises ``ExerciseError`` with a hint. An answer left as
+``None`` (not attempted yet) is reported as such; in self-study the reference solution is checked
+instead when the solutions module is there, so an untouched notebook still runs end to end. In
+grading mode (``IIDA_GRADE=1``, see ``iida_lite.course.grading``) nothing falls back to a
+reference: "not attempted" scores zero and every verdict goes to the grade log.
 
-Reference solutions live in ``iida_lite.course.solutions``, imported only when an answer is
-``None``; teachers may delete that module from the student copy.
+Reference solutions live in ``iida_lite.course.solutions``, imported only in self-study for an
+answer that is ``None``; the student version of the course comes without that module.
 """
 
 from __future__ import annotations
 
-import textwrap
 from collections.abc import Callable
 from typing import Any
 
@@ -21,15 +22,11 @@ import numpy as np
 import torch
 
 from iida_lite.analysis.latent import self_consistency
+from iida_lite.course.grading import ExerciseError, evaluate
 from iida_lite.data.relabel import random_transitions, relabel
 from iida_lite.envs.bodies import get_body
 from iida_lite.models.encoders import MeanEncoder
 from iida_lite.models.registry import make_model
-
-
-class ExerciseError(AssertionError):
-    """The answer of an exercise is wrong; the message says how."""
-
 
 _CHECKS: dict[str, Callable[[Any], str]] = {}
 
@@ -45,31 +42,24 @@ def register(name: str) -> Callable[[Callable[[Any], str]], Callable[[Any], str]
 def check(name: str, answer: Any) -> bool:
     """Check the answer of exercise ``name``; return True when it was the student's own answer.
 
-    Raises ``KeyError`` for an unknown exercise and ``ExerciseError`` for a wrong answer.
+    Raises ``KeyError`` for an unknown exercise and ``ExerciseError`` for a wrong answer (and, in
+    grading mode, for one not attempted).
     """
     if name not in _CHECKS:
         raise KeyError(f"unknown exercise {name!r}; known: {sorted(_CHECKS)}")
-    if answer is None:
-        # imported here, not at the top: a student copy may come without the solutions module
+    return evaluate(name, "public", _CHECKS[name], answer,
+                    on_none=lambda: _reference_passes(name))
+
+
+def _reference_passes(name: str) -> str:
+    """Self-study, answer ``None``: check the reference when the solutions module is there."""
+    try:
+        # imported here, not at the top: the student version comes without the solutions module
         from iida_lite.course import solutions
-
-        _CHECKS[name](getattr(solutions, name.replace("-", "_")))
-        _say(f"Exercise '{name}': not attempted yet (answer is None). The reference solution "
-             "passes the check; now write your own.")
-        return False
-    if not callable(answer):
-        raise ExerciseError(f"exercise {name!r} checks your function (or class) itself: pass "
-                            f"it, e.g. check({name!r}, my_function); got the "
-                            f"{type(answer).__name__} {answer!r}")
-    verdict = _CHECKS[name](answer)
-    _say(f"Exercise '{name}': correct. {verdict}")
-    return True
-
-
-def _say(verdict: str, width: int = 88) -> None:
-    """Print a verdict wrapped between words: JupyterLab breaks a long output line anywhere,
-    mid-word, at the edge of the column."""
-    print(textwrap.fill(verdict, width, break_long_words=False, break_on_hyphens=False))
+    except ImportError:
+        return ""
+    _CHECKS[name](getattr(solutions, name.replace("-", "_")))
+    return " The reference solution passes the check."
 
 
 def _close(got: Any, want: Any, what: str, rtol: float = 1e-4, atol: float = 1e-6) -> None:
