@@ -208,6 +208,24 @@ def _robot_latent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _course_export(args: argparse.Namespace) -> int:
+    from iida_lite.course.export import export
+
+    out = export(args.chapter, Path(args.out))
+    print(f"instructor version (nbgrader course folder): {out['instructor']}\n"
+          f"student version: {out['student']}")
+    return 0
+
+
+def _course_grade(args: argparse.Namespace) -> int:
+    from iida_lite.course.export import grade
+
+    rows = grade(Path(args.submissions), Path(args.out), time_limit=args.time_limit,
+                 smoke=not args.full)
+    print(f"{len(rows)} rows: {args.out}")
+    return 0
+
+
 def _readme(args: argparse.Namespace) -> int:
     from iida_lite.experiments.readme import README, write_readme
 
@@ -347,6 +365,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy (python -m iida_lite policy --help)")
+
+    p = sub.add_parser("course", help="course assignments: export student and instructor "
+                                      "versions, grade a class (see docs/teaching.md)")
+    course = p.add_subparsers(dest="course_command", required=True)
+    q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
+                                         "DIR/student for one chapter or all")
+    q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
+    q.add_argument("--out", required=True, help="folder to write")
+    q.set_defaults(func=_course_export)
+    q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
+                                        "write one CSV row per student and exercise")
+    q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
+    q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
+    q.add_argument("--time-limit", type=float, default=600.0,
+                   help="seconds per notebook (default: 600)")
+    q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
+    q.set_defaults(func=_course_grade)
 
     p = sub.add_parser("show", help="print results files as a table beside the paper's "
                                     "(files of one task are joined)")
