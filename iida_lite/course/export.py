@@ -35,6 +35,7 @@ import signal
 import subprocess
 import sys
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -395,6 +396,9 @@ def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: 
                 os.killpg(proc.pid, signal.SIGKILL)  # the runner and its kernel
                 proc.wait()
                 problems.append(f"timed out after {time_limit:g} s")
+            except BaseException:  # Ctrl-C: no runner or kernel outlives the grader
+                os.killpg(proc.pid, signal.SIGKILL)
+                raise
             verdicts = read_log(log)
             try:
                 executed = nbformat.read(run, as_version=4)
@@ -456,10 +460,12 @@ def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool =
             if path.name not in cache:
                 cache[path.name] = instructor_notebook(
                     nbformat.read(sources[path.name], as_version=4), path.name[:2])
+            start = time.perf_counter()
             status, part_rows = grade_submission(path, cache[path.name], time_limit, smoke)
             if progress:
                 got = sum(r["points"] for r in part_rows if r["points"] != "")
-                print(f"{student.name}/{path.name}: {got} points; {status}", flush=True)
+                print(f"{student.name}/{path.name}: {got} points; {status} "
+                      f"({time.perf_counter() - start:.0f} s)", flush=True)
             rows += [{"student": student.name, "notebook": path.stem, **r,
                       "notebook_status": status} for r in part_rows]
     with atomic_path(out) as tmp, tmp.open("w", newline="") as fh:

@@ -1,0 +1,226 @@
+"""Issue #18's done-means: export chapter 00, check that no reference survives in the student
+version, and grade three synthetic submissions (correct, hard-coded to the public inputs,
+untouched) with ``course grade`` and, when nbgrader is installed, with ``nbgrader
+generate_assignment`` + ``autograde``: both give full, partial (the hidden tests catch the
+hard-coded answer) and zero points.
+
+Without nbgrader the nbgrader test skips with the reason; under ``CI=true`` it fails instead
+(``.ci/run`` installs nbgrader).
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import nbformat
+import pytest
+
+from iida_lite.course import assignments, export
+from iida_lite.course.exercises import _CHECKS
+
+ROOT = Path(__file__).resolve().parent.parent
+CHAPTER, NOTEBOOK, EXERCISE = "00", "00_welcome", "slide-distance"
+FULL = assignments.EXERCISES[EXERCISE].public + assignments.EXERCISES[EXERCISE].hidden
+PARTIAL = assignments.EXERCISES[EXERCISE].public  # passes the public check only
+EXPECTED = {"correct": FULL, "hardcoded": PARTIAL, "untouched": 0}
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("export")
+    export.export(CHAPTER, out)
+    return out
+
+
+def _hard_coded_answer() -> str:
+    """A lookup table of exactly the public check's inputs: it passes that check only."""
+    table = {}
+
+    def record(v, mu):
+        table[repr((v, mu))] = v**2 / (2 * mu * 9.81)
+        return table[repr((v, mu))]
+
+    _CHECKS[EXERCISE](record)
+    assert table, "the public check called the answer on no input"
+    return (f"_TABLE = {table!r}\n\n\ndef slide_distance(v, mu):\n"
+            "    return _TABLE[repr((v, mu))]\n\n\nanswer = slide_distance")
+
+
+def submissions(student_nb: nbformat.NotebookNode) -> dict[str, nbformat.NotebookNode]:
+    """The three synthetic submissions, made from a student notebook as a student would: only
+    the answer cell changes."""
+    answers = {"correct": "def slide_distance(v, mu):\n    return v**2 / (2 * mu * 9.81)\n\n\n"
+                          "answer = slide_distance",
+               "hardcoded": _hard_coded_answer(), "untouched": None}
+    out = {}
+    for who, code in answers.items():
+        nb = copy.deepcopy(student_nb)
+        cells = [c for c in nb.cells
+                 if c.metadata.get("nbgrader", {}).get("grade_id") == f"{EXERCISE}-answer"]
+        assert len(cells) == 1
+        if code:
+            cells[0].source = cells[0].source.rstrip() + "\n" + code
+        out[who] = nb
+    return out
+
+
+def _env() -> dict[str, str]:
+    env = dict(os.environ, IIDA_SMOKE="1", MPLBACKEND="Agg", OMP_NUM_THREADS="1")
+    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
+        os.pathsep)
+    if not env.get("DISPLAY"):
+        env.setdefault("MUJOCO_GL", "egl")
+    return env
+
+
+def _sources(paths) -> str:
+    return "\n".join(c.source for p in paths for c in nbformat.read(p, 4).cells)
+
+
+def _lines(text: str) -> set[str]:
+    """Distinctive lines: stripped, at least 12 characters, not an import."""
+    return {s for line in text.splitlines() if len(s := line.strip()) >= 12
+            and not s.startswith(("import ", "from "))}
+
+
+def test_the_student_version_holds_no_reference(exported):
+    student = exported / "student"
+    inst_nb = exported / "instructor" / "source" / NOTEBOOK / f"{NOTEBOOK}.ipynb"
+    assert inst_nb.is_file() and (exported / "instructor" / "nbgrader_config.py").is_file()
+    assert not (student / "iida_lite" / "course" / "solutions.py").exists()
+    assert (student / "iida_lite" / "course" / "exercises.py").is_file()
+    assert not (student / "teaching").exists()
+    notebooks = _sources(sorted((student / "notebooks").glob("*.ipynb")))
+    package = "\n".join(p.read_text() for p in (student / "iida_lite").rglob("*.py"))
+    instructor = _sources([inst_nb])
+    # what the repository shows students anyway (its notebooks, the public checks) is no secret
+    public = _lines(_sources(export.chapter_notebooks(CHAPTER))) | _lines(
+        Path(_CHECKS[EXERCISE].__code__.co_filename).read_text())
+    secrets = {
+        "reference": _lines(export.reference_source(EXERCISE)) - public,
+        "hidden test": _lines(export.hidden_test_source(EXERCISE)) - public,
+        "rubric": set().union(*(_lines(q.rubric) for q in assignments.load_questions()
+                                if q.chapter == CHAPTER)) - public}
+    for what, secret in secrets.items():
+        assert secret and all(s in instructor for s in secret), (
+            f"the instructor version should hold every {what} line")  # so this test can fail
+        leaked = sorted(s for s in secret if s in notebooks or s in package)
+        assert not leaked, f"{what} lines in the student version: {leaked}"
+
+
+def test_an_untouched_student_copy_runs_without_the_solutions_module(exported):
+    """Executed with the student package first on the path: no solutions module there."""
+    nb_path = exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb"
+    env = _env()
+    env["PYTHONPATH"] = str(exported / "student")
+    code = ("import sys, nbformat, nbclient; nb = nbformat.read(sys.argv[1], 4); "
+            "nbclient.NotebookClient(nb, timeout=300, kernel_name='python3').execute(); "
+            "import iida_lite, importlib.util as u; "
+            "assert u.find_spec('iida_lite.course.solutions') is None, 'solutions found'; "
+            "assert iida_lite.__file__.startswith(sys.argv[2]), iida_lite.__file__; "
+            "print('\\n'.join(o.get('text', '') for c in nb.cells if c.cell_type == 'code' "
+            "for o in c.outputs))")
+    out = subprocess.run([sys.executable, "-c", code, str(nb_path), str(exported / "student")],
+                         env=env, cwd=nb_path.parent, capture_output=True, text=True,
+                         timeout=400)
+    assert out.returncode == 0, out.stderr[-3000:]
+    assert f"Exercise '{EXERCISE}': not attempted" in out.stdout
+
+
+def _totals(rows) -> dict[str, int]:
+    tot: dict[str, int] = {}
+    for r in rows:
+        if r["part"] in ("public", "hidden"):
+            tot[r["student"]] = tot.get(r["student"], 0) + int(r["points"])
+    return tot
+
+
+def test_course_grade_scores_full_partial_and_zero(exported, tmp_path):
+    student_nb = nbformat.read(exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
+    subs = tmp_path / "submissions"
+    for who, nb in submissions(student_nb).items():
+        (subs / who).mkdir(parents=True)
+        nbformat.write(nb, subs / who / f"{NOTEBOOK}.ipynb")
+    out = tmp_path / "grades.csv"
+    cmd = [sys.executable, "-m", "iida_lite", "course", "grade", str(subs), "--out", str(out),
+           "--time-limit", "300"]
+    run = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=1200)
+    assert run.returncode == 0, run.stderr[-3000:]
+    rows = list(csv.DictReader(out.open()))
+    assert _totals(rows) == EXPECTED, run.stdout
+    by = {(r["student"], r["part"]): r for r in rows if r["exercise"] == EXERCISE}
+    assert by[("untouched", "public")]["status"] == "not attempted"
+    assert by[("hardcoded", "public")]["status"] == "correct"
+    assert by[("hardcoded", "hidden")]["status"] in ("wrong", "error")
+    assert {r["notebook_status"] for r in rows} == {"ok"}
+    written = [r for r in rows if r["part"] == "written"]
+    assert len(written) == 3 * len([q for q in assignments.load_questions()
+                                    if q.chapter == CHAPTER])
+
+
+def _tiny_instructor() -> nbformat.NotebookNode:
+    nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "python3",
+                                                            "display_name": "Python 3",
+                                                            "language": "python"}})
+    nb.cells = [nbformat.v4.new_code_cell("x = 1")]
+    return nb
+
+
+def test_a_crash_and_a_timeout_are_reported_and_grading_goes_on(tmp_path):
+    crash = _tiny_instructor()
+    crash.cells.append(nbformat.v4.new_code_cell("raise RuntimeError('broken on purpose')"))
+    crash.cells.append(nbformat.v4.new_code_cell("y = 2"))
+    nbformat.write(crash, tmp_path / "crash.ipynb")
+    status, rows = export.grade_submission(tmp_path / "crash.ipynb", _tiny_instructor(), 120)
+    assert status.startswith("crashed") and "broken on purpose" in status and rows == []
+    slow = _tiny_instructor()
+    slow.cells.append(nbformat.v4.new_code_cell("import time\ntime.sleep(600)"))
+    nbformat.write(slow, tmp_path / "slow.ipynb")
+    status, _ = export.grade_submission(tmp_path / "slow.ipynb", _tiny_instructor(), 15)
+    assert status == "timed out after 15 s"
+    (tmp_path / "junk.ipynb").write_text("not a notebook")
+    status, _ = export.grade_submission(tmp_path / "junk.ipynb", _tiny_instructor(), 15)
+    assert status.startswith("unreadable")
+
+
+def _nbgrader_missing(reason: str) -> None:
+    if os.environ.get("CI", "").lower() == "true":
+        pytest.fail(f"the nbgrader test cannot run under CI=true: {reason}", pytrace=False)
+    pytest.skip(reason)
+
+
+def test_nbgrader_autograde_gives_the_same_scores(exported, tmp_path):
+    if importlib.util.find_spec("nbgrader") is None:
+        _nbgrader_missing("nbgrader is not installed (pip install 'iida-lite[teach]' or "
+                          "nbgrader==0.9.6)")
+    course = tmp_path / "course"
+    import shutil
+
+    shutil.copytree(exported / "instructor", course)
+    env = _env()
+
+    def nbgrader(*args):
+        run = subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=course, env=env,
+                             capture_output=True, text=True, timeout=900)
+        assert run.returncode == 0, f"nbgrader {' '.join(args)}:\n{run.stderr[-3000:]}"
+        return run
+
+    nbgrader("generate_assignment", NOTEBOOK, "--force")
+    release = nbformat.read(course / "release" / NOTEBOOK / f"{NOTEBOOK}.ipynb", 4)
+    ours = nbformat.read(exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
+    assert [c.source for c in release.cells] == [c.source for c in ours.cells]
+    for who, nb in submissions(release).items():
+        path = course / "submitted" / who / NOTEBOOK / f"{NOTEBOOK}.ipynb"
+        path.parent.mkdir(parents=True)
+        nbformat.write(nb, path)
+        nbgrader("db", "student", "add", who)
+    nbgrader("autograde", NOTEBOOK)
+    nbgrader("export")
+    rows = list(csv.DictReader((course / "grades.csv").open()))
+    assert {r["student_id"]: round(float(r["score"])) for r in rows} == EXPECTED
