@@ -1,7 +1,8 @@
-"""Course helpers: the notebook setup, the figure style, and the exercise checks.
+"""Course helpers: the notebook setup, the figure style, the exercise checks, and assignments
+(grading mode in ``grading``, points in ``assignments``, export and class grading in ``export``).
 
 The reference answers live in ``iida_lite.course.solutions``, which this package never imports
-at load time (a teacher may delete it from a student copy)."""
+at load time: the student version (``python -m iida_lite course export``) comes without it."""
 
 from __future__ import annotations
 
