@@ -7,10 +7,12 @@ import pytest
 
 from iida_lite.experiments.results import (
     best_reduction,
+    in_method_order,
     load_results,
     merge_results,
     plot_table,
     render_table,
+    seed_verdict,
 )
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment
@@ -220,3 +222,35 @@ def test_a_shipped_results_files_command_finds_its_runs_done(path, tmp_path, mon
     monkeypatch.setattr(table1_mod, "task_datasets", no_work)
     table1_mod.run_experiment(table1_config(args), copy, progress=False)
     assert copy.read_bytes() == path.read_bytes()
+
+
+def test_seed_verdict_says_when_a_comparison_carries_no_information():
+    one = seed_verdict([1.0], [2.0], "iida-mean", "dr")
+    assert "50% less error" in one and "one seed" in one and "not evidence" in one
+    assert "lower on all 3 seeds" in seed_verdict([1, 1, 1], [2, 2, 2], "iida-mean", "dr")
+    assert "higher on all 2 seeds" in seed_verdict([3, 3], [2, 2], "iida-mean", "dr")
+    mixed = seed_verdict([1.0, 3.0], [2.0, 2.0], "iida-mean", "dr")
+    assert "lower on 1 of 2 seeds" in mixed and "not resolved" in mixed
+    assert "smoke mode" in seed_verdict([1.0], [2.0], "dr", "imaml", smoke=True)
+    with pytest.raises(ValueError, match="paired by seed"):
+        seed_verdict([1.0, 2.0], [1.0], "dr", "imaml")
+
+
+def test_tables_and_figures_list_methods_in_the_papers_order():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    runs = [{"method": m, "seed": s, "test_mse": v * 1e-4}
+            for m, v in (("iida-mean", 1.0), ("explicit", 2.0), ("dr", 4.0)) for s, v in
+            ((0, v), (1, 3 * v))]
+    res = {"config": {"task": "slide_puck", "scale": "cpu"}, "runs": runs}
+    assert list(in_method_order({"x": 0, "iida-mean": 1, "dr": 2})) == ["dr", "iida-mean", "x"]
+    text = render_table(res)
+    assert text.index("  dr ") < text.index("  explicit ") < text.index("  iida-mean ")
+    fig, ax = plt.subplots()
+    plot_table(ax, res)
+    assert [t.get_text() for t in ax.get_xticklabels()] == ["Domain randomisation", "Explicit ID",
+                                                            "IIDA (average)"]
+    assert ax.get_ylim()[0] >= 0  # every seed a dot: nothing drawn below zero
+    plt.close(fig)

@@ -218,6 +218,38 @@ def best_reduction(mse: dict[str, np.ndarray]) -> tuple[str, str, float] | None:
     return bi, bb, float(1.0 - mse[bi].mean() / mse[bb].mean())
 
 
+def in_method_order(mse: dict[str, Any]) -> dict[str, Any]:
+    """``mse`` with its methods in the paper's order (``paper.METHODS``), others after them in
+    their own order: every table and figure of the course lists methods the same way."""
+    known = [m for m in paper.METHODS if m in mse]
+    return {m: mse[m] for m in known + [m for m in mse if m not in known]}
+
+
+def seed_verdict(values: Sequence[float], reference: Sequence[float], name: str, ref_name: str,
+                 smoke: bool = False) -> str:
+    """One sentence comparing two methods' test errors paired by seed (same seeds, same order).
+
+    Says the change of the mean, on how many seeds ``name`` is lower, and when the comparison
+    carries no information: a single seed (no spread) or seeds that disagree; ``smoke`` adds
+    that smoke-mode models are tiny. ``values``, ``reference``: ``(n_seeds,)`` errors."""
+    a, b = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if a.shape != b.shape or a.ndim != 1 or a.size == 0:
+        raise ValueError(f"seed_verdict needs two 1-D arrays of one error per seed, paired by "
+                         f"seed; got shapes {a.shape} and {b.shape}")
+    change = describe_change(float(1.0 - a.mean() / b.mean()))
+    lower = int((a < b).sum())
+    text = f"{method_label(name)} vs {method_label(ref_name)}: {change}"
+    if a.size == 1:
+        text += " on one seed (no spread: not evidence of an ordering)"
+    elif lower in (0, a.size):
+        text += f", {'lower' if lower else 'higher'} on all {a.size} seeds"
+    else:
+        text += f", lower on {lower} of {a.size} seeds: the seeds disagree, not resolved"
+    if smoke:
+        text += " [smoke mode: tiny models, a check of the mechanics only]"
+    return text
+
+
 def describe_change(reduction: float) -> str:
     """``0.81`` -> ``"81% less error"``, ``-0.03`` -> ``"3% more error"``."""
     word = "less" if reduction >= 0 else "more"
@@ -242,8 +274,8 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     for res in results:
         task = res["config"]["task"]
         scale = paper.TABLE_I_SCALE[task]
-        mse = summarize(res)
-        rest = summarize(res, "at_rest")
+        mse = in_method_order(summarize(res))
+        rest = in_method_order(summarize(res, "at_rest"))
         n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
         edits = res["config"].get("edits", "mjspec")
         select = selection_rule(res)
@@ -362,15 +394,20 @@ def shipped_results(pattern: str = "table1-*.json", tasks: Sequence[str] | None 
 
 
 def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
-    """Bar chart of one task's results: mean test MSE over seeds with std error bars (one fixed
-    colour per method), in the paper's scale; the paper's means as black diamonds."""
+    """Bar chart of one task's results in the paper's scale and method order: the mean test MSE
+    over seeds as a bar, every seed as a dot on it (an error bar of one std would reach below
+    zero, and below a log axis, where seeds differ by several times), one fixed colour per
+    method; the paper's means as black diamonds."""
     task = res["config"]["task"]
     scale = paper.TABLE_I_SCALE[task]
-    mse = summarize(res)
+    mse = in_method_order(summarize(res))
     names = list(mse)
     x = np.arange(len(names))
-    ax.bar(x, [mse[n].mean() / scale for n in names], yerr=[mse[n].std() / scale for n in names],
-           capsize=4, color=[method_color(n) for n in names], label="ours (mean ± std)")
+    ax.bar(x, [mse[n].mean() / scale for n in names], color=[method_color(n) for n in names],
+           label="ours (mean)")
+    dots = [(i, v / scale) for i, n in enumerate(names) for v in mse[n]]
+    ax.scatter([d[0] for d in dots], [d[1] for d in dots], s=12, color="0.15", zorder=3,
+               label="ours (each seed)")
     ref = paper.TABLE_I.get(task, {})
     if show_paper and any(ref.get(n) for n in names):
         ax.scatter([i for i, n in enumerate(names) if ref.get(n)],
@@ -382,4 +419,4 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
     # the legend in one row between the bars and the title, never on the bars (ours can fill
     # the whole height, as in smoke mode)
     ax.set_title(f"{task} ({res['config']['scale']} scale, {n_seeds} seed(s))", pad=20)
-    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=2)
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3)
