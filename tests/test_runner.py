@@ -7,6 +7,7 @@ import pytest
 
 from iida_lite.experiments.results import (
     best_reduction,
+    block_verdict,
     in_method_order,
     load_results,
     merge_results,
@@ -252,5 +253,7 @@ def test_tables_and_figures_list_methods_in_the_papers_order():
     plot_table(ax, res)
     assert [t.get_text() for t in ax.get_xticklabels()] == ["Domain randomisation", "Explicit ID",
                                                             "IIDA (average)"]
+    assert "lower on all 2 seeds" in block_verdict(res, "iida-mean", "dr")
+    assert block_verdict(res, "iida-mean", "imaml") is None  # no iMAML run
     assert ax.get_ylim()[0] >= 0  # every seed a dot: nothing drawn below zero
     plt.close(fig)

@@ -250,6 +250,20 @@ def seed_verdict(values: Sequence[float], reference: Sequence[float], name: str,
     return text
 
 
+def block_verdict(res: dict[str, Any], method: str, reference: str,
+                  measure: str = "all") -> str | None:
+    """``seed_verdict`` of two methods of a results file (or merged block) on the seeds both
+    ran, paired by seed; None when they share no seed."""
+    table = per_seed(res, measure)
+    if method not in table or reference not in table:
+        return None
+    seeds = sorted(set(table[method]) & set(table[reference]))
+    if not seeds:
+        return None
+    return seed_verdict([table[method][k] for k in seeds], [table[reference][k] for k in seeds],
+                        method, reference)
+
+
 def describe_change(reduction: float) -> str:
     """``0.81`` -> ``"81% less error"``, ``-0.03`` -> ``"3% more error"``."""
     word = "less" if reduction >= 0 else "more"
