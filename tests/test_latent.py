@@ -208,3 +208,21 @@ def test_exercise_check_accepts_the_reference_and_rejects_self_matches():
 
     with pytest.raises(ExerciseError, match="itself"):
         check("self-consistency", including_itself)
+
+
+def test_latent_verdicts_follow_the_numbers():
+    from iida_lite.analysis.latent import probe_verdicts, sc_verdicts, sweep_verdicts
+
+    sizes = (0, 2, 8, 32)
+    falls, rises = sweep_verdicts({"a": [9.0, 4.0, 2.0, 1.0], "b": [1.0, 1.0, 1.0, 3.0]},
+                                  sizes, 8)
+    assert "falls by 50%" in falls and "at N = 0 it is 4.5x" in falls
+    assert "rises 3.0x" in rises
+    with pytest.raises(ValueError, match="training size"):
+        sweep_verdicts({"a": [1, 2, 3, 4]}, sizes, 4)
+    (line,) = sc_verdicts({"a": [0.5, 0.2, 0.6]}, [0.48, 0.1, 0.2], (1, 2, 8), chance=0.095)
+    assert "at N = 2, 8" in line and "+0.40 at N = 8" in line  # N = 1: within the margin
+    (none,) = sc_verdicts({"a": [0.1, 0.1]}, [0.1, 0.1], (1, 2), chance=0.095)
+    assert "at no N" in none
+    (probe,) = probe_verdicts({"a": {"mass": 0.05, "mu": 0.8}}, {"a": {"mass": 0.0, "mu": 0.1}})
+    assert "above the floor (R² margin > 0.2): mu; not: mass" in probe

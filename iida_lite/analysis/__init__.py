@@ -14,8 +14,11 @@ from iida_lite.analysis.latent import (
     neighbour_success,
     param_labels,
     probe_encoder,
+    probe_verdicts,
     random_init_like,
+    sc_verdicts,
     self_consistency,
+    sweep_verdicts,
 )
 from iida_lite.analysis.latent_plots import (
     draw_explorer,
@@ -45,8 +48,11 @@ __all__ = [
     "plot_probe",
     "plot_sweep",
     "probe_encoder",
+    "probe_verdicts",
     "random_init_like",
+    "sc_verdicts",
     "self_consistency",
+    "sweep_verdicts",
     "spread_floor",
     "true_rollouts",
 ]

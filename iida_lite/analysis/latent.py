@@ -381,3 +381,64 @@ def param_labels(dataset: ContextDataset) -> list[str]:
     except (KeyError, ImportError):
         units = {}
     return [f"{n} [{units[n]}]" if n in units else n for n in names]
+
+
+# ------------------------------------------------------------------ printed verdicts
+#: Self-consistency margin (fraction of latents) above the random-init floor and chance that a
+#: verdict counts as identification; smaller margins are within what subset overlap and the
+#: 20-draw noise give.
+SC_MARGIN = 0.05
+#: Probe R^2 above the random-init floor that a verdict counts as "decodable".
+PROBE_MARGIN = 0.2
+
+
+def sweep_verdicts(curves: Mapping[str, Any], sizes: Sequence[int], n_train: int) -> list[str]:
+    """One line per model: how its test error changes from the training size ``n_train`` to the
+    largest tested size, and its error without context (N = 0) relative to ``n_train``.
+    ``curves``: ``{model: (len(sizes),)}`` errors."""
+    sizes = [int(n) for n in sizes]
+    if n_train not in sizes:
+        raise ValueError(f"the training size {n_train} is not among the tested sizes {sizes}")
+    i, j = sizes.index(n_train), len(sizes) - 1
+    out = []
+    for name, curve in curves.items():
+        c = np.asarray(curve, dtype=float)
+        ratio = c[j] / c[i]
+        how = (f"falls by {100 * (1 - ratio):.0f}%" if ratio <= 1 else
+               f"rises by {100 * (ratio - 1):.0f}%" if ratio < 2 else f"rises {ratio:.1f}x")
+        line = f"{name}: from N = {n_train} to N = {sizes[j]} the error {how}"
+        if 0 in sizes:
+            line += f"; at N = 0 it is {c[sizes.index(0)] / c[i]:.1f}x its error at N = {n_train}"
+        out.append(line)
+    return out
+
+
+def sc_verdicts(scores: Mapping[str, Any], floor: Any, sizes: Sequence[int],
+                chance: float) -> list[str]:
+    """One line per encoder: the context sizes where its self-consistency is above both chance
+    and the random-init floor by more than ``SC_MARGIN``, and its largest margin over the
+    floor. ``scores``: ``{encoder: (len(sizes),)}``, ``floor``: ``(len(sizes),)``."""
+    f = np.asarray(floor, dtype=float)
+    out = []
+    for name, values in scores.items():
+        v = np.asarray(values, dtype=float)
+        ok = [int(n) for n, a, b in zip(sizes, v, f, strict=True)
+              if a > b + SC_MARGIN and a > chance + SC_MARGIN]
+        k = int(np.argmax(v - f))
+        where = f"N = {', '.join(map(str, ok))}" if ok else "no N"
+        out.append(f"{name}: above chance and the random-init floor (by > {SC_MARGIN:.2f}) at "
+                   f"{where}; largest margin over the floor {v[k] - f[k]:+.2f} at N = {sizes[k]}")
+    return out
+
+
+def probe_verdicts(scores: Mapping[str, Mapping[str, float]],
+                   floor: Mapping[str, Mapping[str, float]]) -> list[str]:
+    """One line per encoder: the parameters whose probe R^2 exceeds the random-init floor by
+    more than ``PROBE_MARGIN`` (linearly decodable from z) and the rest."""
+    out = []
+    for enc, r2 in scores.items():
+        yes = [p for p in r2 if r2[p] > floor[enc][p] + PROBE_MARGIN]
+        no = [p for p in r2 if p not in yes]
+        out.append(f"{enc}: decodable above the floor (R² margin > {PROBE_MARGIN:.1f}): "
+                   f"{', '.join(yes) or 'none'}; not: {', '.join(no) or 'none'}")
+    return out

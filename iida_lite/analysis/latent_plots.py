@@ -65,9 +65,12 @@ def plot_sweep(ax: Axes, curves: Mapping[str, Any], sizes: Sequence[int],
 
 
 def plot_probe(ax: Axes, scores: Mapping[str, Mapping[Any, float]],
-               floor: Mapping[str, Mapping[Any, float]] | None = None) -> None:
+               floor: Mapping[str, Mapping[Any, float]] | None = None,
+               scored_on: str = "held-out environments") -> None:
     """Bars of probe R^2 per parameter (one group per parameter, one bar per encoder); the
-    floor of each encoder (``{encoder: {parameter: R^2}}``, random init) as black ticks."""
+    floor of each encoder (``{encoder: {parameter: R^2}}``, random init) as black ticks.
+    ``scored_on`` names the environments the R^2 was scored on (the y label), so the label
+    says what the caller's title says."""
     names = list(next(iter(scores.values())))
     x = np.arange(len(names))
     width = 0.8 / len(scores)
@@ -80,7 +83,7 @@ def plot_probe(ax: Axes, scores: Mapping[str, Mapping[Any, float]],
                        zorder=3, label="random-init encoder (floor)" if k == 0 else None)
     ax.axhline(0, color="0.3", lw=0.8)
     ax.set_xticks(x, [str(n) for n in names], rotation=35, ha="right")
-    ax.set(ylabel="R² on test environments (-)", ylim=(max(-1.0, ax.get_ylim()[0]), 1.0))
+    ax.set(ylabel=f"R² on {scored_on} (-)", ylim=(max(-1.0, ax.get_ylim()[0]), 1.0))
     ax.legend(fontsize=8)
 
 

@@ -10,6 +10,7 @@ from iida_lite.experiments.latent_study import (
     plot_study,
     render_study,
     run_study,
+    study_verdicts,
     train_test_grid,
 )
 from iida_lite.experiments.open_loop_study import load_open_loop, run_open_loop_study
@@ -60,6 +61,7 @@ __all__ = [
     "run_robot_latent",
     "run_table2",
     "summarize_table2",
+    "study_verdicts",
     "train_test_grid",
     "results_dir",
     "ExperimentConfig",

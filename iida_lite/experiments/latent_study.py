@@ -362,6 +362,30 @@ def render_study(res: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def study_verdicts(res: dict[str, Any]) -> list[str]:
+    """What a study's numbers say, as printed lines (means over its seeds): for every model how
+    its error moves from the training size to the largest N and at N = 0
+    (``latent.sweep_verdicts``), where each encoder's self-consistency clears chance and the
+    random-init floor (``latent.sc_verdicts``), and which parameters the probe decodes above
+    its floor (``latent.probe_verdicts``)."""
+    first = next(iter(res["seeds"].values()))
+    s = summary(res)
+    n = len(res["seeds"])
+    lines = [f"verdicts ({n} seed{'s' if n > 1 else ''}, means over seeds):"]
+    lines += latent.sweep_verdicts({_short(k): v.mean(0) for k, v in s["sweep"].items()},
+                                   first["sweep"]["sizes"], int(res.get("n_context", 8)))
+    sc = first["self_consistency"]
+    if "random-init" in s["sc"]:
+        lines += latent.sc_verdicts({_short(k): v.mean(0) for k, v in s["sc"].items()
+                                     if k != "random-init"}, s["sc"]["random-init"].mean(0),
+                                    sc["sizes"], sc["chance"])
+    mean = {k: {p: float(v.mean()) for p, v in r2.items()} for k, r2 in s["probe"].items()}
+    floor = {k: {p: float(v.mean()) for p, v in r2.items()} for k, r2 in s["probe_floor"].items()}
+    lines += latent.probe_verdicts({_short(k): v for k, v in mean.items()},
+                                   {_short(k): v for k, v in floor.items()})
+    return ["  " + line if i else line for i, line in enumerate(lines)]
+
+
 def _short(name: str) -> str:
     """A model's column header: "average", "LSTM", "LSTM var. N", "random init"."""
     if name == "random-init":
