@@ -30,7 +30,6 @@ FIXED: dict[str, str] = {
 #: this set as it moves those numbers into cell outputs; the set must end empty).
 PENDING: set[str] = {
     "01_mdp_families.ipynb", "02_context_datasets.ipynb", "06_baselines.ipynb",
-    "09_latent_analysis.ipynb",
 }
 
 NUMBER = re.compile(r"(?<![\w.^{_-])(\d+\.\d+(?:e-?\d+)?|\d+(?:\.\d+)?e-?\d+"
