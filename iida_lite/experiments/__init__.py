@@ -16,6 +16,7 @@ from iida_lite.experiments.latent_study import (
 from iida_lite.experiments.open_loop_study import load_open_loop, run_open_loop_study
 from iida_lite.experiments.results import (
     best_reduction,
+    block_key,
     block_verdict,
     describe_change,
     in_method_order,
@@ -68,6 +69,7 @@ __all__ = [
     "LatentStudyConfig",
     "SCALES",
     "best_reduction",
+    "block_key",
     "block_verdict",
     "describe_change",
     "in_method_order",

@@ -251,9 +251,10 @@ def seed_verdict(values: Sequence[float], reference: Sequence[float], name: str,
 
 
 def block_verdict(res: dict[str, Any], method: str, reference: str,
-                  measure: str = "all") -> str | None:
+                  measure: str = "all", smoke: bool = False) -> str | None:
     """``seed_verdict`` of two methods of a results file (or merged block) on the seeds both
-    ran, paired by seed; None when they share no seed."""
+    ran, paired by seed number (a file's runs need not be in seed order: ``summarize`` arrays
+    must not be paired position by position); None when they share no seed."""
     table = per_seed(res, measure)
     if method not in table or reference not in table:
         return None
@@ -261,7 +262,7 @@ def block_verdict(res: dict[str, Any], method: str, reference: str,
     if not seeds:
         return None
     return seed_verdict([table[method][k] for k in seeds], [table[reference][k] for k in seeds],
-                        method, reference)
+                        method, reference, smoke)
 
 
 def describe_change(reduction: float) -> str:
