@@ -249,6 +249,10 @@ def test_tables_and_figures_list_methods_in_the_papers_order():
     assert list(in_method_order({"x": 0, "iida-mean": 1, "dr": 2})) == ["dr", "iida-mean", "x"]
     text = render_table(res)
     assert text.index("  dr ") < text.index("  explicit ") < text.index("  iida-mean ")
+    assert "RMSE per coordinate, ours, all (cm): dr 2.73, explicit 1.93, iida-mean 1.37" in text
+    one = render_table({**res, "runs": [r for r in runs if r["seed"] == 0]})
+    dr_row = next(line for line in one.splitlines() if line.startswith("  dr "))
+    assert dr_row.count("±") == 1  # the paper's; one seed of ours prints its mean only
     fig, ax = plt.subplots()
     plot_table(ax, res)
     assert [t.get_text() for t in ax.get_xticklabels()] == ["Domain randomisation", "Explicit ID",

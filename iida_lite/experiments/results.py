@@ -16,6 +16,7 @@ per-seed comparisons are computed when a table is rendered, never stored.
 
 from __future__ import annotations
 
+import textwrap
 import time
 from collections.abc import Sequence
 from pathlib import Path
@@ -276,6 +277,18 @@ def _paired_text(pair: dict[str, Any], scale: float) -> str:
     return f"{diffs} ({pair['n_lower']}/{pair['n']} lower)"
 
 
+#: Tasks whose state is a position in metres, so their MSE is in m^2 (RMSE printed in cm).
+METRE_TASKS = ("slide_puck", "robot_slide")
+
+
+def _mean_std(v: np.ndarray) -> str:
+    """``mean ± std`` in 18 characters; one value prints its mean only (a std over one seed is
+    no spread, and "± 0.00" would read as a measured zero)."""
+    if v.size == 1:
+        return f"{v.mean():>10.2f}{'':8}"
+    return f"{v.mean():>10.2f} ± {v.std():<6.2f}"
+
+
 def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     """Ours beside the paper's Table I, one block per task, in the paper's scale.
 
@@ -305,9 +318,12 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
             ref = paper.TABLE_I.get(task, {}).get(m)
             ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
             r = rest.get(m)
-            rest_s = "—" if r is None else f"{r.mean() / scale:.2f} ± {r.std() / scale:.2f}"
-            lines.append(f"  {m:<18}{v.mean() / scale:>10.2f} ± {v.std() / scale:<6.2f}"
-                         f"{rest_s:>18}{len(v):>7}{ref_s:>18}")
+            rest_s = "—" if r is None else _mean_std(r / scale).strip()
+            lines.append(f"  {m:<18}{_mean_std(v / scale)}{rest_s:>18}{len(v):>7}{ref_s:>18}")
+        if task in METRE_TASKS:  # an MSE in m^2 read as a distance
+            lines += textwrap.wrap("RMSE per coordinate, ours, all (cm): " + ", ".join(
+                f"{m} {np.mean(100 * np.sqrt(v)):.2f}" for m, v in mse.items()), 90,
+                initial_indent="  ", subsequent_indent="    ")
         # only methods that finished every seed of the block: means over one set of seeds
         red = best_reduction({m: v for m, v in mse.items() if len(v) == n_seeds})
         if red:
