@@ -261,3 +261,7 @@ def test_tables_and_figures_list_methods_in_the_papers_order():
     assert block_verdict(res, "iida-mean", "imaml") is None  # no iMAML run
     assert ax.get_ylim()[0] >= 0  # every seed a dot: nothing drawn below zero
     plt.close(fig)
+    fig, ax = plt.subplots()
+    plot_table(ax, res, log=True)
+    assert ax.get_yscale() == "log" and not ax.patches  # no bars on a log axis
+    plt.close(fig)

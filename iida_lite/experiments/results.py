@@ -424,18 +424,25 @@ def shipped_results(pattern: str = "table1-*.json", tasks: Sequence[str] | None 
     return [b for b in blocks if tasks is None or b["config"]["task"] in tasks]
 
 
-def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True) -> None:
+def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool = False) -> None:
     """Bar chart of one task's results in the paper's scale and method order: the mean test MSE
     over seeds as a bar, every seed as a dot on it (an error bar of one std would reach below
     zero, and below a log axis, where seeds differ by several times), one fixed colour per
-    method; the paper's means as black diamonds."""
+    method; the paper's means as black diamonds. ``log``: a log axis, with the mean as a short
+    line instead of a bar (a bar on a log axis starts at an arbitrary bottom)."""
     task = res["config"]["task"]
     scale = paper.TABLE_I_SCALE[task]
     mse = in_method_order(summarize(res))
     names = list(mse)
     x = np.arange(len(names))
-    ax.bar(x, [mse[n].mean() / scale for n in names], color=[method_color(n) for n in names],
-           label="ours (mean)")
+    means = [mse[n].mean() / scale for n in names]
+    if log:
+        ax.hlines(means, x - 0.35, x + 0.35, colors=[method_color(n) for n in names], lw=3,
+                  label="ours (mean)")
+        ax.set_yscale("log")
+        ax.tick_params(axis="y", which="minor", labelleft=False)  # decades only: no clutter
+    else:
+        ax.bar(x, means, color=[method_color(n) for n in names], label="ours (mean)")
     dots = [(i, v / scale) for i, n in enumerate(names) for v in mse[n]]
     ax.scatter([d[0] for d in dots], [d[1] for d in dots], s=12, color="0.15", zorder=3,
                label="ours (each seed)")
