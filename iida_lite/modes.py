@@ -9,7 +9,8 @@
 
 ``IIDA_CHECKPOINTS`` points the shipped-checkpoint folder elsewhere; ``IIDA_CHECKPOINTS_BUILD=1``
 makes load mode write every model it had to train into that folder (how
-``python -m iida_lite checkpoints build`` makes them).
+``python -m iida_lite checkpoints build`` makes them); ``IIDA_CHECKPOINTS_STRICT=1`` makes a
+model without a shipped checkpoint an error in load mode instead of a warning.
 """
 
 from __future__ import annotations
@@ -65,6 +66,15 @@ def checkpoint_dir() -> Path:
     if path.exists() and not path.is_dir():
         raise NotADirectoryError(f"IIDA_CHECKPOINTS={raw!r} is a file, not a folder")
     return path
+
+
+def strict_checkpoints() -> bool:
+    """Whether ``IIDA_CHECKPOINTS_STRICT=1`` makes a missing shipped checkpoint an error in load
+    mode (how a release checks that every notebook loads everything it shows)."""
+    raw = os.environ.get("IIDA_CHECKPOINTS_STRICT", "0").strip().lower()
+    if raw not in _SMOKE_VALUES:
+        raise ValueError(f"IIDA_CHECKPOINTS_STRICT={raw!r} is not understood; use 1 or 0")
+    return _SMOKE_VALUES[raw]
 
 
 def building_checkpoints() -> bool:

@@ -61,6 +61,10 @@ def test_load_mode_ships_then_loads_without_training(clean_env, monkeypatch, toy
         first = train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
     ship = clean_env / "ship"
     assert not list(ship.glob("*.pt"))  # nothing ships without IIDA_CHECKPOINTS_BUILD
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")  # a release check: a miss is an error
+    with pytest.raises(FileNotFoundError, match="no shipped checkpoint"):
+        train_method("iida-mean", toy["train"], toy["val"], cfg, seed=1)
+    monkeypatch.delenv("IIDA_CHECKPOINTS_STRICT")
 
     monkeypatch.setenv("IIDA_CHECKPOINTS_BUILD", "1")
     monkeypatch.setenv("IIDA_CHECKPOINTS_COMMAND", "python -m iida_lite checkpoints build x")

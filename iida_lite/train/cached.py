@@ -24,7 +24,7 @@ from iida_lite.data.context import ContextDataset
 from iida_lite.io import file_header, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
-from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode
+from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode, strict_checkpoints
 from iida_lite.paths import cache_dir
 from iida_lite.train.checkpoints import load_model, save_model
 from iida_lite.train.loop import TrainConfig, evaluate, evaluation_seed, fit, resolve_device
@@ -129,6 +129,11 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         except (ValueError, KeyError, TypeError) as err:
             warnings.warn(f"shipped checkpoint {shipped.name} is unreadable ({err}); using the "
                           "cache or training instead", stacklevel=2)
+    if load_mode and not building_checkpoints() and strict_checkpoints():
+        raise FileNotFoundError(f"load mode (IIDA_CHECKPOINTS_STRICT=1): no shipped checkpoint "
+                                f"{shipped.name} for {method} (seed {seed}, {config.steps} "
+                                f"steps) in {shipped.parent}; ship it with `python -m "
+                                "iida_lite checkpoints build <notebook>`")
     if cache and path.exists():
         try:
             trained = _load_trained(path, method, seed, config.device)
