@@ -11,7 +11,7 @@ import iida_lite.train.cached as cached
 from iida_lite.course.checkpoints import MAX_TOTAL_BYTES, manifest, verify_checkpoints
 from iida_lite.modes import run_mode
 from iida_lite.train import TrainConfig, train_method
-from iida_lite.train.cached import shipped_model_path
+from iida_lite.train.cached import load_shipped, shipped_model_path
 from tests.test_experiment import toy_split
 
 
@@ -77,6 +77,13 @@ def test_load_mode_ships_then_loads_without_training(clean_env, monkeypatch, toy
     if entry["precision"] == "float16":  # float16 only where it moves validation MSE <= 0.1%
         assert abs(entry["val_mse_float16"] / entry["val_mse_float32"] - 1) <= 1e-3
     assert verify_checkpoints(ship) == []
+    # found by its recipe, without the training data; another recipe is a clear error
+    by_recipe = load_shipped("iida-mean", "toy", cfg, seed=0)
+    assert by_recipe.best_val_mse == first.best_val_mse
+    with pytest.raises(FileNotFoundError, match="no shipped checkpoint of iida-mean on toy"):
+        load_shipped("iida-mean", "toy", cfg.replace(steps=61), seed=0)
+    with pytest.raises(FileNotFoundError):
+        load_shipped("iida-mean", "push_box", cfg, seed=0)
 
     # load mode with the cache gone: the shipped file is read, nothing trains
     monkeypatch.delenv("IIDA_CHECKPOINTS_BUILD")

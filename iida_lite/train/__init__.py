@@ -3,7 +3,7 @@ units), checkpoints, and the cached train-and-compare of the notebooks (``compar
 
 from __future__ import annotations
 
-from iida_lite.train.cached import Trained, compare, format_table, train_method
+from iida_lite.train.cached import Trained, compare, format_table, load_shipped, train_method
 from iida_lite.train.checkpoints import load_model, save_model
 from iida_lite.train.loop import (
     TrainConfig,
@@ -25,6 +25,7 @@ __all__ = [
     "fit",
     "format_table",
     "load_model",
+    "load_shipped",
     "per_env_mse",
     "resolve_device",
     "save_model",

@@ -21,7 +21,7 @@ import numpy as np
 
 from iida_lite import __version__
 from iida_lite.data.context import ContextDataset
-from iida_lite.io import file_header, sha256_file, update_json
+from iida_lite.io import file_header, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
 from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode, strict_checkpoints
@@ -60,16 +60,23 @@ MANIFEST_FORMAT = "iida-lite-checkpoints"
 HALF_TOLERANCE = 1e-3
 
 
+def key_fields(config: TrainConfig, device: str | None = None) -> dict[str, Any]:
+    """The training settings that identify a model: every ``TrainConfig`` field but those in
+    ``_NOT_IN_KEY``, the device resolved (or ``device``), as JSON-ready values."""
+    fields = dataclasses.asdict(config)
+    for name in _NOT_IN_KEY:
+        fields.pop(name)
+    fields["device"] = device or str(resolve_device(config.device))
+    return json.loads(json.dumps(fields, default=str))
+
+
 def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
          train: ContextDataset, val: ContextDataset, device: str | None = None) -> str:
     """Cache key of one trained model: method, overrides, training settings, seed, and the
     training and validation data by content (``ContextDataset.content_hash``), so no two
     different datasets ever share a model, whatever their metadata say. ``device`` replaces
     the resolved device (shipped checkpoints are keyed as trained on ``"cpu"``)."""
-    fields = dataclasses.asdict(config)
-    for name in _NOT_IN_KEY:
-        fields.pop(name)
-    fields["device"] = device or str(resolve_device(config.device))
+    fields = key_fields(config, device)
     blob = json.dumps({"m": method, "o": dict(overrides), "c": fields, "s": seed,
                        "d": [train.content_hash(), val.content_hash()], "v": __version__},
                       sort_keys=True, default=str)
@@ -142,7 +149,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                           stacklevel=2)
         else:
             if load_mode and building_checkpoints():
-                ship_model(trained, shipped, val, config, overrides)
+                ship_model(trained, shipped, train, val, config, overrides)
             return trained
     if load_mode and not building_checkpoints():
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
@@ -160,12 +167,12 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
     trained = Trained(method, seed, result.model, result.history, result.best_val_mse,
                       result.wall_time_s)
     if load_mode and building_checkpoints():
-        ship_model(trained, shipped, val, config, overrides)
+        ship_model(trained, shipped, train, val, config, overrides)
     return trained
 
 
-def ship_model(trained: Trained, path: Path, val: ContextDataset, config: TrainConfig,
-               overrides: Mapping[str, Any]) -> Path:
+def ship_model(trained: Trained, path: Path, train: ContextDataset, val: ContextDataset,
+               config: TrainConfig, overrides: Mapping[str, Any]) -> Path:
     """Write ``trained`` as a shipped checkpoint and record it in the folder's manifest.
 
     float16 parameters when that moves the validation MSE (N = ``config.n_context``, the
@@ -189,7 +196,9 @@ def ship_model(trained: Trained, path: Path, val: ContextDataset, config: TrainC
              "precision": "float16" if half else "float32",
              "val_mse_float32": full_mse, "val_mse_float16": half_mse,
              "best_val_mse": trained.best_val_mse, "wall_time_s": trained.wall_time_s,
-             "bytes": path.stat().st_size, "sha256": sha256_file(path)}
+             "bytes": path.stat().st_size, "sha256": sha256_file(path),
+             "family": val.meta.get("family"), "config": key_fields(config, "cpu"),
+             "data": [train.content_hash(), val.content_hash()]}
     command = os.environ.get("IIDA_CHECKPOINTS_COMMAND", "IIDA_CHECKPOINTS_BUILD=1 (by hand)")
 
     def change(old: Any) -> dict[str, Any]:
@@ -201,6 +210,30 @@ def ship_model(trained: Trained, path: Path, val: ContextDataset, config: TrainC
 
     update_json(path.parent / MANIFEST, change)
     return path
+
+
+def load_shipped(method: str, family: str, config: TrainConfig, seed: int = 0,
+                 overrides: Mapping[str, Any] | None = None) -> Trained:
+    """The shipped checkpoint of ``method`` trained on task ``family`` with ``config`` and
+    ``seed``, found by its recipe in the manifest, without the training data.
+
+    ``train_method`` needs the training and validation data to compute a model's key; a chapter
+    that only evaluates a shipped model (on a test split it simulates) loads it this way instead
+    of simulating the paper-scale training set first. The file's digest is checked on load as
+    always. Raises ``FileNotFoundError`` when no entry matches, naming what was looked for.
+    """
+    folder = checkpoint_dir()
+    path = folder / MANIFEST
+    models = read_json(path, "checkpoint manifest")["models"] if path.exists() else {}
+    want = {"method": method, "family": family, "seed": seed,
+            "overrides": json.loads(json.dumps(dict(overrides or {}), default=str)),
+            "config": key_fields(config.replace(seed=seed), "cpu")}
+    for name, entry in sorted(models.items()):
+        if all(entry.get(k) == v for k, v in want.items()):
+            return _load_trained(folder / name, method, seed, config.device)
+    raise FileNotFoundError(f"no shipped checkpoint of {method} on {family} (seed {seed}, "
+                            f"{config.steps} steps, overrides {dict(overrides or {})}) in "
+                            f"{folder}; `python -m iida_lite checkpoints list` shows what ships")
 
 
 def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
