@@ -2,15 +2,9 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
+import mujoco
 import numpy as np
 import torch
-
-if TYPE_CHECKING:
-
-    pass
-import mujoco
 
 
 def self_consistency(z, labels):
@@ -46,6 +40,7 @@ def relabel_step(model: mujoco.MjModel, state: np.ndarray, action: np.ndarray,
     for _ in range(frame_skip):
         mujoco.mj_step(model, data)
     return np.concatenate([data.qpos, data.qvel])
+
 
 G = 9.81
 
@@ -130,6 +125,47 @@ def conjugate_gradient(matvec, b, steps):
         rr = rr_new
     return x
 
+
+def iida_loss(g, f, norm, s, a, s_next, context):
+    """IIDA's training loss for one batch (scalar tensor).
+
+    ``g``: per-point encoder ``(..., 2ds+da) -> (..., latent)``; ``f``: dynamics network
+    ``(B, ds+da+latent) -> (B, ds)``; ``norm``: the model's ``Normalizer``; ``s (B, ds)``,
+    ``a (B, da)``, ``s_next (B, ds)``, raw ``context (B, N, 2ds+da)``.
+    """
+    z = g(norm.context(context)).mean(dim=1)  # encode every point, average: (B, latent)
+    y = f(torch.cat([norm.states(s), norm.actions(a), z], dim=-1))  # normalised change
+    return torch.mean((y - norm.target(s, s_next)) ** 2)
+
+
+def lstm_encoder(lstm, head, no_context, context):
+    """z (B, latent) of an LSTM encoder: the top layer's last hidden state, projected by
+    ``head``; the ``no_context`` vector (latent,) for every query when ``N = 0``."""
+    if context.shape[1] == 0:
+        return no_context.expand(context.shape[0], -1)
+    _, (h_n, _) = lstm(context)  # h_n: (num_layers, B, hidden)
+    return head(h_n[-1])
+
+
+def set_attention(embed, wq, wk, wv, head, context):
+    """z (B, latent) of a one-head self-attention set encoder without positions, mean pooled."""
+    x = embed(context)  # (B, N, d)
+    q, k, v = wq(x), wk(x), wv(x)
+    alpha = torch.softmax(q @ k.transpose(-1, -2) / x.shape[-1] ** 0.5, dim=-1)  # (B, N, N)
+    return head((alpha @ v).mean(dim=1))
+
+
+def imaml_inner(loss_fn, theta, lam, steps, lr):
+    """iMAML's inner loop: ``steps`` gradient steps on ``loss_fn(phi) + lam/2 |phi - theta|^2``
+    from ``phi = theta``; ``theta`` and the result are dicts of tensors."""
+    phi = {k: v.detach().clone() for k, v in theta.items()}
+    for _ in range(steps):
+        leaves = {k: v.requires_grad_(True) for k, v in phi.items()}
+        grads = torch.autograd.grad(loss_fn(leaves), list(leaves.values()))
+        with torch.no_grad():
+            phi = {k: leaves[k] - lr * (gk + lam * (leaves[k] - theta[k]))
+                   for (k, gk) in zip(leaves, grads, strict=True)}
+    return {k: v.detach() for k, v in phi.items()}
 
 
 def context_free_floor(next_states):
