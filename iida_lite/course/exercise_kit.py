@@ -176,9 +176,18 @@ def guarded(fn: Callable[..., Any], *args: Any, forbidden: Iterable[Any] = (), w
     """``fn(*args, **kwargs)``; ``ExerciseError`` if it called one of ``forbidden`` on the way
     (the package's own implementation of the exercise, or a library shortcut around it)."""
     wire = _Tripwire(forbidden)
-    with wire.armed():
-        out = fn(*args, **kwargs)
+    try:
+        with wire.armed():
+            out = fn(*args, **kwargs)
+    except Exception as err:
+        if wire.hit is None:
+            raise
+        raise _caught(what, wire.hit) from err
     if wire.hit is not None:
-        raise ExerciseError(f"{what}: your answer calls {wire.hit}, which does the work the "
-                            "exercise asks you to write; write it yourself")
+        raise _caught(what, wire.hit)
     return out
+
+
+def _caught(what: str, name: str) -> ExerciseError:
+    return ExerciseError(f"{what}: your answer calls {name}, which does the work the exercise "
+                         "asks you to write; write it yourself")

@@ -142,7 +142,8 @@ def _check_mean_encoder(cls: Callable[..., nn.Module]) -> str:
                                 "the points' features instead of averaging them")
         close(z, pooled, f"{what}: z of a set must be the average of the z of its single "
               "points (pool the per-point features, nothing else)", rtol=1e-4, atol=1e-5)
-        x, y = context[:, :1], context[:, 1:2]
+        x = 4.0 * _randn(gen, 32, 1, c)  # far from 0: x and -x switch every ReLU
+        y = -x
         if torch.allclose(encode(x) + encode(y), 2 * encode((x + y) / 2), rtol=1e-4, atol=1e-5):
             raise ExerciseError(f"{what}: your per-point network is linear: it needs a "
                                 "nonlinear hidden layer")
@@ -378,8 +379,14 @@ def _check_lstm_encoder(fn: Callable[..., torch.Tensor]) -> str:
             context = _randn(gen, b, n, c)
             what = (f"LSTM with {layers} layer(s) of {hidden}, latent {latent}, context "
                     f"({b}, {n}, {c})")
-            z = guarded(fn, lstm, head, no_context, context.clone(), forbidden=_LSTM_FORBIDDEN,
-                        what=what)
+            try:
+                z = guarded(fn, lstm, head, no_context, context.clone(),
+                            forbidden=_LSTM_FORBIDDEN, what=what)
+            except (RuntimeError, ValueError, IndexError) as err:
+                if n:
+                    raise
+                raise ExerciseError(f"{what}: with no context points (N = 0) your answer "
+                                    f"raised {type(err).__name__}: {err}") from err
             if not isinstance(z, torch.Tensor) or tuple(z.shape) != (b, latent):
                 got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
                 raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, "
