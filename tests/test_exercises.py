@@ -149,9 +149,9 @@ def test_ribbon_sample_shortcuts():
     def midpoints(allowed, n_ribbons, low, high, n, rng):
         return low + (rng.choice(allowed, n) + 0.5) / n_ribbons * (high - low)
 
-    def global_rng(allowed, n_ribbons, low, high, n, rng):
-        return low + (np.random.choice(allowed, n) + np.random.random(n)) / n_ribbons * (
-            high - low)
+    def global_rng(allowed, n_ribbons, low, high, n, rng):  # the shortcut: numpy's global RNG
+        stripe, inside = np.random.choice(allowed, n), np.random.random(n)  # noqa: NPY002
+        return low + (stripe + inside) / n_ribbons * (high - low)
 
     def sorted_draws(allowed, n_ribbons, low, high, n, rng):
         return np.sort(solutions.ribbon_sample(allowed, n_ribbons, low, high, n, rng))

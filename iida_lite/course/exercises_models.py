@@ -69,6 +69,15 @@ def _randn(gen: torch.Generator, *shape: int, dtype: torch.dtype = torch.float32
     return torch.randn(*shape, generator=gen, dtype=dtype)
 
 
+def _shuffle(n: int, gen: torch.Generator) -> torch.Tensor:
+    """A random permutation of ``n`` items that moves every one of them (when ``n > 1``): an
+    answer that reads one particular point cannot pass as order invariant."""
+    while True:
+        perm = torch.randperm(n, generator=gen)
+        if n < 2 or not torch.any(perm == torch.arange(n)):
+            return perm
+
+
 def _init(module: nn.Module, gen: torch.Generator) -> nn.Module:
     """Random weights from the hidden generator (not the global torch RNG)."""
     with torch.no_grad():
@@ -129,13 +138,10 @@ def _check_mean_encoder(cls: Callable[..., nn.Module]) -> str:
             got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
             raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, {latent}); "
                                 f"got {got}")
-        perm = torch.randperm(n, generator=gen)
+        perm = _shuffle(n, gen)
         close(encode(context[:, perm]), z, f"{what}: z must not change when the points are "
               "shuffled", rtol=1e-4, atol=1e-5)
         singles = torch.stack([encode(context[:, i:i + 1]) for i in range(n)])  # (n, B, L)
-        if torch.allclose(singles[0], z, atol=1e-6) and not torch.allclose(
-                context[:, :1], context[:, 1:2]):
-            raise ExerciseError(f"{what}: z should depend on all the points of the context")
         pooled = singles.mean(dim=0)
         if torch.allclose(singles.sum(dim=0), z, rtol=1e-4, atol=1e-5):
             raise ExerciseError(f"{what}: z grows with the number of points: the pooling adds "
@@ -503,7 +509,7 @@ def _check_set_attention(fn: Callable[..., torch.Tensor]) -> str:
             got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
             raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, {latent}); "
                                 f"got {got}")
-        perm = torch.randperm(n, generator=gen)
+        perm = _shuffle(n, gen)
         close(run(context[:, perm]), z, f"{what}: z must not change when the points are "
               "shuffled", rtol=1e-4, atol=1e-5)
         want = _set_attention_np(layers, as_array(context))
