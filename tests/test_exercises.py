@@ -41,10 +41,14 @@ def reference(name: str):
 
 
 def rejects(name: str, answer, match: str | None = None) -> str:
-    """Assert the check of ``name`` refuses ``answer``; return its message."""
+    """Assert the check of ``name`` refuses ``answer`` without spelling the reference's code
+    in its hint; return its message."""
     with pytest.raises(ExerciseError, match=match) as info:
         _CHECKS[name](answer)
-    return str(info.value)
+    message = str(info.value)
+    for line in _answer_lines(reference(name)):
+        assert line not in message, f"the hint of {name!r} spells the answer line {line!r}"
+    return message
 
 
 # ---------------------------------------------------------------------- every exercise

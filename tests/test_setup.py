@@ -105,6 +105,10 @@ def test_wrong_answers_are_rejected_for_every_exercise():
         "context-free-floor": lambda nxt: float(nxt.var(axis=1).mean()),
         "cem-update": lambda x, c, m, s, k, a: (x[np.argsort(c)[:k]].mean(0),
                                                  x[np.argsort(c)[:k]].std(0, ddof=1)),
+        "iida-loss": lambda g, f, norm, s, a, s_next, context: torch.mean((s_next - s) ** 2),
+        "lstm-encoder": lambda lstm, head, no_context, context: head(lstm(context)[0].mean(1)),
+        "set-attention": lambda embed, wq, wk, wv, head, context: head(embed(context).mean(1)),
+        "imaml-inner": lambda loss_fn, theta, lam, steps, lr: dict(theta),
     }
     assert set(wrong) == set(exercises._CHECKS)
     for name, fn in wrong.items():
