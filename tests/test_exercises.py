@@ -372,7 +372,7 @@ def test_set_attention_shortcuts():
 
     rejects("set-attention", variant(scale=False), "scaled")
     rejects("set-attention", variant(pool="sum"))
-    rejects("set-attention", variant(pool="first"), "shuffled")
+    rejects("set-attention", variant(pool="first"), "shuffled|z is wrong")
     rejects("set-attention", variant(softmax_dim=1))
     rejects("set-attention", sdpa, "scaled_dot_product_attention")
 

@@ -63,12 +63,17 @@ def _check_slide_distance(fn: Callable[[float, float], float]) -> str:
 
 
 # ---------------------------------------------------------------------- 01 ribbon sampler
-def _stripes(x: np.ndarray, n_ribbons: int, low: float, high: float
+def _stripes(x: np.ndarray, n_ribbons: int, low: float, high: float, allowed: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray]:
-    """Stripe index and position inside the stripe (in [0, 1)) of every value."""
+    """Stripe index and position inside the stripe (in [0, 1]) of every value; a value on the
+    edge of an allowed stripe (to round-off) counts as inside it."""
     pos = (x - low) / (high - low) * n_ribbons
     stripe = np.clip(np.floor(pos).astype(int), 0, n_ribbons - 1)
-    return stripe, pos - stripe
+    for shift in (-1e-9, 1e-9):
+        near = np.clip(np.floor(pos + shift).astype(int), 0, n_ribbons - 1)
+        fix = ~np.isin(stripe, allowed) & np.isin(near, allowed)
+        stripe[fix] = near[fix]
+    return stripe, np.clip(pos - stripe, 0.0, 1.0)
 
 
 @register("ribbon-sample")
@@ -98,7 +103,7 @@ def _check_ribbon_sample(fn: Callable[..., np.ndarray]) -> str:
                                 f"{x.shape}")
         if not np.all(np.isfinite(x)) or np.any(x < low) or np.any(x > high):
             raise ExerciseError(f"{what}: every value must lie in [low, high]")
-        stripe, inside = _stripes(x, n_ribbons, low, high)
+        stripe, inside = _stripes(x, n_ribbons, low, high, allowed)
         outside = ~np.isin(stripe, allowed)
         if outside.any():
             raise ExerciseError(f"{what}: {outside.sum()} of {n} values fall outside the allowed "
@@ -213,7 +218,8 @@ def _check_relabel_step(fn: Callable[..., np.ndarray]) -> str:
         models = family.build_models(family.space.sample_uniform(2, rng))
         for e, model in enumerate(models):
             for t in range(len(states)):
-                skip = family.frame_skip if t % 2 == 0 else int(rng.integers(1, 7))
+                others = [k for k in range(1, 7) if k != family.frame_skip]
+                skip = family.frame_skip if t % 2 == 0 else int(rng.choice(others))
                 want = _rollout_next(family, model, states[t], actions[t], skip)
                 got = as_array(guarded(fn, model, states[t].copy(), actions[t].copy(), skip,
                                        forbidden=_RELABEL_FORBIDDEN, what="relabel_step"))

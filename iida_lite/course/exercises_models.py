@@ -208,10 +208,10 @@ def _check_iida_loss(fn: Callable[..., torch.Tensor]) -> str:
     refuse_package(fn, _LOSS_FORBIDDEN, "iida_loss")
     rng = fresh_rng()
     gen = torch_gen(rng)
-    for _ in range(3):
+    for n in rng.permutation([1, int(rng.integers(2, 9)), int(rng.integers(2, 9))]).tolist():
         ds, da, latent = (int(rng.integers(1, 5)), int(rng.integers(1, 4)),
                           int(rng.integers(1, 7)))
-        b, n = int(rng.integers(1, 7)), int(rng.integers(1, 9))
+        b = int(rng.integers(1, 7))
         c = 2 * ds + da
         g = _mlp([c, int(rng.integers(4, 17)), latent], gen)
         f = _mlp([ds + da + latent, int(rng.integers(4, 17)), ds], gen)
@@ -243,7 +243,8 @@ def _check_iida_loss(fn: Callable[..., torch.Tensor]) -> str:
         f.zero_grad()
         loss.backward()
         for net, name in ((g, "encoder g"), (f, "dynamics f")):
-            if not any(p.grad is not None and p.grad.abs().sum() > 0 for p in net.parameters()):
+            # structural: every weight is in the graph (its gradient may be 0 at dead ReLUs)
+            if any(p.grad is None for p in net.parameters()):
                 raise ExerciseError(f"{what}: no gradient reaches the {name}: keep the "
                                     "computation in torch, without detaching")
     return ("IIDA's loss: the context's mean feature joins (s, a), and the network's predicted "
@@ -374,10 +375,10 @@ def _check_lstm_encoder(fn: Callable[..., torch.Tensor]) -> str:
     rng = fresh_rng()
     gen = torch_gen(rng)
     changes = []
-    for _ in range(3):
+    for layers in rng.permutation([1, 2, 3]).tolist():
         c, hidden, latent = (int(rng.integers(2, 8)), int(rng.integers(3, 17)),
                              int(rng.integers(2, 7)))
-        layers, b = int(rng.integers(1, 4)), int(rng.integers(1, 5))
+        b = int(rng.integers(1, 5))
         lstm = _init(nn.LSTM(c, hidden, num_layers=layers, batch_first=True), gen)
         head = _init(nn.Linear(hidden, latent), gen)
         no_context = _randn(gen, latent)
@@ -489,9 +490,11 @@ def _check_set_attention(fn: Callable[..., torch.Tensor]) -> str:
     refuse_package(fn, _ATTENTION_FORBIDDEN, "set_attention_encode")
     rng = fresh_rng()
     gen = torch_gen(rng)
-    for d in rng.permutation([2, 3, 4, 7, 9, 16, 24])[:4].tolist():
+    sizes = [1, *rng.integers(2, 9, size=3).tolist()]  # N = 1 once, larger sets too
+    for d, n in zip(rng.permutation([2, 3, 4, 7, 9, 16, 24])[:4].tolist(),
+                    rng.permutation(sizes).tolist(), strict=True):
         c, latent = int(rng.integers(2, 8)), int(rng.integers(2, 7))
-        b, n = int(rng.integers(1, 5)), int(rng.integers(1, 9))
+        b = int(rng.integers(1, 5))
         layers = {"embed": nn.Linear(c, d), "wq": nn.Linear(d, d), "wk": nn.Linear(d, d),
                   "wv": nn.Linear(d, d), "head": nn.Linear(d, latent)}
         for layer in layers.values():
