@@ -644,8 +644,9 @@ def _check_imaml_inner(fn: Callable[..., dict]) -> str:
         u, _ = np.linalg.qr(rng.normal(size=(dim, dim)))
         eig = rng.uniform(0.2, 3.0, size=dim)
         hess, centre = u @ np.diag(eig) @ u.T, rng.normal(size=dim) * 2
+        # at least two steps: the proximal term is zero in the first (phi = theta there)
         lam, lr, steps = (float(rng.uniform(0.3, 3.0)), float(rng.uniform(0.05, 0.2)),
-                          int(rng.integers(1, 9)))
+                          int(rng.integers(2, 9)))
         theta_vec = rng.normal(size=dim)
         theta = {k: torch.as_tensor(v.copy()) for k, v in _split(theta_vec, shapes).items()}
         h_t, c_t = torch.as_tensor(hess), torch.as_tensor(centre)
