@@ -41,3 +41,18 @@ def test_compare_trains_once_then_loads_from_the_cache(toy, tmp_path, monkeypatc
 def test_compare_needs_all_splits(toy):
     with pytest.raises(KeyError, match="test"):
         compare(["dr"], {"train": toy["train"], "val": toy["val"]}, TrainConfig(steps=1))
+
+
+def test_format_table_prints_no_spread_for_one_seed_and_rmse_in_cm_for_m2():
+    one = format_table({"dr": np.array([4e-4]), "iida-mean": np.array([1e-4])}, scale=1e-4,
+                       unit="m^2")
+    assert "±" not in one
+    dr_row = next(r for r in one.splitlines() if r.startswith("dr "))
+    assert dr_row.split()[1:3] == ["4.000", "2.00"]  # x1e-4 m^2, and 100 * sqrt(4e-4) cm
+    assert "RMSE (cm)" in one.splitlines()[0]
+    three = format_table({"dr": np.array([1e-4, 4e-4, 9e-4])}, scale=1e-4, unit="m^2")
+    assert three.count("±") == 2  # MSE and RMSE each carry a spread over seeds
+    assert "2.00 ± 0.82" in three  # RMSE per seed 1, 2, 3 cm
+    assert "RMSE" not in format_table({"dr": np.array([1e-3])}, scale=1e-3)
+    with pytest.raises(ValueError, match="m\\^2"):
+        format_table({"dr": np.array([1e-3])}, unit="rad^2", rmse_cm=True)

@@ -144,13 +144,54 @@ def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
     return mse, trained
 
 
-def format_table(mse: Mapping[str, np.ndarray], scale: float = 1.0, unit: str = "") -> str:
-    """``label  mean ± std`` rows (MSE divided by ``scale``), best first marked with ``*``."""
+_AREA_UNITS = {"m^2": 100.0, "m²": 100.0}  # MSE unit -> centimetres per unit of its root
+
+
+def format_table(mse: Mapping[str, np.ndarray], scale: float = 1.0, unit: str = "",
+                 rmse_cm: bool | None = None) -> str:
+    """``label  mean ± std`` rows (MSE divided by ``scale``), the best mean marked with ``*``.
+
+    Args:
+        mse: ``{label: array (n_seeds,)}`` test MSE in original units (``compare``'s first
+            return value).
+        scale: the MSE column is printed divided by this (``1e-4`` prints ``x0.0001``).
+        unit: unit of the MSE, e.g. ``"m^2"``.
+        rmse_cm: add a column with the root-mean-square error per coordinate in centimetres,
+            ``100 * sqrt(MSE)`` per seed, then averaged over seeds. ``None`` (the default) adds it
+            exactly when ``unit`` is ``"m^2"`` (or ``"m²"``); ``True`` with any other unit raises
+            ``ValueError``, since centimetres need an MSE in square metres.
+
+    A row with one seed prints its mean only: a standard deviation over one number is no
+    spread, so no "± 0.000" is printed.
+    """
+    if rmse_cm is None:
+        rmse_cm = unit in _AREA_UNITS
+    if rmse_cm and unit not in _AREA_UNITS:
+        raise ValueError(f"rmse_cm needs an MSE in m^2 (unit='m^2'); got unit={unit!r}")
+    if not mse:
+        raise ValueError("format_table needs at least one method")
     best = min(mse, key=lambda k: float(np.mean(mse[k])))
     what = " ".join(x for x in (f"x{scale:g}" if scale != 1 else "", unit) if x)
-    rows = [f"{'method':<22} test MSE" + (f" ({what})" if what else "")]
+    titles = ["test MSE" + (f" ({what})" if what else "")] + (["RMSE (cm)"] if rmse_cm else [])
+    lines = []
     for label, v in mse.items():
-        mark = "*" if label == best else " "
-        rows.append(f"{label:<22}{mark} {np.mean(v) / scale:8.3f} ± {np.std(v) / scale:.3f}"
-                    f"   (n={len(v)})")
-    return "\n".join(rows)
+        v = np.asarray(v, dtype=float).reshape(-1)
+        cells = [_mean_spread(v / scale, 3)]
+        if rmse_cm:
+            cells.append(_mean_spread(np.sqrt(v) * _AREA_UNITS[unit], 2))
+        lines.append((label, "*" if label == best else " ", cells, v.size))
+    widths = [max(len(t), *(len(c[i]) for _, _, c, _ in lines)) for i, t in enumerate(titles)]
+    rows = [f"{'method':<23} " + "  ".join(f"{t:<{w}}" for t, w in zip(titles, widths,
+                                                                        strict=True))]
+    for label, mark, cells, n in lines:
+        rows.append(f"{label:<22}{mark} " + "  ".join(f"{c:<{w}}" for c, w in zip(cells, widths,
+                                                                                 strict=True))
+                    + f"   (n={n})")
+    return "\n".join(r.rstrip() for r in rows)
+
+
+def _mean_spread(v: np.ndarray, digits: int) -> str:
+    """``mean ± std`` over seeds, or the mean alone for one seed."""
+    if v.size == 1:
+        return f"{v[0]:8.{digits}f}"
+    return f"{np.mean(v):8.{digits}f} ± {np.std(v):.{digits}f}"
