@@ -29,7 +29,7 @@ FIXED: dict[str, str] = {
 #: Notebooks whose prose still types computed numbers (the teaching pass removes each one from
 #: this set as it moves those numbers into cell outputs; the set must end empty).
 PENDING: set[str] = {
-    "01_mdp_families.ipynb", "06_baselines.ipynb",
+    "06_baselines.ipynb",
     "07_multistep_bodies.ipynb", "08_multistep_models.ipynb", "09_latent_analysis.ipynb",
 }
 
