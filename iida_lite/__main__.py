@@ -208,6 +208,24 @@ def _robot_latent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _course_export(args: argparse.Namespace) -> int:
+    from iida_lite.course.export import export
+
+    out = export(args.chapter, Path(args.out))
+    print(f"instructor version (nbgrader course folder): {out['instructor']}\n"
+          f"student version: {out['student']}")
+    return 0
+
+
+def _course_grade(args: argparse.Namespace) -> int:
+    from iida_lite.course.export import grade
+
+    rows = grade(Path(args.submissions), Path(args.out), time_limit=args.time_limit,
+                 smoke=not args.full)
+    print(f"{len(rows)} rows: {args.out}")
+    return 0
+
+
 def _readme(args: argparse.Namespace) -> int:
     from iida_lite.experiments.readme import README, write_readme
 
@@ -225,13 +243,21 @@ def _show(args: argparse.Namespace) -> int:
 
 def _checkpoints(args: argparse.Namespace) -> int:
     # lazy: the notebook stack is needed by this command only
-    from iida_lite.course.checkpoints import build_checkpoints, format_manifest, verify_checkpoints
+    from iida_lite.course.checkpoints import (
+        build_checkpoints,
+        build_table1,
+        format_manifest,
+        verify_checkpoints,
+    )
 
     if args.action == "build":
-        if not args.notebooks:
-            raise ValueError("checkpoints build needs the notebooks to run, e.g. "
-                             "notebooks/03_average_pooling.ipynb")
-        build_checkpoints(args.notebooks, timeout_s=args.timeout)
+        if not args.notebooks and not args.table1:
+            raise ValueError("checkpoints build needs the notebooks to run (e.g. "
+                             "notebooks/03_average_pooling.ipynb) or --table1 TASK")
+        if args.table1:
+            build_table1(args.table1, args.methods)
+        if args.notebooks:
+            build_checkpoints(args.notebooks, timeout_s=args.timeout)
     if args.action in ("build", "list"):
         print(format_manifest())
     problems = verify_checkpoints()
@@ -367,6 +393,23 @@ def build_parser() -> argparse.ArgumentParser:
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy (python -m iida_lite policy --help)")
 
+    p = sub.add_parser("course", help="course assignments: export student and instructor "
+                                      "versions, grade a class (see docs/teaching.md)")
+    course = p.add_subparsers(dest="course_command", required=True)
+    q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
+                                         "DIR/student for one chapter or all")
+    q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
+    q.add_argument("--out", required=True, help="folder to write")
+    q.set_defaults(func=_course_export)
+    q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
+                                        "write one CSV row per student and exercise")
+    q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
+    q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
+    q.add_argument("--time-limit", type=float, default=600.0,
+                   help="seconds per notebook (default: 600)")
+    q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
+    q.set_defaults(func=_course_grade)
+
     p = sub.add_parser("show", help="print results files as a table beside the paper's "
                                     "(files of one task are joined)")
     p.add_argument("paths", nargs="+")
@@ -378,6 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["build", "list", "verify"])
     p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
     p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+    p.add_argument("--table1", choices=tasks, default=None,
+                   help="build: the seed-0 cpu-scale Table I models of this task")
+    p.add_argument("--methods", nargs="+", choices=list(paper.METHODS), default=None,
+                   help="build --table1: which methods (default: all six)")
     p.set_defaults(func=_checkpoints)
 
     from iida_lite.robot.cli import add_parser as add_robot_parser

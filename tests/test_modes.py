@@ -61,6 +61,10 @@ def test_load_mode_ships_then_loads_without_training(clean_env, monkeypatch, toy
         first = train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
     ship = clean_env / "ship"
     assert not list(ship.glob("*.pt"))  # nothing ships without IIDA_CHECKPOINTS_BUILD
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")  # a release check: a miss is an error
+    with pytest.raises(FileNotFoundError, match="no shipped checkpoint"):
+        train_method("iida-mean", toy["train"], toy["val"], cfg, seed=1)
+    monkeypatch.delenv("IIDA_CHECKPOINTS_STRICT")
 
     monkeypatch.setenv("IIDA_CHECKPOINTS_BUILD", "1")
     monkeypatch.setenv("IIDA_CHECKPOINTS_COMMAND", "python -m iida_lite checkpoints build x")
@@ -121,7 +125,7 @@ def test_the_shipped_checkpoints_match_their_manifest_and_budget():
     doc = manifest(folder)
     assert sum(e["bytes"] for e in doc["models"].values()) <= MAX_TOTAL_BYTES
     for entry in doc["models"].values():
-        assert entry["command"].startswith("python -m iida_lite checkpoints build notebooks/")
+        assert entry["command"].startswith("python -m iida_lite checkpoints build ")
         assert entry["seed"] == 0
     if (folder / "manifest.json").exists():
         assert json.loads((folder / "manifest.json").read_text())["versions"]["torch"]

@@ -28,10 +28,7 @@ FIXED: dict[str, str] = {
 }
 #: Notebooks whose prose still types computed numbers (the teaching pass removes each one from
 #: this set as it moves those numbers into cell outputs; the set must end empty).
-PENDING: set[str] = {
-    "06_baselines.ipynb",
-    "07_multistep_bodies.ipynb", "08_multistep_models.ipynb", "09_latent_analysis.ipynb",
-}
+PENDING: set[str] = set()
 
 NUMBER = re.compile(r"(?<![\w.^{_-])(\d+\.\d+(?:e-?\d+)?|\d+(?:\.\d+)?e-?\d+"
                     r"|\d+(?:\.\d+)?(?=\s*%)|\d+(?:\.\d+)?(?=\s*[×x](?![\w]))"
