@@ -16,7 +16,8 @@ The package reads like the course; each room imports only the rooms before it:
 The names a student types most are available here directly and load lazily, so that
 ``import iida_lite`` stays fast: ``notebook_setup``, ``get_task``, ``ContextDataset``,
 ``make_model``, ``TrainConfig``, ``fit``, ``evaluate``, and the notebooks' train-and-compare
-call ``compare`` with its ``format_table``.
+call ``compare`` with its ``format_table``, and ``load_shipped`` (a shipped checkpoint found by
+its settings, for load mode) with ``evaluation_seed``.
 """
 
 from __future__ import annotations
@@ -35,8 +36,10 @@ _LAZY: dict[str, str] = {
     "TrainConfig": "iida_lite.train.loop",
     "fit": "iida_lite.train.loop",
     "evaluate": "iida_lite.train.loop",
+    "evaluation_seed": "iida_lite.train.loop",
     "compare": "iida_lite.train.cached",
     "format_table": "iida_lite.train.cached",
+    "load_shipped": "iida_lite.train.cached",
 }
 
 

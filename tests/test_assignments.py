@@ -39,17 +39,36 @@ def exported(tmp_path_factory) -> Path:
 
 
 def _hard_coded_answer() -> str:
-    """A lookup table of exactly the public check's inputs: it passes that check only."""
-    table = {}
+    """An answer fitted to the public check's inputs only.
 
-    def record(v, mu):
-        table[repr((v, mu))] = v**2 / (2 * mu * 9.81)
-        return table[repr((v, mu))]
+    The public check draws fresh inputs on every call (so no list of its inputs can be
+    memorised), from speeds 0.05-2 m/s and frictions 0.01-0.8. This answer is a table of
+    distances over exactly that domain, looked up by interpolation in log-log space (exact
+    inside it: the distance is a power law) and 0 outside: it passes the public check, and the
+    hidden tests, which also slide faster pucks on grippier surfaces, catch it."""
+    return ("import numpy as np\n\n"
+            "_V = np.geomspace(0.05, 2.0, 40)\n"
+            "_MU = np.geomspace(0.01, 0.8, 40)\n"
+            "_TABLE = np.log(_V[:, None] ** 2 / (2 * _MU[None, :] * 9.81))\n\n\n"
+            "def slide_distance(v, mu):\n"
+            "    if not (_V[0] <= v <= _V[-1] and _MU[0] <= mu <= _MU[-1]):\n"
+            "        return 0.0  # never seen by the public check\n"
+            "    i = np.interp(np.log(v), np.log(_V), np.arange(40))\n"
+            "    j = np.interp(np.log(mu), np.log(_MU), np.arange(40))\n"
+            "    i0, j0 = min(int(i), 38), min(int(j), 38)\n"
+            "    di, dj = i - i0, j - j0\n"
+            "    t = _TABLE\n"
+            "    log_d = ((1 - di) * (1 - dj) * t[i0, j0] + di * (1 - dj) * t[i0 + 1, j0]\n"
+            "             + (1 - di) * dj * t[i0, j0 + 1] + di * dj * t[i0 + 1, j0 + 1])\n"
+            "    return float(np.exp(log_d))\n\n\n"
+            "answer = slide_distance")
 
-    _CHECKS[EXERCISE](record)
-    assert table, "the public check called the answer on no input"
-    return (f"_TABLE = {table!r}\n\n\ndef slide_distance(v, mu):\n"
-            "    return _TABLE[repr((v, mu))]\n\n\nanswer = slide_distance")
+
+def test_the_hard_coded_answer_passes_the_public_check_only():
+    space: dict = {}
+    exec(_hard_coded_answer(), space)  # noqa: S102 - our own synthetic submission
+    _CHECKS[EXERCISE](space["answer"])  # the public check: passes, on fresh inputs
+    assert space["answer"](5.0, 1.0) == 0.0  # outside the public domain
 
 
 def submissions(student_nb: nbformat.NotebookNode) -> dict[str, nbformat.NotebookNode]:

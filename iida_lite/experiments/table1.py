@@ -19,6 +19,7 @@ the test MSE over all transitions (``test_mse``) and over those at rest
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -220,15 +221,26 @@ def dataset_facts(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,
-                  edits: str = "mjspec") -> dict[str, Any]:
+                  edits: str = "mjspec", splits: tuple[str, ...] | None = None
+                  ) -> dict[str, Any]:
     """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
     ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` as in
-    ``ExperimentConfig``."""
+    ``ExperimentConfig``. ``splits`` (single-step tasks only): build just these, with the same
+    content as in the whole set (each split draws from its own seed), e.g. ``("test",)`` to
+    evaluate a shipped model without simulating its training set."""
+    if splits is not None and (task in ROBOT_TASKS or task in BODIES):
+        raise ValueError(f"splits= applies to the single-step tasks; {task!r} builds all splits")
     if task in ROBOT_TASKS:  # one shipped collection; the seed is the training seed only
         return {split: log_to_dataset(ROBOT_LOG, splits=[split]) for split in SPLITS}
     if task in BODIES:
         cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits)
         return build_multistep(cfg, progress=progress)
 
-    return build_datasets(DatasetConfig.for_mode(task, scale == "smoke", seed),
-                          progress=progress)
+    cfg = DatasetConfig.for_mode(task, scale == "smoke", seed)
+    if splits is not None:
+        unknown = sorted(set(splits) - {name for name, _, _ in cfg.sizes})
+        if unknown:
+            raise ValueError(f"unknown split(s) {unknown}; {task} has "
+                             f"{[name for name, _, _ in cfg.sizes]}")
+        cfg = dataclasses.replace(cfg, sizes=tuple(x for x in cfg.sizes if x[0] in splits))
+    return build_datasets(cfg, progress=progress)
