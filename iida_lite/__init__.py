@@ -25,7 +25,14 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
+from iida_lite.gl import configure_rendering
+
 __version__ = "0.1.0"
+
+# MuJoCo picks its OpenGL backend when first imported, and some room imports it at the top
+# (the exercise checks, through ``iida_lite.course``, before ``notebook_setup`` runs): choose
+# offscreen EGL here, before any of them, when no display is attached.
+configure_rendering()
 
 _LAZY: dict[str, str] = {
     "notebook_setup": "iida_lite.course.setup",

@@ -1,5 +1,6 @@
 """The notebook setup helper, paths, style and exercise checks."""
 
+import os
 import subprocess
 import sys
 
@@ -136,3 +137,18 @@ def test_cem_update_check_rejects_the_usual_shortcuts_and_accepts_the_reference(
             exercises.check("cem-update", fn)
         assert name
     assert exercises.check("cem-update", solutions.cem_update)
+
+
+def test_headless_rendering_is_chosen_before_any_room_imports_mujoco(tmp_path):
+    """``notebook_setup`` resolves through ``iida_lite.course``, whose exercise checks import
+    MuJoCo at the top: the backend must already be chosen by then (it was not, and every
+    rendering cell of a headless kernel without MUJOCO_GL failed)."""
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY",
+                                                             "PYOPENGL_PLATFORM")}
+    code = ("import os, iida_lite\n"
+            "cfg = iida_lite.notebook_setup(verbose=False)\n"
+            "import mujoco\n"
+            "print(os.environ.get('MUJOCO_GL'), cfg.render_backend)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env,
+                         capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["egl", "egl"]
