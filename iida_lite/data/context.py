@@ -223,7 +223,7 @@ class ContextDataset:
         # short enough for one line of a notebook column (param_names lists the parameters)
         return (f"ContextDataset({fam}/{split}: {self.n_envs} envs, {self.n_transitions} "
                 f"transitions, state_dim={self.state_dim}, action_dim={self.action_dim}, "
-                f"{len(self.param_names)} params)")
+                f"{len(self.param_names or ())} params)")
 
     def content_hash(self) -> str:
         """SHA-256 of the data (states, actions, next states, environment ids, parameters and
@@ -332,6 +332,7 @@ class ContextDataset:
         n_context: int,
         rng: np.random.Generator,
         sampling: ContextSampling = DEFAULT_SAMPLING,
+        ordered: bool = True,
     ) -> np.ndarray:
         """Indices of ``n_context`` context transitions for every query, shape ``(B, N)``.
 
@@ -345,6 +346,12 @@ class ContextDataset:
         per environment) and for ``4 N <= M``, repeated draws are redrawn instead
         (``_distinct_draws``, ``O(B * N)``): the same distribution, a different random stream,
         so every smaller data set (CPU scale: at most 4 000) keeps its exact old samples.
+
+        ``ordered=False`` (for order-invariant encoders only) skips the last step of a draw
+        without replacement, the random permutation of each row: every row holds the same set
+        of points as with ``ordered=True`` and the generator advances exactly as far (its random
+        keys are still drawn), so later draws are unchanged too; only the order within a row
+        differs. Saves an ``O(B N log N)`` sort per batch.
 
         Raises ``ValueError`` when an environment has too few transitions.
         """
@@ -372,7 +379,7 @@ class ContextDataset:
             if exclude_query:
                 local += local >= pos_in_env[query][:, None]
         elif int(counts[env].max()) > LARGE_ENV and 4 * n_context <= int(avail.min()):
-            local = _distinct_draws(avail, n_context, rng)
+            local = _distinct_draws(avail, n_context, rng, ordered)
             if exclude_query:
                 local += local >= pos_in_env[query][:, None]
         else:
@@ -384,8 +391,9 @@ class ContextDataset:
             local = np.argpartition(keys, n_context - 1, axis=1)[:, :n_context]
             # argpartition leaves the first N in arbitrary but deterministic order: shuffle them
             # by their keys so the LSTM sees a random order
-            local = np.take_along_axis(
-                local, np.argsort(np.take_along_axis(keys, local, 1), 1), 1)
+            if ordered:
+                local = np.take_along_axis(
+                    local, np.argsort(np.take_along_axis(keys, local, 1), 1), 1)
         return order[offsets[env][:, None] + local]
 
     def _check_query(self, query: Any) -> np.ndarray:
@@ -459,11 +467,31 @@ class ContextDataset:
     ) -> Iterator[ContextBatch]:
         """One full pass over every transition as a query, in order, with fresh contexts drawn
         from a generator seeded by ``seed`` (evaluation: reproducible under the seed)."""
+        t = self._tensors(device)
+        for query, ctx in self.iter_index_batches(batch_size, n_context, seed, sampling):
+            q = torch.as_tensor(query, device=device)
+            c = torch.as_tensor(ctx, device=device)
+            yield ContextBatch(s=t["s"][q], a=t["a"][q], s_next=t["s_next"][q],
+                               context=t["points"][c], env_ids=t["env_ids"][q],
+                               params=t["params"][t["env_ids"][q]] if "params" in t else None)
+
+    def iter_index_batches(
+        self,
+        batch_size: int,
+        n_context: int,
+        seed: int = 0,
+        sampling: ContextSampling = DEFAULT_SAMPLING,
+        ordered: bool = True,
+    ) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The indices behind ``iter_batches``: ``(query (B,), context (B, N))`` per batch, the
+        same draws from the same generator (``ordered=False``: the same sets, see
+        ``context_indices``). Evaluation's fast path gathers precomputed per-point features
+        with them instead of the raw points."""
         batch_size = positive_int("batch_size", batch_size)
         rng = np.random.default_rng(seed)
         for start in range(0, self.n_transitions, batch_size):
             query = np.arange(start, min(start + batch_size, self.n_transitions))
-            yield self.make_batch(query, n_context, rng, device, sampling)
+            yield query, self.context_indices(query, n_context, rng, sampling, ordered)
 
     def env_context(self, env: int, n_context: int, n_sets: int,
                     rng: np.random.Generator) -> np.ndarray:
@@ -564,7 +592,8 @@ def load_or_build(path: Path, build: Callable[[], ContextDataset], cache: bool =
     return data
 
 
-def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.ndarray:
+def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator,
+                    ordered: bool = True) -> np.ndarray:
     """Rows of ``n`` distinct integers, row ``i`` uniform without replacement from
     ``[0, avail[i])``, in random order; shape ``(len(avail), n)``. Needs ``n <= avail``.
 
@@ -572,7 +601,8 @@ def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.n
     entry and the others are drawn again. The procedure treats all values alike, so the set of a
     row is uniform over the ``n``-subsets; a final random permutation makes the order uniform
     too. With ``4 n <= avail`` fewer than ``n / 8`` entries of a row repeat on average, so a few
-    rounds suffice.
+    rounds suffice. ``ordered=False`` draws the permutation's keys (the generator advances the
+    same) but leaves each row sorted: the same sets.
     """
     avail = np.asarray(avail, dtype=np.int64)
     out = (rng.random((avail.size, n)) * avail[:, None]).astype(np.int64)
@@ -584,7 +614,10 @@ def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator) -> np.n
             break
         cols = order[rows, cols + 1]
         out[rows, cols] = (rng.random(rows.size) * avail[rows]).astype(np.int64)
-    return np.take_along_axis(out, np.argsort(rng.random(out.shape), axis=1), 1)
+    keys = rng.random(out.shape)
+    if not ordered:
+        return srt
+    return np.take_along_axis(out, np.argsort(keys, axis=1), 1)
 
 
 def draw_n_context(n_context: int | tuple[int, int], rng: np.random.Generator) -> int:

@@ -15,12 +15,22 @@ The points arrive *normalised* (``IIDAModel`` normalises raw contexts before cal
 ``N = 0`` is handled explicitly by every encoder: it returns a learned "no-context" vector
 (paper, "Inference with IIDA": "Without any context, we pass in an arbitrary 'no-context'
 vector"), expanded to the batch. ``N = 1`` works everywhere.
+
+Evaluation's fast path (eval mode, no gradients): where part of the encoder acts on every point
+alone, ``point_features(points (M, c)) -> (M, f)`` computes that part once per distinct
+transition, and ``pool(features, index (B, N)) -> z (B, latent_dim)`` finishes the encoding of
+contexts given as indices into those ``M`` points -- the same z as ``forward`` on the gathered
+points, to float rounding. Average pooling does all of its per-point MLP once (only the mean
+is left per query); the transformer projects every point's embedding, queries, keys and values
+once (attention and what follows it stay per query); the LSTM reads its points in sequence and
+has no such part (``point_features`` returns None: the plain path).
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+from torch.nn import functional as F
 
 from iida_lite.checks import positive_int
 
@@ -69,6 +79,22 @@ class ContextEncoder(nn.Module):
     def _encode(self, context: torch.Tensor) -> torch.Tensor:  # pragma: no cover - abstract
         raise NotImplementedError
 
+    def point_features(self, points: torch.Tensor) -> torch.Tensor | None:
+        """Per-point part of the encoder for ``(M, context_dim)`` normalised points, ``(M, f)``,
+        or None when the encoder has none (see the module docstring). Eval mode only."""
+        return None
+
+    def pool(self, features: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        """z ``(B, latent_dim)`` of contexts given as ``index (B, N)`` into the rows of
+        ``point_features``' output; the no-context vector when ``N = 0``."""
+        if index.shape[1] == 0:
+            return self.no_context.expand(index.shape[0], -1)
+        return self._pool(features, index)
+
+    def _pool(self, features: torch.Tensor, index: torch.Tensor
+              ) -> torch.Tensor:  # pragma: no cover - abstract
+        raise NotImplementedError
+
 
 class MeanEncoder(ContextEncoder):
     """Average pooling (paper): ``z = mean_i W2 relu(W1 x_i)``.
@@ -85,6 +111,13 @@ class MeanEncoder(ContextEncoder):
 
     def _encode(self, context: torch.Tensor) -> torch.Tensor:
         return self.net(context).mean(dim=1)
+
+    def point_features(self, points: torch.Tensor) -> torch.Tensor:
+        """``W2 relu(W1 x_i)`` of every point, ``(M, latent_dim)``: z is their mean."""
+        return self.net(points)
+
+    def _pool(self, features: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        return features[index].mean(dim=1)
 
 
 class LSTMEncoder(ContextEncoder):
@@ -195,6 +228,41 @@ class TransformerEncoder(ContextEncoder):
         else:
             self.block = _StandardBlock(d_model, n_heads, dropout, dim_feedforward, n_layers)
         self.head = nn.Linear(d_model, latent_dim)
+
+    def _attention(self) -> nn.MultiheadAttention:
+        if self.block_type == "faithful":
+            return self.block.attn
+        return self.block.layers[0].self_attn
+
+    def point_features(self, points: torch.Tensor) -> torch.Tensor:
+        """Every point's embedding ``x_i`` and its attention inputs ``[q_i, k_i, v_i]`` (the
+        first layer's input projection of ``LN(x_i)``), ``(M, 4 d_model)``; the faithful block
+        needs no ``x_i`` (no residual) and gets ``(M, 3 d_model)``."""
+        x = self.embed(points)
+        attn = self._attention()
+        norm = self.block.norm_in if self.block_type == "faithful" else self.block.layers[0].norm1
+        qkv = F.linear(norm(x), attn.in_proj_weight, attn.in_proj_bias)
+        return qkv if self.block_type == "faithful" else torch.cat([x, qkv], dim=-1)
+
+    def _pool(self, features: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+        d, h = self.d_model, self.n_heads
+        f = features[index]  # (B, N, 3d or 4d)
+        b, n = index.shape
+        x, qkv = (None, f) if self.block_type == "faithful" else (f[..., :d], f[..., d:])
+        q, k, v = (t.reshape(b, n, h, d // h).transpose(1, 2) for t in qkv.split(d, dim=-1))
+        att = F.scaled_dot_product_attention(q, k, v)  # eval mode: no dropout
+        attn = self._attention()
+        out = attn.out_proj(att.transpose(1, 2).reshape(b, n, d))
+        if self.block_type == "faithful":
+            y = self.block.norm_out(out)
+        else:
+            first = self.block.layers[0]
+            x = x + out  # x + SA(LN(x)); then the feed-forward half of the layer
+            x = x + first.linear2(first.activation(first.linear1(first.norm2(x))))
+            for layer in self.block.layers[1:]:
+                x = layer(x)
+            y = self.block.norm_out(x)
+        return self.head(y.mean(dim=1))
 
     def _encode(self, context: torch.Tensor) -> torch.Tensor:
         h, _ = self.block(self.embed(context))  # (B, N, d_model)

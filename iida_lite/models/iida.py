@@ -113,6 +113,31 @@ class IIDAModel(DynamicsModel):
         z = self.encode(context)
         return self.dynamics(torch.cat([n.states(s), n.actions(a), z], dim=-1))
 
+    # ------------------------------------------------------------------ evaluation fast path
+    @property
+    def order_invariant(self) -> bool:
+        """Whether the prediction ignores the order of the context points."""
+        return self.encoder.order_invariant
+
+    def point_features(self, points: torch.Tensor) -> torch.Tensor | None:
+        """The encoder's per-point part (``ContextEncoder.point_features``) of raw points
+        ``(M, 2ds+da)`` (original units), or None when the encoder has none. Call in eval mode
+        without gradients (``train.loop.per_transition_mse`` does)."""
+        if points.dim() != 2 or points.shape[1] != self.context_dim:
+            raise ValueError(f"points must have shape (M, {self.context_dim}); got "
+                             f"{tuple(points.shape)}")
+        return self.encoder.point_features(self.normalizer.context(points[:, None])[:, 0])
+
+    def predict_indexed(self, features: torch.Tensor, s: torch.Tensor, a: torch.Tensor,
+                        index: torch.Tensor) -> torch.Tensor:
+        """``(B, ds)`` predicted ``s'`` (original units) of queries ``s (B, ds)``, ``a (B, da)``
+        whose contexts are ``index (B, N)`` into the points behind ``features``
+        (``point_features``): ``predict`` on the gathered points, to float rounding."""
+        n = self.normalizer
+        z = self.encoder.pool(features, index)
+        y = self.dynamics(torch.cat([n.states(s), n.actions(a), z], dim=-1))
+        return n.next_state(s, y)
+
 
 def build_dr(state_dim: int, action_dim: int, param_dim: int | None = None, *,
              hidden: Sequence[int] = (256, 256)) -> DRModel:

@@ -230,21 +230,74 @@ def check_data(model: DynamicsModel, dataset: ContextDataset, n_context: int,
 
 
 # ---------------------------------------------------------------------- evaluation
+#: Rows of ``point_features`` computed at once by the fast path (bounds its peak memory).
+FEATURE_CHUNK = 65536
+
+
 def per_transition_mse(model: DynamicsModel, dataset: ContextDataset, n_context: int,
                        seed: int = 0, batch_size: int = 1024,
-                       sampling: ContextSampling = DEFAULT_SAMPLING) -> np.ndarray:
+                       sampling: ContextSampling = DEFAULT_SAMPLING,
+                       fast: bool = True) -> np.ndarray:
     """Squared error of every transition, averaged over state dims, original units, ``(M,)``.
 
     Every transition is a query once (``dataset.iter_batches``), with contexts drawn from a
-    generator seeded by ``seed``: the same call gives the same number. Uses ``model.predict``
-    (eval mode, no gradients; models whose inference needs gradients override ``predict``).
+    generator seeded by ``seed``: the same call gives the same number. ``batch_size`` queries
+    share one draw, so it is part of what fixes the contexts (keep it to compare numbers).
+
+    ``fast=True`` (the default) does the same computation with less work (``_fast_errors``):
+    a model that ignores the context gets none sampled or gathered; an IIDA model whose encoder
+    has a per-point part (average pooling, transformer) runs it once per distinct transition
+    and pools by index, on the very same contexts; all of it under ``torch.inference_mode``.
+    Equal to the plain path to float rounding (``tests/test_scale_eval.py``). ``fast=False``,
+    and every other model (LSTM, iMAML), take the plain path: ``model.predict`` on gathered
+    points (eval mode, no gradients; models whose inference needs gradients override
+    ``predict``).
     """
     check_data(model, dataset, n_context, sampling)
+    if fast:
+        err = _fast_errors(model, dataset, n_context, seed, batch_size, sampling)
+        if err is not None:
+            return err
     errs = []
     for batch in dataset.iter_batches(batch_size, n_context, seed, str(model.device), sampling):
         pred = model.predict(batch)
         errs.append(((pred.double() - batch.s_next.double()) ** 2).mean(dim=1))
     return torch.cat(errs).cpu().numpy()
+
+
+def _fast_errors(model: DynamicsModel, dataset: ContextDataset, n_context: int, seed: int,
+                 batch_size: int, sampling: ContextSampling) -> np.ndarray | None:
+    """``per_transition_mse``'s fast path, or None when ``model`` has none."""
+    context_free = not model.uses_context and type(model).predict is DynamicsModel.predict
+    indexed = hasattr(model, "point_features") and hasattr(model, "predict_indexed")
+    if not context_free and not indexed:
+        return None
+    device = model.device
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.inference_mode():
+            if context_free:  # the context is never read: none is drawn or gathered
+                errs = [((model.predict(b).double() - b.s_next.double()) ** 2).mean(dim=1)
+                        for b in dataset.iter_batches(batch_size, 0, seed, str(device), sampling)]
+                return torch.cat(errs).cpu().numpy()
+            t = dataset._tensors(str(device))
+            feats = [model.point_features(t["points"][i:i + FEATURE_CHUNK])
+                     for i in range(0, dataset.n_transitions, FEATURE_CHUNK)]
+            if feats[0] is None:
+                return None
+            feats = torch.cat(feats)
+            errs = []
+            for query, ctx in dataset.iter_index_batches(
+                    batch_size, n_context, seed, sampling,
+                    ordered=not getattr(model, "order_invariant", False)):
+                q = torch.as_tensor(query, device=device)
+                pred = model.predict_indexed(feats, t["s"][q], t["a"][q],
+                                             torch.as_tensor(ctx, device=device))
+                errs.append(((pred.double() - t["s_next"][q].double()) ** 2).mean(dim=1))
+            return torch.cat(errs).cpu().numpy()
+    finally:
+        model.train(was_training)
 
 
 def evaluation_seed(training_seed: int) -> int:
