@@ -58,14 +58,69 @@ def _table1(args: argparse.Namespace) -> int:
             else f"edits-{args.edits}-{args.task}-{args.scale}")
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
     command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    settings = launch_settings(args)  # bad launcher flags fail here, before any work
     if args.reuse:
         from iida_lite.experiments.table1 import reuse_identical_runs
 
         reuse_identical_runs(cfg, out, args.reuse, command)
-    res = run_experiment(cfg, out, resume=not args.restart, command=command)
+    if settings is None:
+        res = run_experiment(cfg, out, resume=not args.restart, command=command)
+    else:
+        from iida_lite.experiments.launch import launch, table1_jobs
+        from iida_lite.experiments.results import load_results
+
+        if args.restart and out.exists():
+            raise FileExistsError(f"{out} exists; --restart with a launcher would mix two "
+                                  "runs in one file: choose another --out")
+        report = launch(table1_jobs(cfg, out, command), settings)
+        print(report.summary())
+        if not out.exists():
+            return 1
+        res = load_results(out)
+        print(render_table(res))
+        print(f"results: {out}")
+        return 1 if report.failed else 0
     print(render_table(res))
     print(f"results: {out}")
     return 0
+
+
+def add_launch_flags(p: argparse.ArgumentParser) -> None:
+    """``--launcher local|slurm`` and its settings (``experiments.launch``)."""
+    g = p.add_argument_group("launching (experiments.launch): run the grid's jobs in parallel")
+    g.add_argument("--launcher", choices=["local", "slurm"], default=None,
+                   help="local: --jobs worker processes here; slurm: a submitit job array "
+                        "(pip install 'iida_lite[slurm]'); default: one job after another "
+                        "in this process")
+    g.add_argument("--jobs", type=int, default=2, help="local: jobs at once")
+    g.add_argument("--partition", default=None, help="slurm partition")
+    g.add_argument("--gpus", type=int, default=0, help="slurm: GPUs per job")
+    g.add_argument("--time-limit", type=int, default=240, metavar="MINUTES",
+                   help="slurm: time limit per job")
+    g.add_argument("--array-parallelism", type=int, default=64,
+                   help="slurm: array tasks running at once")
+    g.add_argument("--cpus-per-job", type=int, default=None, help="slurm: CPUs per job")
+    g.add_argument("--mem-gb", type=int, default=None, help="slurm: memory per job")
+    g.add_argument("--log-dir", default=None,
+                   help="slurm: submitit's folder on the shared filesystem (logs, resume "
+                        "state); relaunch with the same folder to resume a half-finished array")
+    g.add_argument("--submitit-cluster", choices=["slurm", "local"], default="slurm",
+                   help="slurm: 'local' runs the array with submitit's local executor (a dry "
+                        "run on this machine)")
+
+
+def launch_settings(args: argparse.Namespace):
+    """The ``LaunchSettings`` of parsed launch flags, or None without ``--launcher``."""
+    if getattr(args, "launcher", None) is None:
+        return None
+    from iida_lite.experiments.launch import LaunchSettings
+
+    return LaunchSettings(launcher=args.launcher, jobs=args.jobs, log_dir=args.log_dir or "",
+                          partition=args.partition, gpus=args.gpus,
+                          time_limit_min=args.time_limit,
+                          array_parallelism=args.array_parallelism,
+                          cpus_per_job=args.cpus_per_job, mem_gb=args.mem_gb,
+                          cluster=args.submitit_cluster)
 
 
 def _parse_overrides(items: list[str]) -> tuple:
@@ -101,8 +156,19 @@ def _latent(args: argparse.Namespace) -> int:
                             steps=args.steps, variable_n=tuple(args.variable_n),
                             grid_method=args.grid, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"latent-{args.task}-{args.scale}.json"
-    res = run_study(cfg, out, resume=not args.restart,
-                    command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    settings = launch_settings(args)
+    if settings is None:
+        res = run_study(cfg, out, resume=not args.restart, command=command)
+    else:  # train every model as a job, then the study on cache hits
+        from iida_lite.experiments.launch import finish_remotely, latent_jobs, launch
+        from iida_lite.experiments.launch import latent_study_step as step
+
+        report = launch(latent_jobs(cfg), settings)
+        print(report.summary())
+        if report.failed:
+            return 1
+        res = finish_remotely(step, settings, cfg, out, not args.restart, command)
     print(render_study(res))
     fig = plot_study(res)
     save_figure(fig, out.with_suffix(".png"))
@@ -125,10 +191,26 @@ def _openloop(args: argparse.Namespace) -> int:
 
     out = (Path(args.out) if args.out
            else results_dir() / f"openloop-{args.task}-{args.scale}.json")
-    res = run_open_loop_study(args.task, args.scale, tuple(args.seeds), tuple(args.methods),
-                              args.horizon, args.n_starts, args.steps, args.device,
-                              command="python -m iida_lite " + " ".join(sys.argv[1:]),
-                              path=out)
+    study = {"body": args.task, "scale": args.scale, "seeds": tuple(args.seeds),
+             "methods": tuple(args.methods), "horizon": args.horizon,
+             "n_starts": args.n_starts, "steps": args.steps, "device": args.device,
+             "command": "python -m iida_lite " + " ".join(sys.argv[1:]), "path": out}
+    settings = launch_settings(args)
+    if settings is None:
+        res = run_open_loop_study(**study)
+    else:  # train every model as a job, then the curves on cache hits
+        from iida_lite.experiments.launch import finish_remotely, launch, model_jobs
+        from iida_lite.experiments.launch import open_loop_step as step
+        from iida_lite.experiments.scales import ExperimentConfig
+
+        exp = ExperimentConfig(task=args.task, methods=tuple(args.methods),
+                               seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
+                               device=args.device)
+        report = launch(model_jobs(exp), settings)
+        print(report.summary())
+        if report.failed:
+            return 1
+        res = finish_remotely(step, settings, study)
     apply_style()
     fig, ax = plt.subplots(figsize=(6, 4))
     plot_open_loop(ax, res)
@@ -284,6 +366,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "single-step tasks, all for the bodies; 'all' is the old rule)")
     p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                    help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
+    add_launch_flags(p)
     p.set_defaults(func=_table1)
 
     p = sub.add_parser("latent", help="context-size sweep, self-consistency, probe, N grid "
@@ -300,6 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="study JSON (default: results/...)")
     p.add_argument("--restart", action="store_true", help="ignore an existing study file")
+    add_launch_flags(p)
     p.set_defaults(func=_latent)
 
     p = sub.add_parser("openloop", help="open-loop k-step error of every method on a body "
@@ -313,6 +397,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
+    add_launch_flags(p)
     p.set_defaults(func=_openloop)
 
     p = sub.add_parser("table2", help="Table II on the simulated arm: CEM slides to the goals "
