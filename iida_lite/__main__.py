@@ -5,6 +5,7 @@
     python -m iida_lite show results/table1-slide_puck-paper.json
     python -m iida_lite latent --task slide_puck --scale paper --steps 10000 --seeds 0 1 2
     python -m iida_lite openloop --task hopper --scale cpu --seeds 0 1 2
+    python -m iida_lite reproduce --scale smoke      # every table and figure, with a manifest
 
 ``table1`` writes a JSON results file after every finished run and resumes an interrupted one.
 Input errors print one line (``error: ...``) and exit with status 2; set ``IIDA_DEBUG=1`` for
@@ -290,6 +291,33 @@ def _robot_latent(args: argparse.Namespace) -> int:
     return 0
 
 
+def _reproduce(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.reproduce import render_manifest, reproduce, results_tables
+    from iida_lite.paths import results_dir
+
+    launch_settings(args)  # bad launcher flags fail here, before any work
+    launch_args: list[str] = []
+    if args.launcher:
+        for flag, value in (("--launcher", args.launcher), ("--jobs", args.jobs),
+                            ("--partition", args.partition), ("--gpus", args.gpus),
+                            ("--time-limit", args.time_limit),
+                            ("--array-parallelism", args.array_parallelism),
+                            ("--cpus-per-job", args.cpus_per_job), ("--mem-gb", args.mem_gb),
+                            ("--log-dir", args.log_dir),
+                            ("--submitit-cluster", args.submitit_cluster)):
+            if value is not None:
+                launch_args += [flag, str(value)]
+    out = Path(args.out) if args.out else results_dir() / f"reproduce-{args.scale}"
+    manifest = reproduce(args.scale, out, args.only, tuple(args.seeds), args.methods,
+                         args.steps, args.device, launch_args, run=main)
+    print(render_manifest(manifest))
+    tables = results_tables(out)
+    if tables:
+        print(tables)
+    print(f"manifest: {out / 'manifest.json'}")
+    return 1 if any(e["status"] == "failed" for e in manifest["products"].values()) else 0
+
+
 def _readme(args: argparse.Namespace) -> int:
     from iida_lite.experiments.readme import README, write_readme
 
@@ -327,6 +355,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameter draws of the rest-force census")
     p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
     p.set_defaults(func=_stops)
+
+    p = sub.add_parser("reproduce", help="every table and figure we have (Table I, latent, "
+                                         "open loop, Table II, robot latents), with a manifest")
+    p.add_argument("--scale", choices=scales, default="smoke")
+    p.add_argument("--only", nargs="+", default=None, metavar="PRODUCT",
+                   help="products (e.g. table1-hopper, or a prefix: table1, latent, openloop)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--methods", nargs="+", default=None,
+                   help="Table I methods (default: all six)")
+    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None,
+                   help="folder of every output and manifest.json (default: "
+                        "results/reproduce-SCALE)")
+    add_launch_flags(p)
+    p.set_defaults(func=_reproduce)
 
     p = sub.add_parser("readme", help="rewrite the README's generated results block from "
                                       "data/results/")

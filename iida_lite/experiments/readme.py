@@ -20,6 +20,8 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
+    load_results,
+    merge_results,
     paired,
     shipped_files,
     shipped_results,
@@ -49,8 +51,13 @@ def _scale(task: str) -> float:
     return paper.TABLE_I_SCALE.get(task, paper.TABLE_I_SCALE.get(task.split("_")[0], 1.0))
 
 
-def _blocks() -> list[dict[str, Any]]:
-    blocks = shipped_results("table1-*.json") + shipped_results("edits-*.json")
+def _blocks(folder: str | Path | None = None) -> list[dict[str, Any]]:
+    """The Table I blocks of the shipped files, or of the files in ``folder`` (reproduce)."""
+    if folder is None:
+        blocks = shipped_results("table1-*.json") + shipped_results("edits-*.json")
+    else:
+        blocks = merge_results([load_results(p) for pattern in ("table1-*.json", "edits-*.json")
+                                for p in sorted(Path(folder).glob(pattern))])
 
     def rank(b: dict[str, Any]) -> tuple:
         task, scale, edits, _, variant = block_key(b)
@@ -82,13 +89,14 @@ def _row_label(block: dict[str, Any], measure: str, n_seeds: int) -> str:
     return ", ".join(parts)
 
 
-def table_rows() -> list[str]:
-    """The results table (markdown), ours beside the paper's, one row per block and measure."""
+def table_rows(folder: str | Path | None = None) -> list[str]:
+    """The results table (markdown), ours beside the paper's, one row per block and measure;
+    of the shipped files, or of the results files in ``folder``."""
     head = ["| task (scale) | " + " | ".join(METHOD_LABELS[m] for m in paper.METHODS) + " |",
             "|---" * (len(paper.METHODS) + 1) + "|"]
     rows = []
     done_paper: set[str] = set()
-    blocks = _blocks()
+    blocks = _blocks(folder)
     for i, block in enumerate(blocks):
         task = block["config"]["task"]
         scale = _scale(task)

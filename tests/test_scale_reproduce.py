@@ -1,0 +1,64 @@
+"""``python -m iida_lite reproduce`` (issue 20): one small table end to end, its manifest, and a
+rerun that is a cache hit."""
+
+from __future__ import annotations
+
+import json
+import time
+
+import pytest
+
+from iida_lite.__main__ import main
+from iida_lite.experiments.reproduce import TABLE1_TASKS, products, select
+
+
+def test_products_cover_every_table_and_figure():
+    names = [p.name for p in products("smoke")]
+    assert names[:len(TABLE1_TASKS)] == [f"table1-{t}" for t in TABLE1_TASKS]
+    for name in ("latent-slide_puck", "latent-push_box", "openloop-hopper", "openloop-swimmer",
+                 "openloop-humanoid", "table2", "robot-latent"):
+        assert name in names
+    assert select(products("smoke"), ["openloop"]) == [f"openloop-{b}" for b in
+                                                       ("hopper", "swimmer", "humanoid")]
+    with pytest.raises(ValueError, match="names no product"):
+        select(products("smoke"), ["table3"])
+
+
+def test_reproduce_one_small_table(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "repro"
+    argv = ["reproduce", "--scale", "smoke", "--only", "table1-robot_slide", "--seeds", "0",
+            "--methods", "dr", "iida-mean", "--steps", "60", "--device", "cpu",
+            "--out", str(out)]
+    t0 = time.perf_counter()
+    assert main(argv) == 0
+    assert time.perf_counter() - t0 < 60
+    printed = capsys.readouterr().out
+    assert "| Robot (simulated arm) (1e-3), ours, smoke scale, 1 seed |" in printed
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["format"] == "iida-lite-reproduce-manifest"
+    entries = manifest["products"]
+    assert list(entries) == [p.name for p in products("smoke")]
+    first = entries["table1-robot_slide"]
+    assert first["status"] == "ran" and first["models_trained"] == 2
+    assert (first["runs_before"], first["runs_after"]) == (None, 2)
+    assert first["wall_s"] > 0
+    assert (out / "table1-robot_slide-smoke.json").exists()
+    assert {e["status"] for k, e in entries.items() if k != "table1-robot_slide"} == {
+        "not selected"}
+    # resumable: a second call finds everything done and trains nothing
+    assert main(argv) == 0
+    again = json.loads((out / "manifest.json").read_text())["products"]["table1-robot_slide"]
+    assert again["status"] == "cache hit" and again["models_trained"] == 0
+    assert (again["runs_before"], again["runs_after"]) == (2, 2)
+
+
+def test_reproduce_records_a_failed_product(tmp_path, monkeypatch):
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "repro"
+    # an unknown method: table1 refuses (exit code 2), reproduce records it and goes on
+    code = main(["reproduce", "--scale", "smoke", "--only", "table1-robot_slide", "--seeds",
+                 "0", "--methods", "bogus-method", "--out", str(out)])
+    assert code == 1
+    entry = json.loads((out / "manifest.json").read_text())["products"]["table1-robot_slide"]
+    assert entry["status"] == "failed" and "exit code 2" in entry["error"]
