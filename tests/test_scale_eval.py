@@ -96,3 +96,44 @@ def test_point_features_shape_checked():
     model = _trained_like("iida-mean", data, {})
     with pytest.raises(ValueError, match="points must have shape"):
         model.point_features(torch.zeros(4, data.context_dim + 1))
+
+
+def test_batches_without_context_points_are_the_same_batches():
+    """Training a context-free model gathers no points but draws the same batches."""
+    data = _data(6, 40)
+    r1, r2 = np.random.default_rng(4), np.random.default_rng(4)
+    for _ in range(3):
+        full = data.sample_batch(16, 8, r1)
+        bare = data.sample_batch(16, 8, r2, gather_context=False)
+        assert bare.context.shape == (16, 0, data.context_dim)
+        for name in ("s", "a", "s_next", "env_ids", "params"):
+            assert torch.equal(getattr(full, name), getattr(bare, name))
+
+
+def _distinct_draws_before(avail, n, rng):
+    """The rejection draw as it was before rows without repeats stopped being re-sorted."""
+    avail = np.asarray(avail, dtype=np.int64)
+    out = (rng.random((avail.size, n)) * avail[:, None]).astype(np.int64)
+    while True:
+        order = np.argsort(out, axis=1)
+        srt = np.take_along_axis(out, order, 1)
+        rows, cols = np.nonzero(srt[:, 1:] == srt[:, :-1])
+        if rows.size == 0:
+            break
+        cols = order[rows, cols + 1]
+        out[rows, cols] = (rng.random(rows.size) * avail[rows]).astype(np.int64)
+    return np.take_along_axis(out, np.argsort(rng.random(out.shape), axis=1), 1)
+
+
+@pytest.mark.parametrize("n,low,high", [(128, 512, 5000), (32, 128, 300), (5, 20, 40)])
+def test_rejection_draw_is_unchanged(n, low, high):
+    from iida_lite.data.context import _distinct_draws
+
+    avail = np.random.default_rng(0).integers(low, high, size=700)
+    a = _distinct_draws_before(avail, n, np.random.default_rng(11))
+    r = np.random.default_rng(11)
+    b = _distinct_draws(avail, n, r)
+    np.testing.assert_array_equal(a, b)
+    c = _distinct_draws(avail, n, np.random.default_rng(11), ordered=False)
+    np.testing.assert_array_equal(np.sort(a, 1), c)
+    assert all(np.unique(row).size == n for row in b)

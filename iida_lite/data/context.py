@@ -423,18 +423,26 @@ class ContextDataset:
         rng: np.random.Generator,
         device: str | torch.device = "cpu",
         sampling: ContextSampling = DEFAULT_SAMPLING,
+        gather_context: bool = True,
     ) -> ContextBatch:
-        """The ``ContextBatch`` of the given query indices with ``n_context`` points each."""
+        """The ``ContextBatch`` of the given query indices with ``n_context`` points each.
+
+        ``gather_context=False`` (models that never read the context, in training) still draws
+        the context indices -- the generator advances exactly as with the points, so the next
+        batches are the same -- but gathers no points: ``context`` is ``(B, 0, c)``."""
         query = self._check_query(query)
         ctx = self.context_indices(query, n_context, rng, sampling)
         t = self._tensors(device)
         q = torch.as_tensor(query, device=device)
-        c = torch.as_tensor(ctx, device=device)
+        if gather_context:
+            context = t["points"][torch.as_tensor(ctx, device=device)]
+        else:
+            context = t["points"].new_zeros((query.size, 0, self.context_dim))
         return ContextBatch(
             s=t["s"][q],
             a=t["a"][q],
             s_next=t["s_next"][q],
-            context=t["points"][c],
+            context=context,
             env_ids=t["env_ids"][q],
             params=t["params"][t["env_ids"][q]] if "params" in t else None,
         )
@@ -446,16 +454,18 @@ class ContextDataset:
         rng: np.random.Generator,
         device: str | torch.device = "cpu",
         sampling: ContextSampling = DEFAULT_SAMPLING,
+        gather_context: bool = True,
     ) -> ContextBatch:
         """A random batch of queries (uniform over transitions), each with its context.
 
         ``n_context`` is an int, or a ``(low, high)`` pair from which one ``N`` is drawn
-        uniformly (inclusive) for the whole batch: variable-N training.
+        uniformly (inclusive) for the whole batch: variable-N training. ``gather_context`` as
+        in ``make_batch``.
         """
         batch_size = positive_int("batch_size", batch_size)
         n = draw_n_context(n_context, rng)
         query = rng.integers(0, self.n_transitions, size=batch_size)
-        return self.make_batch(query, n, rng, device, sampling)
+        return self.make_batch(query, n, rng, device, sampling, gather_context)
 
     def iter_batches(
         self,
@@ -606,14 +616,19 @@ def _distinct_draws(avail: np.ndarray, n: int, rng: np.random.Generator,
     """
     avail = np.asarray(avail, dtype=np.int64)
     out = (rng.random((avail.size, n)) * avail[:, None]).astype(np.int64)
-    while True:
-        order = np.argsort(out, axis=1)
-        srt = np.take_along_axis(out, order, 1)
-        rows, cols = np.nonzero(srt[:, 1:] == srt[:, :-1])
-        if rows.size == 0:
+    srt = np.empty_like(out)
+    active = np.arange(avail.size)  # rows that may hold a repeat: only those are sorted again
+    while active.size:
+        sub = out[active]
+        order = np.argsort(sub, axis=1)  # each row sorted alone: the same as sorting them all
+        sub = np.take_along_axis(sub, order, 1)
+        srt[active] = sub
+        r, c = np.nonzero(sub[:, 1:] == sub[:, :-1])
+        if r.size == 0:
             break
-        cols = order[rows, cols + 1]
+        rows, cols = active[r], order[r, c + 1]  # row-major, as over all rows
         out[rows, cols] = (rng.random(rows.size) * avail[rows]).astype(np.int64)
+        active = np.unique(rows)
     keys = rng.random(out.shape)
     if not ordered:
         return srt

@@ -490,9 +490,12 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
         return val_mse
 
     model.train()
+    # a model that never reads the context gets none gathered; its indices are still drawn,
+    # so every batch (and the run) is the same as with the points
+    gather = model.uses_context
     while step < config.steps:
         batch = train.sample_batch(config.batch_size, config.train_n_context, rng, str(device),
-                                   config.sampling)
+                                   config.sampling, gather)
         loss = model.loss(batch)
         opt.zero_grad(set_to_none=True)
         loss.backward()
