@@ -15,8 +15,8 @@ to the device and the gather of states, actions and context points; ``normalise`
 normaliser on inputs, context and target; ``forward``: encoder, dynamics and the loss;
 ``backward``; ``adam``: zero_grad and the fused Adam step), then
 
-* ``step``: the real step of ``train.loop`` (``sample_batch``, ``model.loss``, backward,
-  Adam), and
+* ``step``: the real step of ``train.loop`` (``sample_batch``, which gathers no context points
+  for DR, ``model.loss``, backward, Adam), and
 * ``model``: forward + backward + Adam on one pre-built batch (the model's own cost),
 
 and prints ``step / model`` (the issue aims at <= 1.15). On CUDA every phase is synchronised.
@@ -106,7 +106,7 @@ def profile(model, data: ContextDataset, n: int, steps: int, device: torch.devic
     running = torch.zeros((), device=device)
     for i in range(steps + 5):  # the loop's step, and the model alone, alternately
         t0 = time.perf_counter()
-        b = data.sample_batch(batch_size, n, rng, str(device))
+        b = data.sample_batch(batch_size, n, rng, str(device), gather_context=model.uses_context)
         loss = model.loss(b)
         opt.zero_grad(set_to_none=True)
         loss.backward()

@@ -435,7 +435,7 @@ class ContextDataset:
         t = self._tensors(device)
         q = torch.as_tensor(query, device=device)
         if gather_context:
-            context = t["points"][torch.as_tensor(ctx, device=device)]
+            context = gather_rows(t["points"], torch.as_tensor(ctx, device=device))
         else:
             context = t["points"].new_zeros((query.size, 0, self.context_dim))
         return ContextBatch(
@@ -482,7 +482,7 @@ class ContextDataset:
             q = torch.as_tensor(query, device=device)
             c = torch.as_tensor(ctx, device=device)
             yield ContextBatch(s=t["s"][q], a=t["a"][q], s_next=t["s_next"][q],
-                               context=t["points"][c], env_ids=t["env_ids"][q],
+                               context=gather_rows(t["points"], c), env_ids=t["env_ids"][q],
                                params=t["params"][t["env_ids"][q]] if "params" in t else None)
 
     def iter_index_batches(
@@ -574,6 +574,15 @@ class ContextDataset:
         return cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
                                arrays["env_ids"], arrays.get("params"), header["param_names"],
                                **header["meta"])
+
+
+def gather_rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
+    """``table[index]`` for a row table ``(M, ...)`` and an index tensor of any shape, through
+    ``index_select`` on the flat index: the same tensor, but on a CPU 30x faster than advanced
+    indexing for the ``(64, 128)`` context indices of a paper-scale body batch (measured: 0.4 ms
+    against 13.7 ms; ``benchmarks/bench_step.py``)."""
+    flat = table.index_select(0, index.reshape(-1))
+    return flat.view(*index.shape, *table.shape[1:])
 
 
 def load_or_build(path: Path, build: Callable[[], ContextDataset], cache: bool = True,

@@ -33,6 +33,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from iida_lite.checks import positive_int
+from iida_lite.data.context import gather_rows
 
 TRANSFORMER_BLOCKS = ("faithful", "standard")
 
@@ -117,7 +118,7 @@ class MeanEncoder(ContextEncoder):
         return self.net(points)
 
     def _pool(self, features: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
-        return features[index].mean(dim=1)
+        return gather_rows(features, index).mean(dim=1)
 
 
 class LSTMEncoder(ContextEncoder):
@@ -246,7 +247,7 @@ class TransformerEncoder(ContextEncoder):
 
     def _pool(self, features: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
         d, h = self.d_model, self.n_heads
-        f = features[index]  # (B, N, 3d or 4d)
+        f = gather_rows(features, index)  # (B, N, 3d or 4d)
         b, n = index.shape
         x, qkv = (None, f) if self.block_type == "faithful" else (f[..., :d], f[..., d:])
         q, k, v = (t.reshape(b, n, h, d // h).transpose(1, 2) for t in qkv.split(d, dim=-1))
