@@ -33,7 +33,7 @@ import time
 import numpy as np
 import torch
 
-from iida_lite.data.context import ContextBatch, ContextDataset
+from iida_lite.data.context import ContextBatch, ContextDataset, gather_rows
 from iida_lite.models.registry import make_model
 from iida_lite.train.loop import _make_optimizer, resolve_device
 
@@ -82,7 +82,8 @@ def profile(model, data: ContextDataset, n: int, steps: int, device: torch.devic
         ctx = data.context_indices(query, n, rng)
         t1 = clock("sample", t0)
         q, c = torch.as_tensor(query, device=device), torch.as_tensor(ctx, device=device)
-        s, a, s2, pts = t["s"][q], t["a"][q], t["s_next"][q], t["points"][c]
+        s, a, s2 = t["s"][q], t["a"][q], t["s_next"][q]
+        pts = gather_rows(t["points"], c) if model.uses_context else None
         t2 = clock("gather", t1)
         ns, na, target = norm.states(s), norm.actions(a), norm.target(s, s2)
         nc = norm.context(pts) if model.uses_context else None

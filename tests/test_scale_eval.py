@@ -137,3 +137,13 @@ def test_rejection_draw_is_unchanged(n, low, high):
     c = _distinct_draws(avail, n, np.random.default_rng(11), ordered=False)
     np.testing.assert_array_equal(np.sort(a, 1), c)
     assert all(np.unique(row).size == n for row in b)
+
+
+def test_context_normalisation_is_bitwise_the_slice_rule():
+    data = _data(3, 20)
+    model = _trained_like("iida-mean", data, {})
+    n, ds, da = model.normalizer, data.state_dim, data.action_dim
+    x = torch.as_tensor(data.points()[None])
+    ref = torch.cat([n.states(x[..., :ds]), n.actions(x[..., ds:ds + da]),
+                     n.states(x[..., ds + da:])], dim=-1)
+    assert torch.equal(n.context(x), ref)

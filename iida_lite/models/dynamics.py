@@ -118,9 +118,11 @@ class Normalizer(nn.Module):
 
     def context(self, context: torch.Tensor) -> torch.Tensor:
         """``(B, N, 2ds+da)`` raw points ``[s, a, s']`` -> standardised points, same shape."""
-        ds, da = self.state_dim, self.action_dim
-        s, a, s2 = context[..., :ds], context[..., ds:ds + da], context[..., ds + da:]
-        return torch.cat([self.states(s), self.actions(a), self.states(s2)], dim=-1)
+        # one pass with the three blocks' statistics side by side: the same arithmetic per
+        # entry as standardising the slices apart, without slicing and concatenating
+        mean = torch.cat([self.s_mean, self.a_mean, self.s_mean])
+        std = torch.cat([self.s_std, self.a_std, self.s_std])
+        return (context - mean) / std
 
     def target(self, s: torch.Tensor, s_next: torch.Tensor) -> torch.Tensor:
         """Training target: standardised delta ``(s' - s - d_mean) / d_std``, ``(B, ds)``."""
