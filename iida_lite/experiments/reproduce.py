@@ -16,9 +16,10 @@ rerun computes only what its files lack.
 ``<out>/manifest.json`` (rewritten after every product) lists every product, selected or not,
 with its command, output files, status (``"ran"``, ``"cache hit"``: its results were already
 complete and no model was trained, ``"failed"`` with its traceback or message,
-``"not selected"``), wall time, how many models it trained (new files in the model cache) and,
-for Table I, how many runs its file held before and after. At the end the README's results
-table is printed from the Table I files in ``<out>``, with Table II when it ran.
+``"not selected"``; ``"pending"`` until its turn), wall time, how many models it trained
+(new files in the model cache) and, for Table I, how many runs its file held before and after.
+At the end the README's results table is printed from the Table I files in ``<out>``, with
+Table II when it ran.
 """
 
 from __future__ import annotations
@@ -144,6 +145,9 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
                               "python -m iida_lite reproduce", settings),
                 "products": {}, "wall_time_s": 0.0}
     earlier = (old or {}).get("products", {})
+    # every product is listed from the start (a run cut short still shows what it lacks)
+    manifest["products"] = {p.name: {"kind": p.kind, "status": "pending" if p.name in chosen
+                                     else "not selected"} for p in all_products}
     t_all = time.perf_counter()
     for product in all_products:
         argv = product_argv(product, scale, out, seeds, methods, steps, device, launch_args)
