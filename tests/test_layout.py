@@ -79,7 +79,10 @@ def test_imports_point_down_the_layers(path):
     mod = module_name(path)
     here = room(mod)
     if here == "package":
-        assert not GRAPH[mod], "iida_lite/__init__.py re-exports lazily and imports nothing"
+        # the one exception: the rendering helper, which must choose MuJoCo's GL backend
+        # before any room imports MuJoCo (it imports only os and sys)
+        assert [m for m, *_ in GRAPH[mod]] in ([], ["iida_lite.gl"]), (
+            "iida_lite/__init__.py re-exports lazily and imports nothing but iida_lite.gl")
         return
     for target, line, _ in GRAPH[mod]:
         there = room(target)
