@@ -133,14 +133,7 @@ def _check_mean_encoder(cls: Callable[..., nn.Module]) -> str:
         def encode(x: torch.Tensor, enc=enc, what=what) -> torch.Tensor:
             return guarded(enc, x, forbidden=_MEAN_FORBIDDEN, what=what)
 
-        z = encode(context)
-        if not isinstance(z, torch.Tensor) or tuple(z.shape) != (b, latent):
-            got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
-            raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, {latent}); "
-                                f"got {got}")
-        perm = _shuffle(n, gen)
-        close(encode(context[:, perm]), z, f"{what}: z must not change when the points are "
-              "shuffled", rtol=1e-4, atol=1e-5)
+        z = _invariant_latent(encode, context, b, latent, n, gen, what)
         singles = torch.stack([encode(context[:, i:i + 1]) for i in range(n)])  # (n, B, L)
         pooled = singles.mean(dim=0)
         if torch.allclose(singles.sum(dim=0), z, rtol=1e-4, atol=1e-5):
@@ -165,6 +158,21 @@ def _check_mean_encoder(cls: Callable[..., nn.Module]) -> str:
 # ---------------------------------------------------------------------- 03 IIDA's loss
 _LOSS_FORBIDDEN = (IIDAModel, DynamicsModel.loss, DynamicsModel.forward, MeanEncoder,
                    ContextEncoder.forward)
+
+
+def _invariant_latent(encode: Callable[[torch.Tensor], Any], context: torch.Tensor, b: int,
+                      latent: int, n: int, gen: torch.Generator, what: str) -> torch.Tensor:
+    """``z = encode(context)``, checked to be a ``(b, latent)`` tensor that a random shuffle
+    of the ``n`` points leaves unchanged; ``ExerciseError`` otherwise."""
+    z = encode(context)
+    if not isinstance(z, torch.Tensor) or tuple(z.shape) != (b, latent):
+        got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
+        raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, {latent}); "
+                            f"got {got}")
+    perm = _shuffle(n, gen)
+    close(encode(context[:, perm]), z, f"{what}: z must not change when the points are "
+          "shuffled", rtol=1e-4, atol=1e-5)
+    return z
 
 
 def _random_normalizer(ds: int, da: int, rng: np.random.Generator) -> Normalizer:
@@ -507,14 +515,7 @@ def _check_set_attention(fn: Callable[..., torch.Tensor]) -> str:
                            layers["head"], ctx.clone(), forbidden=_ATTENTION_FORBIDDEN,
                            what=what)
 
-        z = run(context)
-        if not isinstance(z, torch.Tensor) or tuple(z.shape) != (b, latent):
-            got = tuple(z.shape) if isinstance(z, torch.Tensor) else type(z).__name__
-            raise ExerciseError(f"{what}: z must have shape (B, latent_dim) = ({b}, {latent}); "
-                                f"got {got}")
-        perm = _shuffle(n, gen)
-        close(run(context[:, perm]), z, f"{what}: z must not change when the points are "
-              "shuffled", rtol=1e-4, atol=1e-5)
+        z = _invariant_latent(run, context, b, latent, n, gen, what)
         want = _set_attention_np(layers, as_array(context))
         got = as_array(z)
         if not np.allclose(got, want, rtol=1e-4, atol=1e-5):

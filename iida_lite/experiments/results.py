@@ -150,6 +150,17 @@ def summarize(res: dict[str, Any], measure: str = "all") -> dict[str, np.ndarray
             if all(x is not None for x in v)}
 
 
+def _paired(res: dict[str, Any], measure: str, method: str, reference: str
+            ) -> tuple[dict[str, dict[int, float]], list[int]] | None:
+    """``per_seed`` values and the seeds both methods ran, sorted; None when either method is
+    missing or they share no seed."""
+    table = per_seed(res, measure)
+    if method not in table or reference not in table:
+        return None
+    seeds = sorted(set(table[method]) & set(table[reference]))
+    return (table, seeds) if seeds else None
+
+
 def per_seed(res: dict[str, Any], measure: str = "all") -> dict[str, dict[int, float]]:
     """``{method: {seed: test MSE}}`` (``measure`` as in ``summarize``)."""
     out: dict[str, dict[int, float]] = {}
@@ -169,12 +180,10 @@ def paired(res: dict[str, Any], method: str, reference: str,
     (every seed has the same sign), "sign" ("lower", "higher" or "mixed")}``, or None when they
     share no seed. Seeds are data seeds: seed k of both methods saw the same datasets.
     """
-    table = per_seed(res, measure)
-    if method not in table or reference not in table:
+    paired = _paired(res, measure, method, reference)
+    if paired is None:
         return None
-    seeds = sorted(set(table[method]) & set(table[reference]))
-    if not seeds:
-        return None
+    table, seeds = paired
     diff = [table[method][k] - table[reference][k] for k in seeds]
     ratio = [table[method][k] / table[reference][k] for k in seeds]
     lower = sum(d < 0 for d in diff)
@@ -256,12 +265,10 @@ def block_verdict(res: dict[str, Any], method: str, reference: str,
     """``seed_verdict`` of two methods of a results file (or merged block) on the seeds both
     ran, paired by seed number (a file's runs need not be in seed order: ``summarize`` arrays
     must not be paired position by position); None when they share no seed."""
-    table = per_seed(res, measure)
-    if method not in table or reference not in table:
+    paired = _paired(res, measure, method, reference)
+    if paired is None:
         return None
-    seeds = sorted(set(table[method]) & set(table[reference]))
-    if not seeds:
-        return None
+    table, seeds = paired
     return seed_verdict([table[method][k] for k in seeds], [table[reference][k] for k in seeds],
                         method, reference, smoke)
 
