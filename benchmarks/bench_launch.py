@@ -24,6 +24,9 @@ from iida_lite.experiments.launch import LaunchSettings, launch, table1_jobs
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment
+from iida_lite.modes import default_to_full
+
+default_to_full()  # a benchmark trains what it measures, never shipped checkpoints
 
 
 def numbers(path: Path) -> list[tuple]:

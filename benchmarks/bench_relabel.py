@@ -24,6 +24,9 @@ import numpy as np
 from iida_lite.data.relabel import random_transitions, relabel, relabel_loop
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
+from iida_lite.modes import default_to_full
+
+default_to_full()  # a benchmark trains what it measures, never shipped checkpoints
 
 
 def compare(name: str, n_envs: int, n_transitions: int, nthread: int, seed: int) -> dict:

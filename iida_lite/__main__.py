@@ -25,6 +25,7 @@ from pathlib import Path
 from iida_lite.envs.registry import ALL_TASKS, BODIES, SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES
+from iida_lite.modes import default_to_full
 
 
 def _datasets(args: argparse.Namespace) -> int:
@@ -568,10 +569,9 @@ def main(argv: list[str] | None = None) -> int:
 
         return policy_main(argv[1:])
     args = build_parser().parse_args(argv)
-    if "IIDA_MODE" not in os.environ and "IIDA_SMOKE" not in os.environ:
-        # the command line trains what it is asked at the scale it names; load mode (shipped
-        # checkpoints instead of training) is the notebooks' default, not the experiments'
-        os.environ["IIDA_MODE"] = "full"
+    # the command line trains what it is asked at the scale it names; load mode (shipped
+    # checkpoints instead of training) is the notebooks' default, not the experiments'
+    default_to_full()
     try:
         return args.func(args)
     except (KeyError, ValueError, OSError) as err:  # bad input: a message, not a traceback

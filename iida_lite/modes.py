@@ -51,6 +51,14 @@ def run_mode() -> str:
     return mode if mode is not None else "load"
 
 
+def default_to_full() -> None:
+    """Make full mode the default of this process (the command line, benchmarks): code that
+    runs experiments trains what it is asked and never picks up shipped checkpoints. A mode
+    set in the environment is kept."""
+    if "IIDA_MODE" not in os.environ and "IIDA_SMOKE" not in os.environ:
+        os.environ["IIDA_MODE"] = "full"
+
+
 def smoke_mode() -> bool:
     """Whether the run mode is ``smoke``; an unknown value raises ``ValueError``."""
     return run_mode() == "smoke"

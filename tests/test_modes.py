@@ -136,3 +136,15 @@ def test_the_shipped_checkpoints_match_their_manifest_and_budget():
         assert entry["seed"] == 0
     if (folder / "manifest.json").exists():
         assert json.loads((folder / "manifest.json").read_text())["versions"]["torch"]
+
+
+def test_the_command_line_and_benchmarks_default_to_full_mode(clean_env, monkeypatch):
+    """Experiments train what they are asked; only a reader's notebooks default to load."""
+    from iida_lite.modes import default_to_full
+
+    default_to_full()
+    assert run_mode() == "full"
+    monkeypatch.delenv("IIDA_MODE")
+    monkeypatch.setenv("IIDA_SMOKE", "1")
+    default_to_full()
+    assert run_mode() == "smoke"  # a mode set in the environment is kept
