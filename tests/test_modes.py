@@ -140,11 +140,16 @@ def test_the_shipped_checkpoints_match_their_manifest_and_budget():
 
 def test_the_command_line_and_benchmarks_default_to_full_mode(clean_env, monkeypatch):
     """Experiments train what they are asked; only a reader's notebooks default to load."""
+    import os
+
     from iida_lite.modes import default_to_full
 
-    default_to_full()
-    assert run_mode() == "full"
-    monkeypatch.delenv("IIDA_MODE")
-    monkeypatch.setenv("IIDA_SMOKE", "1")
-    default_to_full()
-    assert run_mode() == "smoke"  # a mode set in the environment is kept
+    try:
+        default_to_full()  # writes os.environ itself: undone below, never leaked to other tests
+        assert run_mode() == "full"
+        del os.environ["IIDA_MODE"]
+        monkeypatch.setenv("IIDA_SMOKE", "1")
+        default_to_full()
+        assert run_mode() == "smoke"  # a mode set in the environment is kept
+    finally:
+        os.environ.pop("IIDA_MODE", None)
