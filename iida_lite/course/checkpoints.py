@@ -21,9 +21,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from iida_lite.io import read_json, sha256_file
+from iida_lite.io import sha256_file
 from iida_lite.modes import checkpoint_dir
-from iida_lite.train.cached import MANIFEST, MANIFEST_FORMAT
+from iida_lite.train.cached import manifest
 from iida_lite.train.checkpoints import load_checkpoint
 
 #: The most the shipped checkpoints may weigh together (the teaching issue's budget).
@@ -107,17 +107,6 @@ def build_table1(task: str, methods: list[str] | None = None) -> list[dict[str, 
         print(f"{task} {r['method']}: test MSE {r['test_mse']:.4e}" +
               (f" (shipped cpu-scale file, seed 0: {ref:.4e})" if ref is not None else ""))
     return runs
-
-
-def manifest(folder: Path | None = None) -> dict[str, Any]:
-    """The checkpoint folder's manifest (``{"models": {}}`` when nothing is shipped)."""
-    path = (folder or checkpoint_dir()) / MANIFEST
-    if not path.exists():
-        return {"format": MANIFEST_FORMAT, "models": {}}
-    doc = read_json(path, "checkpoint manifest")
-    if doc.get("format") != MANIFEST_FORMAT:
-        raise ValueError(f"{path} is not a checkpoint manifest (format {doc.get('format')!r})")
-    return doc
 
 
 def verify_checkpoints(folder: Path | None = None) -> list[str]:

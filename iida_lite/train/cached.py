@@ -212,6 +212,18 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
     return path
 
 
+def manifest(folder: Path | None = None) -> dict[str, Any]:
+    """The shipped-checkpoint folder's manifest (``checkpoint_dir()`` unless ``folder``;
+    ``{"models": {}}`` when nothing is shipped); refuses a file of another format."""
+    path = (folder or checkpoint_dir()) / MANIFEST
+    if not path.exists():
+        return {"format": MANIFEST_FORMAT, "models": {}}
+    doc = read_json(path, "checkpoint manifest")
+    if doc.get("format") != MANIFEST_FORMAT:
+        raise ValueError(f"{path} is not a checkpoint manifest (format {doc.get('format')!r})")
+    return doc
+
+
 def load_shipped(method: str, family: str, config: TrainConfig, seed: int = 0,
                  overrides: Mapping[str, Any] | None = None) -> Trained:
     """The shipped checkpoint of ``method`` trained on task ``family`` with ``config`` and
@@ -223,8 +235,7 @@ def load_shipped(method: str, family: str, config: TrainConfig, seed: int = 0,
     always. Raises ``FileNotFoundError`` when no entry matches, naming what was looked for.
     """
     folder = checkpoint_dir()
-    path = folder / MANIFEST
-    models = read_json(path, "checkpoint manifest")["models"] if path.exists() else {}
+    models = manifest(folder)["models"]
     want = {"method": method, "family": family, "seed": seed,
             "overrides": json.loads(json.dumps(dict(overrides or {}), default=str)),
             "config": key_fields(config.replace(seed=seed), "cpu")}
