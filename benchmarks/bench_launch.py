@@ -3,13 +3,23 @@
     python benchmarks/bench_launch.py                  # 2 tasks x 2 methods x 2 seeds, 2 jobs
     python benchmarks/bench_launch.py --jobs 4 --steps 500
 
-The grid (Robot and Hopper, DR and IIDA average pooling, seeds 0 and 1, smoke scale) runs once
+The grid (Robot and Hopper, DR and IIDA average pooling, seeds 0 and 1, smoke scale) runs
 with ``run_experiment`` per task in this process (how ``table1`` ran every sweep before the
-launcher) and once through ``launch(..., LaunchSettings("local", jobs))``, each with its own
-empty cache (``IIDA_CACHE``) so neither reuses the other's models. Prints both wall times, their
-ratio and whether the two sets of results files hold the same numbers (method, seed, test MSE,
-best validation MSE, best step). On a shared machine the ratio depends on what else runs: the
-load average is printed before and after.
+launcher), first at torch's default thread count (every core), then at the workers' count
+(``cores // jobs``), and once through ``launch(..., LaunchSettings("local", jobs))``; each with
+its own empty cache (``IIDA_CACHE``) so none reuses another's models. Prints the three wall
+times and the ratios
+
+* local / serial at the default threads: what a user gains over ``table1`` without a launcher;
+* serial at the workers' threads / serial at the default: what one process gets from the extra
+  threads, which the workers give up (why two jobs on two cores take more than half);
+* local / serial at the workers' threads: the launcher's own overhead (ideal 1 / jobs);
+
+and whether the results files hold the same numbers (method, seed, test MSE, best validation
+MSE, best step): the launcher must match the serial run at the workers' thread count bit for bit
+(the exit code says so); against the default-thread run, the larger models may differ in their
+last bits (MKL splits large matrix products by thread). On a shared machine the ratios depend on
+what else runs: the load average is printed before and after.
 """
 
 from __future__ import annotations
@@ -19,6 +29,8 @@ import os
 import tempfile
 import time
 from pathlib import Path
+
+import torch
 
 from iida_lite.experiments.launch import LaunchSettings, launch, table1_jobs
 from iida_lite.experiments.results import load_results
@@ -50,12 +62,19 @@ def main(argv: list[str] | None = None) -> int:
     root = Path(tempfile.mkdtemp(prefix="bench-launch-"))
     print(f"grid: {args.tasks} x {args.methods} x seeds {args.seeds}, smoke scale; "
           f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}; files in {root}")
-    os.environ["IIDA_CACHE"] = str(root / "cache-serial")
-    t0 = time.perf_counter()
-    for cfg in configs:
-        run_experiment(cfg, root / "serial" / f"table1-{cfg.task}.json", progress=False)
-    serial = time.perf_counter() - t0
-    print(f"serial (one process):    {serial:7.1f} s", flush=True)
+    default_threads = torch.get_num_threads()
+    worker_threads = max(1, (os.cpu_count() or 1) // args.jobs)
+    serial = {}
+    for threads in dict.fromkeys((default_threads, worker_threads)):
+        torch.set_num_threads(threads)
+        os.environ["IIDA_CACHE"] = str(root / f"cache-serial-{threads}")
+        t0 = time.perf_counter()
+        for cfg in configs:
+            run_experiment(cfg, root / f"serial-{threads}" / f"table1-{cfg.task}.json",
+                           progress=False)
+        serial[threads] = time.perf_counter() - t0
+        print(f"serial, {threads} thread(s):     {serial[threads]:7.1f} s", flush=True)
+    torch.set_num_threads(default_threads)
     os.environ["IIDA_CACHE"] = str(root / "cache-local")
     jobs = [j for cfg in configs
             for j in table1_jobs(cfg, root / "local" / f"table1-{cfg.task}.json")]
@@ -63,12 +82,23 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     report = launch(jobs, LaunchSettings(launcher="local", jobs=args.jobs), progress=None)
     local = time.perf_counter() - t0
-    print(f"local, {args.jobs} jobs:           {local:7.1f} s  ({len(report.failed)} failed)")
-    same = all(numbers(root / "serial" / f"table1-{c.task}.json")
-               == numbers(root / "local" / f"table1-{c.task}.json") for c in configs)
-    print(f"local / serial wall time: {local / serial:.2f}; same results: {same}; "
-          f"load average after {os.getloadavg()[0]:.1f}")
-    return 0 if same and not report.failed else 1
+    print(f"local, {args.jobs} jobs x {worker_threads} thread(s): {local:7.1f} s  "
+          f"({len(report.failed)} failed; jobs' own seconds {sum(report.job_seconds.values()):.1f})")
+
+    def same(threads: int) -> bool:
+        return all(numbers(root / f"serial-{threads}" / f"table1-{c.task}.json")
+                   == numbers(root / "local" / f"table1-{c.task}.json") for c in configs)
+
+    print(f"local / serial at {default_threads} thread(s): {local / serial[default_threads]:.2f}; "
+          f"same results: {same(default_threads)}")
+    if worker_threads != default_threads:
+        print(f"serial at {worker_threads} / at {default_threads} thread(s): "
+              f"{serial[worker_threads] / serial[default_threads]:.2f}")
+        print(f"local / serial at {worker_threads} thread(s): "
+              f"{local / serial[worker_threads]:.2f} (ideal {1 / args.jobs:.2f}); "
+              f"same results: {same(worker_threads)}")
+    print(f"load average after {os.getloadavg()[0]:.1f}")
+    return 0 if same(worker_threads) and not report.failed else 1
 
 
 if __name__ == "__main__":

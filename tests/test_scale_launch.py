@@ -9,7 +9,16 @@ import os
 
 import pytest
 
-from iida_lite.experiments.launch import LaunchSettings, launch, table1_jobs
+import torch
+
+from iida_lite.experiments.launch import (
+    LaunchSettings,
+    expected_cost,
+    launch,
+    longest_first,
+    model_jobs,
+    table1_jobs,
+)
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment
@@ -49,6 +58,33 @@ def test_settings_checked_before_any_work():
         LaunchSettings(launcher="slurm")
 
 
+def test_longest_jobs_start_first():
+    cfg = ExperimentConfig(task="humanoid", scale="cpu", seeds=(0, 1), device="cpu")
+    jobs = table1_jobs(cfg, "unused.json")
+    order = [(j.method, j.seed) for j in longest_first(jobs)]
+    # the order the Humanoid's CPU-scale runs took (data/results/table1-humanoid-cpu.json):
+    # LSTM, transformer, iMAML, average pooling, then the context-free models
+    assert [m for m, _ in order[:8]] == ["iida-lstm"] * 2 + ["iida-transformer"] * 2 + [
+        "imaml"] * 2 + ["iida-mean"] * 2
+    # equal costs keep the grid's seed-major order
+    assert order[:2] == [("iida-lstm", 0), ("iida-lstm", 1)]
+    assert order[8:] == [("dr", 0), ("explicit", 0), ("dr", 1), ("explicit", 1)]
+    assert sorted(order) == sorted((j.method, j.seed) for j in jobs)  # nothing lost
+    # the cost grows with the steps and, for a context model, with N; DR ignores N
+    one = ExperimentConfig(task="hopper", scale="smoke", methods=("iida-mean",), seeds=(0,),
+                           device="cpu")
+    base = expected_cost(table1_jobs(one, "x.json")[0])
+    assert expected_cost(table1_jobs(dataclasses.replace(one, steps=3000), "x.json")[0]) > base
+    assert expected_cost(table1_jobs(dataclasses.replace(one, n_context=256), "x.json")[0]) > base
+    dr = dataclasses.replace(one, methods=("dr",))
+    assert expected_cost(table1_jobs(dataclasses.replace(dr, n_context=256), "x.json")[0]) == (
+        expected_cost(table1_jobs(dr, "x.json")[0]))
+    # a variable-N model job weighs by its largest N
+    [fixed] = model_jobs(one)
+    [wide] = model_jobs(one, (("var", {"variable_n": True, "n_context_range": (0, 500)}),))
+    assert expected_cost(wide) > expected_cost(fixed)
+
+
 def test_local_launcher_gives_the_serial_file(tmp_path, monkeypatch):
     cfg = _config("robot_slide")
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache-serial"))
@@ -59,6 +95,12 @@ def test_local_launcher_gives_the_serial_file(tmp_path, monkeypatch):
     assert report.status == {f"table1/robot_slide/{m}/{s}": "done"
                              for s in (0, 1) for m in ("dr", "iida-mean")}
     assert _numbers(tmp_path / "local.json") == _numbers(tmp_path / "serial.json")
+    # every run says how many torch threads trained it: the workers' share of the cores
+    workers = max(1, (os.cpu_count() or 1) // 2)
+    assert {r["torch_threads"] for r in load_results(tmp_path / "local.json")["runs"]} == {
+        workers}
+    assert {r["torch_threads"] for r in load_results(tmp_path / "serial.json")["runs"]} == {
+        torch.get_num_threads()}
     again = launch(table1_jobs(cfg, tmp_path / "local.json"),
                    LaunchSettings(launcher="local", jobs=2), progress=None)
     assert set(again.status.values()) == {"skipped"}

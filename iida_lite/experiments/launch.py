@@ -15,8 +15,14 @@ one (task, seed) never simulate them twice.
 Launchers:
 
 * ``local``: ``jobs`` worker processes (spawned, ``cores // jobs`` torch threads each; with
-  several GPUs each worker sees one, round robin) run the jobs; a job that raises is reported
-  with its traceback, the others go on.
+  several GPUs each worker sees one, round robin) run the jobs, the longest expected first
+  (``expected_cost``: the greedy pool then ends with short jobs instead of one long one); a
+  job that raises is reported with its traceback, the others go on. Never more threads than
+  cores: two processes of two OpenMP threads each on this 2-core machine ran a grid 7x slower
+  than one. On a CPU torch's thread count can change the last bits of large matrix products
+  (MKL splits their sums), so a job at one thread reproduces a serial run at one thread bit for
+  bit, and a serial run at two threads to training noise only; every run records its
+  ``torch_threads``.
 * ``slurm``: a job array through ``submitit`` (the optional extra ``iida_lite[slurm]``);
   partition, GPUs per job, time limit, array parallelism and CPUs per job are flags; its logs
   and pickled jobs live in ``log_dir``, which must be on a filesystem the nodes share (so must
@@ -211,6 +217,32 @@ def latent_jobs(study: Any) -> list[Job]:
     return unique
 
 
+#: Relative cost of one training step: a base of 8 units plus, per context point, the
+#: method's weight (DR and explicit ID never read the context). Read off the per-step times of
+#: ``benchmarks/bench_step.py`` on this CPU (Humanoid, N = 128: DR 2.0, average 39,
+#: transformer 527, LSTM 1344 ms; Slide Puck, N = 8: DR 2.0, average 3.5 ms) and iMAML's meta-step
+#: (about 40 average-pooling steps, Table I's Humanoid runs). Used only to order jobs; a
+#: wrong weight costs wall time, never a result.
+POINT_COST = {"dr": 0.0, "explicit": 0.0, "iida-mean": 1.0, "iida-transformer": 14.0,
+              "iida-lstm": 36.0, "imaml": 42.0}
+BASE_COST = 8.0
+
+
+def expected_cost(job: Job) -> float:
+    """A job's expected training cost in arbitrary units: steps x (``BASE_COST`` + N x
+    ``POINT_COST[method]``), N the largest context size it trains with (unknown methods weigh
+    as average pooling)."""
+    cfg = job.config.train_config(job.method, job.seed)
+    if job.train:
+        cfg = cfg.replace(**dict(job.train))
+    return float(cfg.steps) * (BASE_COST + cfg.context_range[1] * POINT_COST.get(job.method, 1.0))
+
+
+def longest_first(jobs: Sequence[Job]) -> list[Job]:
+    """``jobs`` by ``expected_cost``, largest first; ties keep their order."""
+    return sorted(jobs, key=lambda j: -expected_cost(j))
+
+
 # ---------------------------------------------------------------------- one job
 def _datasets(config: ExperimentConfig, seed: int) -> dict[str, Any]:
     """The job's datasets, built under a lock shared by every job of the (task, scale, seed):
@@ -319,7 +351,7 @@ def _launch_local(todo: list[Job], settings: LaunchSettings, report: LaunchRepor
         f"each{f', {n_gpus} GPU(s)' if n_gpus else ''}")
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_worker_init,
                              initargs=(threads, counter, n_gpus)) as pool:
-        futures = [pool.submit(_guarded, job) for job in todo]
+        futures = [pool.submit(_guarded, job) for job in longest_first(todo)]
         for fut in as_completed(futures):
             _record(report, fut.result(), say)
 

@@ -84,9 +84,20 @@ def _row_label(block: dict[str, Any], measure: str, n_seeds: int) -> str:
     parts.append(f"{n_seeds} seed{'s' if n_seeds != 1 else ''}")
     if select == "all" and task in ("slide_puck", "push_box"):
         parts.append("old selection†")
-    if task == "humanoid":
+    if vertical_feet(block):
         parts.append("vertical feet‡")
     return ", ".join(parts)
+
+
+#: The ``made_before`` entry of a Humanoid file made with the original code's vertical foot edit.
+VERTICAL_FEET = "horizontal Humanoid feet"
+
+
+def vertical_feet(block: dict[str, Any]) -> bool:
+    """Whether a block holds Humanoid runs made before the feet moved horizontally (a
+    source's ``made_before`` says so)."""
+    return any(note.startswith(VERTICAL_FEET) for src in block.get("sources", [])
+               for note in src.get("made_before", []))
 
 
 def table_rows(folder: str | Path | None = None) -> list[str]:
@@ -364,9 +375,10 @@ def table2_lines() -> list[str]:
 def results_block() -> str:
     """The generated part of the README's results section (markdown, between the markers)."""
     lines = [BEGIN, ""] + table_rows() + [""]
+    feet = (" ‡ made with the original code's vertical foot offset, before the feet moved "
+            "horizontally as the paper says." if any(map(vertical_feet, _blocks())) else "")
     lines.append("† selected on the validation MSE over all slides (made before the at-rest "
-                 "rule; `made_before` in the file). ‡ made with the original code's vertical "
-                 "foot offset, before the feet moved horizontally as the paper says.")
+                 "rule; `made_before` in the file)." + feet)
     lines.append("")
     facts = []
     for block in _blocks():

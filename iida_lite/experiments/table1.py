@@ -59,7 +59,8 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
     is loaded instead of retrained.
 
     Returns the results dict (also on disk): ``runs`` is a list of
-    ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s}``.
+    ``{method, seed, test_mse, best_val_mse, best_step, steps_done, wall_time_s,
+    torch_threads, metrics}``.
     """
     path = Path(path)
     if path.is_dir():
@@ -100,6 +101,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                    "best_step": selected_step(out.history, train_cfg.select_on),
                    "steps_done": out.history["step"][-1],
                    "wall_time_s": round(out.wall_time_s, 2),
+                   **({"torch_threads": out.torch_threads} if out.torch_threads else {}),
                    "metrics": {**run_metrics(out.history, train_cfg.select_on, test),
                                **extra_metrics(config, out.model, data["test"], seed)}}
             res = record_run(path, config.to_json(), run, command,

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import torch
 
 from iida_lite import __version__
 from iida_lite.data.context import ContextDataset
@@ -41,6 +42,9 @@ class Trained:
         history: ``step``, ``train_loss``, ``val_mse``, ``time_s`` lists from ``fit``.
         best_val_mse: validation MSE of the kept checkpoint (original units).
         wall_time_s: training wall time (of the run that produced the cached file).
+        torch_threads: torch's intra-op threads in the process that trained it (None: a file
+            from before this was recorded). On a CPU the thread count can change the last
+            bits of large matrix products (MKL splits their sums), hence the trained weights.
     """
 
     method: str
@@ -49,6 +53,7 @@ class Trained:
     history: dict[str, list[float]]
     best_val_mse: float
     wall_time_s: float
+    torch_threads: int | None = None
 
 
 #: Training-config fields that do not change the trained model, left out of its key.
@@ -107,7 +112,7 @@ def _load_trained(path: Path, method: str, seed: int, device: str) -> Trained:
     loaded = load_model(path, device=device)
     extra = loaded.checkpoint_extra
     return Trained(method, seed, loaded, extra["history"], extra["best_val_mse"],
-                   extra["wall_time_s"])
+                   extra["wall_time_s"], extra.get("torch_threads"))
 
 
 def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
@@ -155,17 +160,19 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
                       f"{config.steps} steps) in {shipped.parent}; training it now. "
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
+    threads = torch.get_num_threads()
     result = fit(model, train, val, config)
     if cache:
         try:
             save_model(result.model, path, extra={"history": result.history,
                                                    "best_val_mse": result.best_val_mse,
-                                                   "wall_time_s": result.wall_time_s})
+                                                   "wall_time_s": result.wall_time_s,
+                                                   "torch_threads": threads})
         except OSError as err:
             warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
                           "is returned but will be trained again next time", stacklevel=2)
     trained = Trained(method, seed, result.model, result.history, result.best_val_mse,
-                      result.wall_time_s)
+                      result.wall_time_s, threads)
     if load_mode and building_checkpoints():
         ship_model(trained, shipped, train, val, config, overrides)
     return trained
@@ -182,7 +189,7 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
     library versions.
     """
     extra = {"history": trained.history, "best_val_mse": trained.best_val_mse,
-             "wall_time_s": trained.wall_time_s}
+             "wall_time_s": trained.wall_time_s, "torch_threads": trained.torch_threads}
     path.parent.mkdir(parents=True, exist_ok=True)
     n = config.n_context
     full_mse = evaluate(trained.model, val, n, seed=config.seed)
