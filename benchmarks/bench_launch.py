@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     report = launch(jobs, LaunchSettings(launcher="local", jobs=args.jobs), progress=None)
     local = time.perf_counter() - t0
     print(f"local, {args.jobs} jobs x {worker_threads} thread(s): {local:7.1f} s  "
-          f"({len(report.failed)} failed; jobs' own seconds {sum(report.job_seconds.values()):.1f})")
+          f"({len(report.failed)} failed; jobs' own seconds "
+          f"{sum(report.job_seconds.values()):.1f})")
 
     def same(threads: int) -> bool:
         return all(numbers(root / f"serial-{threads}" / f"table1-{c.task}.json")

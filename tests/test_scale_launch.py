@@ -8,7 +8,6 @@ import dataclasses
 import os
 
 import pytest
-
 import torch
 
 from iida_lite.experiments.launch import (
