@@ -4,6 +4,7 @@ rerun that is a cache hit."""
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import pytest
@@ -51,6 +52,30 @@ def test_reproduce_one_small_table(tmp_path, monkeypatch, capsys):
     again = json.loads((out / "manifest.json").read_text())["products"]["table1-robot_slide"]
     assert again["status"] == "cache hit" and again["models_trained"] == 0
     assert (again["runs_before"], again["runs_after"]) == (2, 2)
+
+
+def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
+    """Another writer adding models to the same cache while a product runs (a notebook, a
+    second reproduce) is not counted as the product's."""
+    from iida_lite.experiments import reproduce as rep
+    from iida_lite.train.cached import RUN_TAG_ENV
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv(RUN_TAG_ENV, raising=False)
+    models = tmp_path / "cache" / "models"
+    models.mkdir(parents=True)
+
+    def run(argv):
+        (models / "someone-elses.pt").write_bytes(b"x")  # another writer, no tag
+        return main(argv)
+
+    manifest = rep.reproduce("smoke", tmp_path / "repro", only=["table1-robot_slide"],
+                             seeds=(0,), methods=("dr",), steps=30, device="cpu", run=run,
+                             quiet=True)
+    entry = manifest["products"]["table1-robot_slide"]
+    assert entry["status"] == "ran" and entry["models_trained"] == 1
+    assert len(list(models.glob("*.pt"))) == 2  # its model and the other writer's
+    assert RUN_TAG_ENV not in os.environ  # the tag is put back as it was
 
 
 def test_reproduce_records_a_failed_product(tmp_path, monkeypatch):

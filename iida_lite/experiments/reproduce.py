@@ -26,8 +26,10 @@ from __future__ import annotations
 
 import contextlib
 import io
+import os
 import time
 import traceback
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -39,7 +41,7 @@ from iida_lite.experiments.readme import table_rows
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.table2 import load_table2, render_table2
 from iida_lite.io import file_header, read_json, write_json
-from iida_lite.paths import cache_dir
+from iida_lite.train.cached import RUN_TAG_ENV, trained_under
 
 MANIFEST_FORMAT = "iida-lite-reproduce-manifest"
 MANIFEST_VERSION = 1
@@ -92,11 +94,6 @@ def select(all_products: Sequence[Product], only: Sequence[str] | None) -> list[
             raise ValueError(f"--only {item!r} names no product; products: {names}")
         picked += [h for h in hits if h not in picked]
     return [n for n in names if n in picked]
-
-
-def _models_in_cache() -> int:
-    folder = cache_dir() / "models"
-    return len(list(folder.glob("*.pt"))) if folder.exists() else 0
 
 
 def _runs(path: Path) -> int | None:
@@ -167,7 +164,11 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
             continue
         existed = Path(outputs[0]).exists()
         runs_before = _runs(Path(outputs[0])) if product.kind == "table1" else None
-        models_before = _models_in_cache()
+        # the models this product trains (in this process, its workers or its job array), by
+        # its own tag in the cache's ledger: never another writer's models in the same cache
+        tag = f"reproduce-{product.name}-{uuid.uuid4().hex}"
+        before = os.environ.get(RUN_TAG_ENV)
+        os.environ[RUN_TAG_ENV] = tag
         t0 = time.perf_counter()
         if not quiet:
             print(f"== {product.name}: {entry['command']}", flush=True)
@@ -178,8 +179,13 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
             error = None if code == 0 else f"exit code {code}"
         except Exception:  # noqa: BLE001 - one failed product never stops the others
             error = traceback.format_exc()
+        finally:
+            if before is None:
+                os.environ.pop(RUN_TAG_ENV, None)
+            else:
+                os.environ[RUN_TAG_ENV] = before
         entry["wall_s"] = round(time.perf_counter() - t0, 1)
-        entry["models_trained"] = _models_in_cache() - models_before
+        entry["models_trained"] = len(trained_under(tag))
         if product.kind == "table1":
             entry["runs_before"], entry["runs_after"] = runs_before, _runs(Path(outputs[0]))
         if error is not None:

@@ -56,6 +56,44 @@ class Trained:
     torch_threads: int | None = None
 
 
+#: Set by a caller (``reproduce``) that wants to count the models trained on its behalf: every
+#: model trained while it is set adds a line ``{"model", "tag", "pid"}`` to ``LEDGER`` in the
+#: cache folder. Worker processes and job arrays inherit it through the environment.
+RUN_TAG_ENV = "IIDA_RUN_TAG"
+LEDGER = "trained.jsonl"
+
+
+def log_trained(path: Path) -> None:
+    """Append ``path``'s file name to the cache's ledger under ``$IIDA_RUN_TAG`` (nothing
+    when it is unset). One short append per model: concurrent writers do not mix lines."""
+    tag = os.environ.get(RUN_TAG_ENV)
+    if not tag:
+        return
+    line = json.dumps({"model": path.name, "tag": tag, "pid": os.getpid()}) + "\n"
+    try:
+        cache_dir().mkdir(parents=True, exist_ok=True)
+        with open(cache_dir() / LEDGER, "a", encoding="utf-8") as fh:
+            fh.write(line)
+    except OSError as err:  # bookkeeping only: the model itself is kept
+        warnings.warn(f"could not add {path.name} to the training ledger: {err}", stacklevel=2)
+
+
+def trained_under(tag: str) -> list[str]:
+    """The model files trained under ``tag`` (``RUN_TAG_ENV``), in the order they finished."""
+    ledger = cache_dir() / LEDGER
+    if not ledger.exists():
+        return []
+    out = []
+    for line in ledger.read_text(encoding="utf-8").splitlines():
+        try:
+            entry = json.loads(line)
+        except json.JSONDecodeError:
+            continue  # a line cut short by a kill: skip it, never fail the count
+        if isinstance(entry, dict) and entry.get("tag") == tag:
+            out.append(str(entry.get("model")))
+    return out
+
+
 #: Training-config fields that do not change the trained model, left out of its key.
 _NOT_IN_KEY = ("progress",)
 #: The shipped checkpoints' index (``python -m iida_lite checkpoints list`` prints it).
@@ -162,6 +200,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
     threads = torch.get_num_threads()
     result = fit(model, train, val, config)
+    log_trained(path)
     if cache:
         try:
             save_model(result.model, path, extra={"history": result.history,
