@@ -100,14 +100,16 @@ def test_point_features_shape_checked():
 
 def test_batches_without_context_points_are_the_same_batches():
     """Training a context-free model gathers no points but draws the same batches."""
-    data = _data(6, 40)
-    r1, r2 = np.random.default_rng(4), np.random.default_rng(4)
-    for _ in range(3):
-        full = data.sample_batch(16, 8, r1)
-        bare = data.sample_batch(16, 8, r2, gather_context=False)
-        assert bare.context.shape == (16, 0, data.context_dim)
-        for name in ("s", "a", "s_next", "env_ids", "params"):
-            assert torch.equal(getattr(full, name), getattr(bare, name))
+    # a small data set (random keys) and one above LARGE_ENV per environment (rejection draws)
+    for data in (_data(6, 40), _data(2, LARGE_ENV + 50)):
+        r1, r2 = np.random.default_rng(4), np.random.default_rng(4)
+        for _ in range(3):
+            full = data.sample_batch(16, 8, r1)
+            bare = data.sample_batch(16, 8, r2, gather_context=False)
+            assert bare.context.shape == (16, 0, data.context_dim)
+            for name in ("s", "a", "s_next", "env_ids", "params"):
+                assert torch.equal(getattr(full, name), getattr(bare, name))
+        assert r1.random() == r2.random()  # the generators advanced alike
 
 
 def _distinct_draws_before(avail, n, rng):

@@ -429,9 +429,10 @@ class ContextDataset:
 
         ``gather_context=False`` (models that never read the context, in training) still draws
         the context indices -- the generator advances exactly as with the points, so the next
-        batches are the same -- but gathers no points: ``context`` is ``(B, 0, c)``."""
+        batches are the same -- but gathers no points: ``context`` is ``(B, 0, c)``; it also
+        skips the order within each row (``ordered=False``), which nobody reads."""
         query = self._check_query(query)
-        ctx = self.context_indices(query, n_context, rng, sampling)
+        ctx = self.context_indices(query, n_context, rng, sampling, ordered=gather_context)
         t = self._tensors(device)
         q = torch.as_tensor(query, device=device)
         if gather_context:
