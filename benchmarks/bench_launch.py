@@ -32,7 +32,7 @@ from pathlib import Path
 
 import torch
 
-from iida_lite.experiments.launch import LaunchSettings, launch, table1_jobs
+from iida_lite.experiments.launch import LaunchSettings, launch, table1_jobs, worker_threads
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment
@@ -63,9 +63,10 @@ def main(argv: list[str] | None = None) -> int:
     print(f"grid: {args.tasks} x {args.methods} x seeds {args.seeds}, smoke scale; "
           f"{os.cpu_count()} cores; load average {os.getloadavg()[0]:.1f}; files in {root}")
     default_threads = torch.get_num_threads()
-    worker_threads = max(1, (os.cpu_count() or 1) // args.jobs)
+    n_jobs = sum(len(c.methods) * len(c.seeds) for c in configs)
+    threads_each = worker_threads(args.jobs, n_jobs)
     serial = {}
-    for threads in dict.fromkeys((default_threads, worker_threads)):
+    for threads in dict.fromkeys((default_threads, threads_each)):
         torch.set_num_threads(threads)
         os.environ["IIDA_CACHE"] = str(root / f"cache-serial-{threads}")
         t0 = time.perf_counter()
@@ -82,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     report = launch(jobs, LaunchSettings(launcher="local", jobs=args.jobs), progress=None)
     local = time.perf_counter() - t0
-    print(f"local, {args.jobs} jobs x {worker_threads} thread(s): {local:7.1f} s  "
+    print(f"local, {args.jobs} jobs x {threads_each} thread(s): {local:7.1f} s  "
           f"({len(report.failed)} failed; jobs' own seconds "
           f"{sum(report.job_seconds.values()):.1f})")
 
@@ -92,14 +93,14 @@ def main(argv: list[str] | None = None) -> int:
 
     print(f"local / serial at {default_threads} thread(s): {local / serial[default_threads]:.2f}; "
           f"same results: {same(default_threads)}")
-    if worker_threads != default_threads:
-        print(f"serial at {worker_threads} / at {default_threads} thread(s): "
-              f"{serial[worker_threads] / serial[default_threads]:.2f}")
-        print(f"local / serial at {worker_threads} thread(s): "
-              f"{local / serial[worker_threads]:.2f} (ideal {1 / args.jobs:.2f}); "
-              f"same results: {same(worker_threads)}")
+    if threads_each != default_threads:
+        print(f"serial at {threads_each} / at {default_threads} thread(s): "
+              f"{serial[threads_each] / serial[default_threads]:.2f}")
+        print(f"local / serial at {threads_each} thread(s): "
+              f"{local / serial[threads_each]:.2f} (ideal {1 / args.jobs:.2f}); "
+              f"same results: {same(threads_each)}")
     print(f"load average after {os.getloadavg()[0]:.1f}")
-    return 0 if same(worker_threads) and not report.failed else 1
+    return 0 if same(threads_each) and not report.failed else 1
 
 
 if __name__ == "__main__":

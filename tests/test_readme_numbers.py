@@ -109,3 +109,16 @@ def test_runs_the_at_rest_rule_cannot_change_reproduce_the_old_rule_bit_for_bit(
         status = new["data"][str(r["seed"])]["status"]
         assert all(sum(status[s].values()) == status[s]["ok"] for s in ("val", "test"))
         assert r["metrics"]["test_mse_at_rest"] == r["test_mse"]
+
+
+def test_the_vertical_feet_mark_follows_the_files_made_before_note():
+    """‡ marks a Humanoid block only when one of its files says it predates the horizontal
+    feet; the shipped Humanoid files were rerun with them, so no shipped row carries it."""
+    stale = {"sources": [{"made_before": [readme.VERTICAL_FEET + " (issue 14): made with the "
+                                                                 "original code's offset"]}]}
+    fresh = {"sources": [{"made_before": ["at-rest model selection (issue 14): ..."]}]}
+    assert readme.vertical_feet(stale) and not readme.vertical_feet(fresh)
+    assert not readme.vertical_feet({"sources": [{"made_before": []}]})
+    old = json.loads((DATA_DIR / "results" / "table1-humanoid-cpu.json").read_text())
+    assert not any(n.startswith(readme.VERTICAL_FEET) for n in old.get("made_before", []))
+    assert "‡" not in "\n".join(readme.table_rows())

@@ -17,6 +17,7 @@ from iida_lite.experiments.launch import (
     longest_first,
     model_jobs,
     table1_jobs,
+    worker_threads,
 )
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
@@ -87,7 +88,13 @@ def test_longest_jobs_start_first():
 def test_local_launcher_gives_the_serial_file(tmp_path, monkeypatch):
     cfg = _config("robot_slide")
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache-serial"))
-    run_experiment(cfg, tmp_path / "serial.json", progress=False)
+    # the serial run at the workers' thread count: only then are the files equal bit for bit
+    threads, before = worker_threads(2, 4), torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        run_experiment(cfg, tmp_path / "serial.json", progress=False)
+    finally:
+        torch.set_num_threads(before)
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache-local"))  # no shared model cache
     report = launch(table1_jobs(cfg, tmp_path / "local.json"),
                     LaunchSettings(launcher="local", jobs=2), progress=None)
@@ -95,11 +102,8 @@ def test_local_launcher_gives_the_serial_file(tmp_path, monkeypatch):
                              for s in (0, 1) for m in ("dr", "iida-mean")}
     assert _numbers(tmp_path / "local.json") == _numbers(tmp_path / "serial.json")
     # every run says how many torch threads trained it: the workers' share of the cores
-    workers = max(1, (os.cpu_count() or 1) // 2)
-    assert {r["torch_threads"] for r in load_results(tmp_path / "local.json")["runs"]} == {
-        workers}
-    assert {r["torch_threads"] for r in load_results(tmp_path / "serial.json")["runs"]} == {
-        torch.get_num_threads()}
+    for name in ("local.json", "serial.json"):
+        assert {r["torch_threads"] for r in load_results(tmp_path / name)["runs"]} == {threads}
     again = launch(table1_jobs(cfg, tmp_path / "local.json"),
                    LaunchSettings(launcher="local", jobs=2), progress=None)
     assert set(again.status.values()) == {"skipped"}

@@ -58,7 +58,7 @@ def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
     """Another writer adding models to the same cache while a product runs (a notebook, a
     second reproduce) is not counted as the product's."""
     from iida_lite.experiments import reproduce as rep
-    from iida_lite.train.cached import RUN_TAG_ENV
+    from iida_lite.train.cached import RUN_TAG_ENV, log_trained, run_tag, trained_under
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv(RUN_TAG_ENV, raising=False)
@@ -67,6 +67,8 @@ def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
 
     def run(argv):
         (models / "someone-elses.pt").write_bytes(b"x")  # another writer, no tag
+        with run_tag("another-reproduce"):  # and one logging under its own tag
+            log_trained(models / "another-reproduces.pt")
         return main(argv)
 
     manifest = rep.reproduce("smoke", tmp_path / "repro", only=["table1-robot_slide"],
@@ -75,7 +77,31 @@ def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
     entry = manifest["products"]["table1-robot_slide"]
     assert entry["status"] == "ran" and entry["models_trained"] == 1
     assert len(list(models.glob("*.pt"))) == 2  # its model and the other writer's
+    assert trained_under("another-reproduce") == ["another-reproduces.pt"]
     assert RUN_TAG_ENV not in os.environ  # the tag is put back as it was
+
+
+def test_the_ledger_keeps_tags_apart_and_survives_a_torn_line(tmp_path, monkeypatch):
+    from pathlib import Path
+
+    from iida_lite.train.cached import LEDGER, RUN_TAG_ENV, log_trained, run_tag, trained_under
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    monkeypatch.delenv(RUN_TAG_ENV, raising=False)
+    log_trained(Path("untagged.pt"))  # no tag set: nothing written
+    assert not (tmp_path / "cache" / LEDGER).exists()
+    with run_tag("a"):
+        log_trained(Path("one.pt"))
+        with run_tag("b"):
+            log_trained(Path("two.pt"))
+        log_trained(Path("three.pt"))
+    with (tmp_path / "cache" / LEDGER).open("a") as fh:
+        fh.write('{"model": "torn.pt", "ta')  # a writer killed mid-line
+    assert trained_under("a") == ["one.pt", "three.pt"]
+    assert trained_under("b") == ["two.pt"]
+    with pytest.raises(RuntimeError), run_tag("c"):
+        raise RuntimeError("a product that fails")
+    assert RUN_TAG_ENV not in os.environ  # put back as it was, also after a failure
 
 
 def test_reproduce_records_a_failed_product(tmp_path, monkeypatch):

@@ -14,23 +14,24 @@ one (task, seed) never simulate them twice.
 
 Launchers:
 
-* ``local``: ``jobs`` worker processes (spawned, ``cores // jobs`` torch threads each; with
-  several GPUs each worker sees one, round robin) run the jobs, the longest expected first
-  (``expected_cost``: the greedy pool then ends with short jobs instead of one long one); a
-  job that raises is reported with its traceback, the others go on. Never more threads than
-  cores: two processes of two OpenMP threads each on this 2-core machine ran a grid 7x slower
-  than one. On a CPU torch's thread count can change the last bits of large matrix products
-  (MKL splits their sums), so a job at one thread reproduces a serial run at one thread bit for
-  bit, and a serial run at two threads to training noise only; every run records its
-  ``torch_threads``.
+* ``local``: ``jobs`` worker processes (spawned, ``worker_threads``: the usable cores // jobs
+  torch threads each; with several GPUs each worker sees one, round robin) run the jobs, the
+  longest expected first (``expected_cost``: the greedy pool then ends with short jobs instead
+  of one long one); a job that raises is reported with its traceback, the others go on. Never
+  more threads than cores: two processes of two OpenMP threads each on this 2-core machine ran a
+  grid 7x slower than one (a one-off measurement, not a shipped benchmark). On a CPU torch's
+  thread count can change the last bits of large matrix products (MKL splits their sums), so a
+  job at one thread reproduces a serial run at one thread bit for bit, and a serial run at two
+  threads to training noise only; every run records its ``torch_threads``.
 * ``slurm``: a job array through ``submitit`` (the optional extra ``iida_lite[slurm]``);
   partition, GPUs per job, time limit, array parallelism and CPUs per job are flags; its logs
   and pickled jobs live in ``log_dir``, which must be on a filesystem the nodes share (so must
-  ``IIDA_CACHE`` and the results file). Relaunching the same command resumes a half-finished
-  array: runs already in the results file are skipped, and jobs of an earlier submission that
-  are still pending or running (recorded in ``log_dir/launch-state.json``) are waited for
-  instead of submitted again. ``cluster="local"`` runs the same array with submitit's local
-  executor (the tests do).
+  ``IIDA_CACHE`` and the results file). Jobs are submitted longest first too. Relaunching the
+  same command resumes a half-finished array: runs already in the results file are skipped, and
+  jobs of an earlier submission that are still pending or running (recorded in
+  ``log_dir/launch-state.json``) are waited for instead of submitted again (the models those
+  train are logged under the earlier submission's ``IIDA_RUN_TAG``). ``cluster="local"`` runs
+  the same array with submitit's local executor (the tests do).
 
 When every job has ended, a Table I file is put in the order a serial run writes (methods and
 seeds as configured, runs seed by seed), so a launched grid leaves the same file as
@@ -62,7 +63,7 @@ from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment, task_datasets
 from iida_lite.io import locked, update_json, write_json
 from iida_lite.paths import cache_dir
-from iida_lite.train.cached import train_method
+from iida_lite.train.cached import RUN_TAG_ENV, run_tag, train_method
 from iida_lite.train.loop import resolve_device
 
 LAUNCHERS = ("local", "slurm")
@@ -80,6 +81,9 @@ class Job:
         train: model jobs: ``TrainConfig`` fields changed from the experiment's (variable N,
             context size of a grid row), as ``((field, value), ...)``.
         command: the command recorded in the results file.
+        tag: the ``IIDA_RUN_TAG`` of the process that made the job (``reproduce`` counts the
+            models trained under it); the job sets it wherever it runs, so a node whose
+            environment is not exported (``SBATCH_EXPORT=NONE``) still logs under it.
     """
 
     key: str
@@ -87,6 +91,7 @@ class Job:
     results: str = ""
     train: tuple[tuple[str, Any], ...] = ()
     command: str = ""
+    tag: str = field(default_factory=lambda: os.environ.get(RUN_TAG_ENV, ""))
 
     @property
     def method(self) -> str:
@@ -257,15 +262,16 @@ def run_job(job: Job) -> dict[str, Any]:
     """Run one job (in whichever process or node); raises what the job raises. Returns
     ``{"key", "wall_s", "device"}``."""
     t0 = time.perf_counter()
-    data = _datasets(job.config, job.seed)
-    if job.results:
-        run_experiment(job.config, job.results, progress=False, command=job.command)
-    else:
-        cfg = job.config.train_config(job.method, job.seed, data["val"])
-        if job.train:
-            cfg = cfg.replace(**dict(job.train))
-        train_method(job.method, data["train"], data["val"], cfg, job.seed,
-                     job.config.method_overrides(job.method))
+    with run_tag(job.tag or None):
+        data = _datasets(job.config, job.seed)
+        if job.results:
+            run_experiment(job.config, job.results, progress=False, command=job.command)
+        else:
+            cfg = job.config.train_config(job.method, job.seed, data["val"])
+            if job.train:
+                cfg = cfg.replace(**dict(job.train))
+            train_method(job.method, data["train"], data["val"], cfg, job.seed,
+                         job.config.method_overrides(job.method))
     return {"key": job.key, "wall_s": round(time.perf_counter() - t0, 2),
             "device": str(resolve_device(job.config.device))}
 
@@ -340,11 +346,27 @@ def _record(report: LaunchReport, out: dict[str, Any], say: Callable[[str], None
         say(f"{key}: FAILED ({out['traceback'].strip().splitlines()[-1]})")
 
 
+def usable_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask, which a container or a
+    scheduler may narrow; ``os.cpu_count()`` where the platform has no mask)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def worker_threads(n_jobs: int, n_todo: int | None = None) -> int:
+    """Torch threads per local worker: the usable cores shared by ``min(n_jobs, n_todo)``
+    workers, at least one (never more threads than cores in all)."""
+    workers = n_jobs if n_todo is None else max(1, min(n_jobs, n_todo))
+    return max(1, usable_cores() // workers)
+
+
 def _launch_local(todo: list[Job], settings: LaunchSettings, report: LaunchReport,
                   say: Callable[[str], None]) -> None:
     n_gpus = torch.cuda.device_count() if torch.cuda.is_available() else 0
     workers = min(settings.jobs, len(todo))
-    threads = max(1, (os.cpu_count() or 1) // workers)
+    threads = worker_threads(settings.jobs, len(todo))
     ctx = mp.get_context("spawn")  # never fork a process that holds torch's thread pools
     counter = ctx.Value("i", 0)
     say(f"launching {len(todo)} job(s) on {workers} local worker(s), {threads} thread(s) "
@@ -399,7 +421,7 @@ def _launch_slurm(todo: list[Job], settings: LaunchSettings, report: LaunchRepor
             found = _still_running(settings, old[job.key])
             if found is not None:
                 running[job.key] = found
-    fresh = [j for j in todo if j.key not in running]
+    fresh = longest_first([j for j in todo if j.key not in running])
     ex = _executor(settings)
     submitted = ex.map_array(run_job, fresh) if fresh else []
     ids = {j.key: s.job_id for j, s in zip(fresh, submitted, strict=True)}

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import os
 import time
 import traceback
 import uuid
@@ -41,7 +40,7 @@ from iida_lite.experiments.readme import table_rows
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.table2 import load_table2, render_table2
 from iida_lite.io import file_header, read_json, write_json
-from iida_lite.train.cached import RUN_TAG_ENV, trained_under
+from iida_lite.train.cached import run_tag, trained_under
 
 MANIFEST_FORMAT = "iida-lite-reproduce-manifest"
 MANIFEST_VERSION = 1
@@ -167,23 +166,17 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
         # the models this product trains (in this process, its workers or its job array), by
         # its own tag in the cache's ledger: never another writer's models in the same cache
         tag = f"reproduce-{product.name}-{uuid.uuid4().hex}"
-        before = os.environ.get(RUN_TAG_ENV)
-        os.environ[RUN_TAG_ENV] = tag
         t0 = time.perf_counter()
-        if not quiet:
-            print(f"== {product.name}: {entry['command']}", flush=True)
         sink = io.StringIO()
         try:
-            with contextlib.redirect_stdout(sink) if quiet else contextlib.nullcontext():
-                code = run(argv)
+            with run_tag(tag):
+                if not quiet:
+                    print(f"== {product.name}: {entry['command']}", flush=True)
+                with contextlib.redirect_stdout(sink) if quiet else contextlib.nullcontext():
+                    code = run(argv)
             error = None if code == 0 else f"exit code {code}"
         except Exception:  # noqa: BLE001 - one failed product never stops the others
             error = traceback.format_exc()
-        finally:
-            if before is None:
-                os.environ.pop(RUN_TAG_ENV, None)
-            else:
-                os.environ[RUN_TAG_ENV] = before
         entry["wall_s"] = round(time.perf_counter() - t0, 1)
         entry["models_trained"] = len(trained_under(tag))
         if product.kind == "table1":

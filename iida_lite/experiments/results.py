@@ -7,7 +7,8 @@ A results file (format ``iida-lite-results``, version 2) is one JSON object:
 * ``runs`` -- one entry per finished (method, seed): ``method``, ``seed``, ``test_mse``,
   ``best_val_mse``, ``best_step``, ``steps_done``, ``wall_time_s``, ``torch_threads`` (the
   training process's torch threads, when known: on a CPU they can change a large model's
-  last bits, so a rerun matches a run bit for bit at the same count), and ``metrics``, a dict
+  last bits, so a rerun matches a run bit for bit only at the same count, on the same CPU
+  and library versions), and ``metrics``, a dict
   for further measures of the run (MSE at rest, per-split status counts, success rates...);
 * ``data`` -- ``{seed: {...}}`` facts about each seed's datasets (status counts per split).
 

@@ -7,12 +7,13 @@ notebook run twice, or a later notebook that needs the same model, loads it inst
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import hashlib
 import json
 import os
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,7 +23,7 @@ import torch
 
 from iida_lite import __version__
 from iida_lite.data.context import ContextDataset
-from iida_lite.io import file_header, read_json, sha256_file, update_json
+from iida_lite.io import file_header, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
 from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode, strict_checkpoints
@@ -42,9 +43,10 @@ class Trained:
         history: ``step``, ``train_loss``, ``val_mse``, ``time_s`` lists from ``fit``.
         best_val_mse: validation MSE of the kept checkpoint (original units).
         wall_time_s: training wall time (of the run that produced the cached file).
-        torch_threads: torch's intra-op threads in the process that trained it (None: a file
-            from before this was recorded). On a CPU the thread count can change the last
-            bits of large matrix products (MKL splits their sums), hence the trained weights.
+        torch_threads: torch's intra-op threads in the process that trained it on a CPU (None:
+            trained on a GPU, or a file from before this was recorded). On a CPU the thread
+            count can change the last bits of large matrix products (MKL splits their sums),
+            hence the trained weights; so can another CPU or library version.
     """
 
     method: str
@@ -65,17 +67,36 @@ LEDGER = "trained.jsonl"
 
 def log_trained(path: Path) -> None:
     """Append ``path``'s file name to the cache's ledger under ``$IIDA_RUN_TAG`` (nothing
-    when it is unset). One short append per model: concurrent writers do not mix lines."""
+    when it is unset), under the ledger's file lock (``io.locked``: appends from processes on
+    several nodes of a shared filesystem are not atomic by themselves)."""
     tag = os.environ.get(RUN_TAG_ENV)
     if not tag:
         return
     line = json.dumps({"model": path.name, "tag": tag, "pid": os.getpid()}) + "\n"
+    ledger = cache_dir() / LEDGER
     try:
-        cache_dir().mkdir(parents=True, exist_ok=True)
-        with open(cache_dir() / LEDGER, "a", encoding="utf-8") as fh:
+        with locked(ledger), open(ledger, "a", encoding="utf-8") as fh:
             fh.write(line)
     except OSError as err:  # bookkeeping only: the model itself is kept
         warnings.warn(f"could not add {path.name} to the training ledger: {err}", stacklevel=2)
+
+
+@contextlib.contextmanager
+def run_tag(tag: str | None) -> Iterator[None]:
+    """``$IIDA_RUN_TAG`` set to ``tag`` for the block (left as it is for None), then put back
+    as it was, also when the block raises."""
+    if tag is None:
+        yield
+        return
+    before = os.environ.get(RUN_TAG_ENV)
+    os.environ[RUN_TAG_ENV] = tag
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(RUN_TAG_ENV, None)
+        else:
+            os.environ[RUN_TAG_ENV] = before
 
 
 def trained_under(tag: str) -> list[str]:
@@ -198,7 +219,8 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
                       f"{config.steps} steps) in {shipped.parent}; training it now. "
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
-    threads = torch.get_num_threads()
+    # CPU only: the thread count changes the bits of large CPU products, not a GPU's
+    threads = torch.get_num_threads() if resolve_device(config.device).type == "cpu" else None
     result = fit(model, train, val, config)
     log_trained(path)
     if cache:
@@ -242,6 +264,7 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
              "precision": "float16" if half else "float32",
              "val_mse_float32": full_mse, "val_mse_float16": half_mse,
              "best_val_mse": trained.best_val_mse, "wall_time_s": trained.wall_time_s,
+             "torch_threads": trained.torch_threads,
              "bytes": path.stat().st_size, "sha256": sha256_file(path),
              "family": val.meta.get("family"), "config": key_fields(config, "cpu"),
              "data": [train.content_hash(), val.content_hash()]}
