@@ -18,8 +18,9 @@ Launchers:
   torch threads each; with several GPUs each worker sees one, round robin) run the jobs, the
   longest expected first (``expected_cost``: the greedy pool then ends with short jobs instead
   of one long one); a job that raises is reported with its traceback, the others go on. Never
-  more threads than cores: two processes of two OpenMP threads each on this 2-core machine ran a
-  grid 7x slower than one (a one-off measurement, not a shipped benchmark). On a CPU torch's
+  more threads than cores: two processes of two OpenMP threads each, running a grid at once on
+  this 2-core machine, took 3.6x as long as running them one after the other (a one-off
+  measurement, not a shipped benchmark). On a CPU torch's
   thread count can change the last bits of large matrix products (MKL splits their sums), so a
   job at one thread reproduces a serial run at one thread bit for bit, and a serial run at two
   threads to training noise only; every run records its ``torch_threads``.
