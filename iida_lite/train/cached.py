@@ -57,6 +57,11 @@ class Trained:
     wall_time_s: float
     torch_threads: int | None = None
 
+    def extra(self) -> dict[str, Any]:
+        """What a checkpoint of it stores beside the weights (``_load_trained`` reads it)."""
+        return {"history": self.history, "best_val_mse": self.best_val_mse,
+                "wall_time_s": self.wall_time_s, "torch_threads": self.torch_threads}
+
 
 #: Set by a caller (``reproduce``) that wants to count the models trained on its behalf: every
 #: model trained while it is set adds a line ``{"model", "tag", "pid"}`` to ``LEDGER`` in the
@@ -223,17 +228,14 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
     threads = torch.get_num_threads() if resolve_device(config.device).type == "cpu" else None
     result = fit(model, train, val, config)
     log_trained(path)
+    trained = Trained(method, seed, result.model, result.history, result.best_val_mse,
+                      result.wall_time_s, threads)
     if cache:
         try:
-            save_model(result.model, path, extra={"history": result.history,
-                                                   "best_val_mse": result.best_val_mse,
-                                                   "wall_time_s": result.wall_time_s,
-                                                   "torch_threads": threads})
+            save_model(result.model, path, extra=trained.extra())
         except OSError as err:
             warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
                           "is returned but will be trained again next time", stacklevel=2)
-    trained = Trained(method, seed, result.model, result.history, result.best_val_mse,
-                      result.wall_time_s, threads)
     if load_mode and building_checkpoints():
         ship_model(trained, shipped, train, val, config, overrides)
     return trained
@@ -249,8 +251,7 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
     command that made it (``IIDA_CHECKPOINTS_COMMAND``, set by ``checkpoints build``) and the
     library versions.
     """
-    extra = {"history": trained.history, "best_val_mse": trained.best_val_mse,
-             "wall_time_s": trained.wall_time_s, "torch_threads": trained.torch_threads}
+    extra = trained.extra()
     path.parent.mkdir(parents=True, exist_ok=True)
     n = config.n_context
     full_mse = evaluate(trained.model, val, n, seed=config.seed)
