@@ -529,6 +529,8 @@ def test_cem_update_shortcuts():
             np.nan_to_num(c, nan=-1.0))[:k]].mean(0), s),
         "all candidates": lambda x, c, m, s, k, a: (a * m + (1 - a) * x.mean(0),
                                                     a * s + (1 - a) * x.std(0, ddof=1)),
+        "worst, NaN last": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(c)[-k:]]
+                                                     .mean(0), s),
         "alpha swapped": lambda x, c, m, s, k, a: ((1 - a) * m + a * elites(x, c, k).mean(0),
                                                    (1 - a) * s + a * elites(x, c, k).std(
                                                        0, ddof=1)),

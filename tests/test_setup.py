@@ -117,28 +117,6 @@ def test_wrong_answers_are_rejected_for_every_exercise():
             exercises.check(name, fn)
 
 
-def test_cem_update_check_rejects_the_usual_shortcuts_and_accepts_the_reference():
-    def elites(x, c, k):
-        return x[np.argsort(np.where(np.isnan(c), np.inf, c))[:k]]
-
-    shortcuts = {
-        "worst": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(c)[-k:]].mean(0), s),
-        "no alpha": lambda x, c, m, s, k, a: (elites(x, c, k).mean(0),
-                                              elites(x, c, k).std(0, ddof=1)),
-        "ddof 0": lambda x, c, m, s, k, a: (a * m + (1 - a) * elites(x, c, k).mean(0),
-                                            a * s + (1 - a) * elites(x, c, k).std(0)),
-        "NaN as best": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(
-            np.nan_to_num(c, nan=-1.0))[:k]].mean(0), s),
-        "all candidates": lambda x, c, m, s, k, a: (a * m + (1 - a) * x.mean(0),
-                                                    a * s + (1 - a) * x.std(0, ddof=1)),
-    }
-    for name, fn in shortcuts.items():
-        with pytest.raises(exercises.ExerciseError):
-            exercises.check("cem-update", fn)
-        assert name
-    assert exercises.check("cem-update", solutions.cem_update)
-
-
 def test_headless_rendering_is_chosen_before_any_room_imports_mujoco(tmp_path):
     """``notebook_setup`` resolves through ``iida_lite.course``, whose exercise checks import
     MuJoCo at the top: the backend must already be chosen by then (it was not, and every
