@@ -358,6 +358,8 @@ def _checkpoints(args: argparse.Namespace) -> int:
         build_checkpoints,
         build_table1,
         format_manifest,
+        format_replay,
+        replay_evaluation_sets,
         verify_checkpoints,
     )
 
@@ -375,7 +377,11 @@ def _checkpoints(args: argparse.Namespace) -> int:
     for line in problems:
         print(f"problem: {line}")
     if args.action == "verify" and not problems:
-        print("every shipped checkpoint matches the manifest")
+        print("every shipped checkpoint matches the manifest and its recorded evaluation MSE")
+        if args.simulate:
+            replay = replay_evaluation_sets()
+            print(format_replay(replay))
+            problems = [r for r in replay if r["ok"] is False]
     return 1 if problems else 0
 
 
@@ -551,6 +557,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("action", choices=["build", "list", "verify"])
     p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
     p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+    p.add_argument("--simulate", action="store_true",
+                   help="verify: also simulate every evaluation set again with the installed "
+                        "MuJoCo and check the checkpoints' error on it")
     p.add_argument("--table1", choices=tasks, default=None,
                    help="build: the seed-0 cpu-scale Table I models of this task")
     p.add_argument("--methods", nargs="+", choices=list(paper.METHODS), default=None,

@@ -21,10 +21,16 @@ import time
 from pathlib import Path
 from typing import Any
 
-from iida_lite.io import sha256_file
 from iida_lite.modes import checkpoint_dir
-from iida_lite.train.cached import manifest
-from iida_lite.train.checkpoints import load_checkpoint
+from iida_lite.train.cached import (
+    DATA_RTOL,
+    EVAL_FOLDER,
+    MANIFEST,
+    ShippedCheckpointError,
+    eval_mse,
+    load_verified,
+    manifest,
+)
 
 #: The most the shipped checkpoints may weigh together (the teaching issue's budget).
 MAX_TOTAL_BYTES = 25 * 2**20
@@ -110,34 +116,106 @@ def build_table1(task: str, methods: list[str] | None = None) -> list[dict[str, 
 
 
 def verify_checkpoints(folder: Path | None = None) -> list[str]:
-    """Problems with the shipped checkpoints (empty list: all good): a listed file missing, a
-    digest or size that differs from the manifest, a file the manifest does not list, a file
-    that does not load, or a total over ``MAX_TOTAL_BYTES``."""
+    """Problems with the shipped checkpoints (empty list: all good): no folder or no manifest;
+    a listed file missing, or one that fails load mode's own check (``load_verified``: sha256,
+    size, loading, its MSE on its shipped evaluation set against the recorded one); a file the
+    manifest does not list (a checkpoint or an evaluation set); or a total over
+    ``MAX_TOTAL_BYTES``."""
     folder = folder or checkpoint_dir()
+    if not folder.is_dir():
+        return [f"{folder}: no such folder (IIDA_CHECKPOINTS, or data/checkpoints)"]
+    if not (folder / MANIFEST).is_file():
+        return [f"{folder}: no {MANIFEST} (nothing is shipped, or the manifest was lost)"]
     doc = manifest(folder)
     problems: list[str] = []
     listed = doc["models"]
     for name, entry in listed.items():
-        path = folder / name
-        if not path.is_file():
-            problems.append(f"{name}: listed in the manifest but missing")
-            continue
-        if sha256_file(path) != entry["sha256"] or path.stat().st_size != entry["bytes"]:
-            problems.append(f"{name}: sha256 or size differs from the manifest")
-            continue
         try:
-            load_checkpoint(path)
-        except ValueError as err:
+            load_verified(name, entry, folder)
+        except ShippedCheckpointError as err:
             problems.append(f"{name}: {err}")
-    if folder.is_dir():
-        for path in sorted(folder.glob("*.pt")):
-            if path.name not in listed:
-                problems.append(f"{path.name}: not in the manifest")
-    total = sum(e["bytes"] for e in listed.values())
+    for path in sorted(folder.glob("*.pt")):
+        if path.name not in listed:
+            problems.append(f"{path.name}: not in the manifest")
+    used = {e.get("eval", {}).get("file") for e in listed.values()}
+    for path in sorted((folder / EVAL_FOLDER).glob("*")):
+        if path.relative_to(folder).as_posix() not in used:
+            problems.append(f"{path.relative_to(folder).as_posix()}: an evaluation set no "
+                            "checkpoint uses")
+    total = shipped_bytes(folder)
     if total > MAX_TOTAL_BYTES:
         problems.append(f"total {total / 2**20:.1f} MiB is over the {MAX_TOTAL_BYTES / 2**20:.0f} "
                         "MiB budget")
     return problems
+
+
+def shipped_bytes(folder: Path | None = None) -> int:
+    """Bytes of the shipped checkpoints and their evaluation sets (what the budget counts)."""
+    folder = folder or checkpoint_dir()
+    doc = manifest(folder)
+    evals = {e["eval"]["file"] for e in doc["models"].values() if "eval" in e}
+    return (sum(e["bytes"] for e in doc["models"].values())
+            + sum((folder / f).stat().st_size for f in evals if (folder / f).is_file()))
+
+
+def replay_evaluation_sets(folder: Path | None = None) -> list[dict[str, Any]]:
+    """Simulate every shipped evaluation set again with the installed MuJoCo
+    (``data.resimulate``) and evaluate its checkpoints on the replayed data.
+
+    Returns one row per evaluation set: ``file``, ``rows``, ``max_abs_diff`` and
+    ``median_abs_diff`` (``Replay``; state units), ``ratios`` ``{checkpoint: MSE on the
+    replay / recorded MSE}``, ``ok`` (every ratio within ``DATA_RTOL``; ``None`` for a set
+    that cannot be replayed, a robot log), and the MuJoCo that made the checkpoints and the
+    one installed. How a simulator build that differs in substance is detected and named, not
+    trusted."""
+    import mujoco
+
+    from iida_lite.data.context import ContextDataset
+    from iida_lite.data.resimulate import can_resimulate, resimulate
+
+    folder = folder or checkpoint_dir()
+    models = manifest(folder)["models"]
+    by_file: dict[str, list[str]] = {}
+    for name, entry in sorted(models.items()):
+        by_file.setdefault(entry["eval"]["file"], []).append(name)
+    rows = []
+    for file, names in sorted(by_file.items()):
+        data = ContextDataset.load(folder / file)
+        made = sorted({models[n].get("versions", {}).get("mujoco", "?") for n in names})
+        row: dict[str, Any] = {"file": file, "rows": data.n_transitions, "made_with": made,
+                               "installed": mujoco.__version__}
+        if not can_resimulate(data):
+            rows.append({**row, "ok": None, "ratios": {}, "max_abs_diff": None,
+                         "median_abs_diff": None})
+            continue
+        replay = resimulate(data)
+        again = replay.replaced(data)
+        ratios = {}
+        for name in names:
+            ev = models[name]["eval"]
+            model = load_verified(name, models[name], folder).model
+            ratios[name] = eval_mse(model, again, int(ev["n_context"])) / float(ev["mse"])
+        rows.append({**row, "max_abs_diff": replay.max_abs_diff,
+                     "median_abs_diff": replay.median_abs_diff, "ratios": ratios,
+                     "ok": all(abs(r - 1) <= DATA_RTOL for r in ratios.values())})
+    return rows
+
+
+def format_replay(rows: list[dict[str, Any]]) -> str:
+    """``replay_evaluation_sets``'s rows as lines, a problem line for each set that moved."""
+    out = []
+    for r in rows:
+        if r["ok"] is None:
+            out.append(f"{r['file']}: not simulated again (a log of the arm, not a simulation)")
+            continue
+        worst = max(r["ratios"].values(), key=lambda x: abs(x - 1))
+        out.append(f"{r['file']}: {r['rows']} transitions simulated again with MuJoCo "
+                   f"{r['installed']} (checkpoints made with {', '.join(r['made_with'])}): "
+                   f"next states moved by {r['median_abs_diff']:.1e} (median), at most "
+                   f"{r['max_abs_diff']:.1e}; the checkpoints' MSE x{worst:.5f} of the recorded"
+                   + ("" if r["ok"] else f" -- problem: beyond {DATA_RTOL:g}, the simulation "
+                      "differs in substance"))
+    return "\n".join(out)
 
 
 def format_manifest(folder: Path | None = None) -> str:
@@ -150,5 +228,7 @@ def format_manifest(folder: Path | None = None) -> str:
         total += e["bytes"]
         rows.append(f"{name:<40} {e['method']:<17} {e['seed']:>4} {e['steps']:>6} "
                     f"{e['precision']:<7} {e['bytes'] / 1024:7.0f}  {e['command']}")
-    rows.append(f"{len(doc['models'])} checkpoints, {total / 2**20:.2f} MiB in all")
+    evals = shipped_bytes(folder) - total
+    rows.append(f"{len(doc['models'])} checkpoints, {total / 2**20:.2f} MiB in all, and "
+                f"{evals / 2**20:.2f} MiB of evaluation sets")
     return "\n".join(rows)

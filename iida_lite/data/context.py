@@ -237,6 +237,25 @@ class ContextDataset:
         return self._cache["content_hash"]
 
     @property
+    def recipe(self) -> dict[str, Any]:
+        """What made this dataset, as plain values (``meta["recipe"]``, set by the builders:
+        ``DatasetConfig.recipe``, ``MultiStepConfig.recipe``, ``robot.dataset``), or
+        ``{"content": content_hash()}`` for data with no recorded recipe (built from arrays,
+        or a subset). Shipped checkpoints are found by the recipes of their data."""
+        recipe = self.meta.get("recipe")
+        return dict(recipe) if isinstance(recipe, dict) else {"content": self.content_hash()}
+
+    def with_recipe(self, recipe: dict[str, Any]) -> ContextDataset:
+        """The same data with ``recipe`` recorded as what made it (``recipe``); the arrays are
+        shared, not copied."""
+        if not isinstance(recipe, dict) or not recipe:
+            raise ValueError(f"a recipe is a non-empty dict of plain values; got {recipe!r}")
+        out = ContextDataset(self.states, self.actions, self.next_states, self.env_ids,
+                             self.params, self.param_names, {**self.meta, "recipe": recipe})
+        out._cache.update(self._cache)
+        return out
+
+    @property
     def status(self) -> np.ndarray | None:
         """End status of every transition, ``(M,)`` int8 (``envs.task.STATUS_*``), or None when
         the data records none (multi-step bodies, whose transitions have no end)."""
@@ -293,6 +312,7 @@ class ContextDataset:
         keep = remap[self.env_ids] >= 0
         p = None if self.params is None else self.params[envs]
         meta = dict(self.meta)
+        meta.pop("recipe", None)  # a subset is not what its parent's recipe made
         for key in PER_TRANSITION_META:  # per-transition lists follow their transitions
             if meta.get(key) is not None:
                 meta[key] = np.asarray(meta[key])[keep].tolist()

@@ -176,6 +176,23 @@ class MultiStepConfig:
         have = [s for s, _ in self.paths]
         raise KeyError(f"split {split!r} is not in this configuration ({have})")
 
+    def recipe(self, split: str) -> dict:
+        """What makes one split, as plain values: the body, its simulation version and
+        revision (``BodyFamily.version``, ``revision``), the behaviour policy file (sha256),
+        the split's paths, the environments, the path cap, the exploration noise, the seed, the
+        ribbon split and the edits. Shipped checkpoints are found by these recipes
+        (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
+        family = get_body(self.body)
+        path = policy_path(self.body)
+        policy = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+        return {"kind": "multi_step", "body": self.body, "body_version": family.version,
+                "body_revision": family.revision, "policy_sha256": policy, "split": split,
+                "n_paths": self.n_paths(split), "envs_per_split": self.envs_per_split,
+                "max_steps": self.max_steps, "action_noise": self.action_noise,
+                "seed": self.seed, "n_ribbons": self.n_ribbons,
+                "train_fraction": self.train_fraction, "edits": self.edits,
+                "format": FORMAT_VERSION}
+
     def key(self, split: str) -> str:
         """Cache key of one split: changes with the configuration, the policy file, the dataset
         format and the package version."""
@@ -274,5 +291,6 @@ def build_multistep(config: MultiStepConfig, progress: bool = True, cache: bool 
             return build_split(config, split, progress, nthread)
 
         out[split] = load_or_build(cache_path(config, split), build, cache,
-                                   f"{config.body} {split} split")
+                                   f"{config.body} {split} split").with_recipe(
+                                       config.recipe(split))
     return out

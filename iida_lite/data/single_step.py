@@ -85,6 +85,22 @@ class DatasetConfig:
     def with_seed(self, seed: int) -> DatasetConfig:
         return replace(self, seed=seed)
 
+    def recipe(self, split: str) -> dict:
+        """What makes one split, as plain values: the task and its simulation version
+        (``SingleStepTask.version``), the split, its size, the seed and the ribbon split. A
+        split's content is a function of these alone (each split draws from its own seed), so
+        a configuration that builds only the test split gives the test split the same recipe.
+        Shipped checkpoints are found by the recipes of their training and validation data
+        (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
+        sizes = {name: (n_envs, n_actions) for name, n_envs, n_actions in self.sizes}
+        if split not in sizes:
+            raise KeyError(f"split {split!r} is not in this configuration ({sorted(sizes)})")
+        return {"kind": "single_step", "task": self.task,
+                "task_version": get_task(self.task).version, "split": split,
+                "n_envs": sizes[split][0], "n_actions": sizes[split][1], "seed": self.seed,
+                "n_ribbons": self.n_ribbons, "train_fraction": self.train_fraction,
+                "format": FORMAT_VERSION}
+
     def key(self, split: str) -> str:
         """Cache key of one split (changes with anything that changes its content)."""
         blob = json.dumps({"cfg": asdict(self), "split": split, "format": FORMAT_VERSION,
@@ -143,5 +159,6 @@ def build_datasets(config: DatasetConfig, progress: bool = True, cache: bool = T
                       f"{n_actions} actions")
             return simulate_split(config, split, n_envs, n_actions, progress, nthread)
 
-        out[split] = load_or_build(path, build, cache, f"{config.task} {split} split")
+        out[split] = load_or_build(path, build, cache, f"{config.task} {split} split"
+                                   ).with_recipe(config.recipe(split))
     return out

@@ -125,6 +125,10 @@ class BodyFamily(abc.ABC):
         max_path_steps: path cap in control steps (Gymnasium's ``max_episode_steps``).
         terminates: whether paths stop at the first unhealthy state (Hopper, Humanoid).
         policy_body: the family whose policy and dataset sizes an extension borrows.
+        version: the body's simulation version, part of every dataset's recipe
+            (``MultiStepConfig.recipe``), which is how shipped checkpoints are found: bump it
+            with any change to the model edits or the stepping that changes relabelled
+            transitions (``revision`` names variants such as the Humanoid's foot axis).
         space: the varied parameters (built in ``__init__``).
 
     All arrays of states have shape ``(..., state_dim)`` with ``state_dim = nq + nv``; actions
@@ -142,6 +146,7 @@ class BodyFamily(abc.ABC):
     terminates: bool = False
     #: family whose behaviour policy and dataset sizes this one borrows (None: its own name)
     policy_body: str | None = None
+    version: int = 1
 
     def __init__(self) -> None:
         self._spec = mujoco.MjSpec.from_file(str(gym_asset(self.xml)))

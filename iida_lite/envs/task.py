@@ -138,9 +138,13 @@ class SingleStepTask(abc.ABC):
         max_active_rows: episodes simulated together in ``simulate``.
         camera_distance: distance (m) of the camera of ``render`` from the object's start.
         object_half_height: half-height (m) of the object (its centre height before settling).
+        version: the task's simulation version. Part of every dataset's recipe
+            (``DatasetConfig.recipe``), which is how shipped checkpoints are found: bump it with
+            any change to the scene, the push or the end rule that changes simulated transitions.
     """
 
     name: str
+    version: int = 1
     space: ParameterSpace
     state_names: tuple[str, ...]
     action_names: tuple[str, ...]

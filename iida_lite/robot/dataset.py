@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from iida_lite.data.context import ContextDataset
-from iida_lite.robot.catalogue import PARAM_NAMES
+from iida_lite.io import sha256_file
+from iida_lite.robot.catalogue import PARAM_NAMES, TASK_VERSION
 from iida_lite.robot.log import read_log
 
 
@@ -32,7 +33,9 @@ def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
 
     Shapes: ``states``/``next_states (M, 2)`` m, ``actions (M, 2)``, ``env_ids (M,)``;
     ``params (E, 8)`` for a simulated log, else None. ``meta`` has ``object_names``,
-    ``surfaces``, ``splits`` (per environment), ``backend``, ``command`` and ``log``.
+    ``surfaces``, ``splits`` (per environment), ``backend``, ``command``, ``log`` and
+    ``recipe`` (the log's sha256, the task version and the selection: what the data are a
+    function of, by which shipped checkpoints are found).
     Raises ``LogError`` for a foreign or corrupt log, ``ValueError`` if nothing is left.
     """
     contents = read_log(path)
@@ -64,10 +67,14 @@ def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
         params = np.array([[info[n]["params"][p] for p in PARAM_NAMES] for n in names])
         param_names = PARAM_NAMES
     split = splits[0] if splits is not None and len(splits) == 1 else "all"
+    recipe = {"kind": "robot_log", "task_version": TASK_VERSION,
+              "log_sha256": sha256_file(Path(path)),
+              "splits": None if splits is None else list(splits),
+              "objects": None if objects is None else list(objects)}
     return ContextDataset.from_arrays(
         states, actions, next_states, env, params=params, param_names=param_names,
         family="robot_slide", split=split, backend=backend, object_names=names,
         surfaces=[info[n]["surface"] for n in names], splits=[info[n]["split"] for n in names],
-        command=contents.header.get("command", ""), log=str(path),
+        command=contents.header.get("command", ""), log=str(path), recipe=recipe,
         state_names=["object_x [m]", "object_y [m]"],
         action_names=["angle [rad]", "velocity [m/s]"])

@@ -23,7 +23,7 @@ import torch
 
 from iida_lite import __version__
 from iida_lite.data.context import ContextDataset
-from iida_lite.io import file_header, locked, read_json, sha256_file, update_json
+from iida_lite.io import file_header, library_versions, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
 from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode, strict_checkpoints
@@ -161,15 +161,199 @@ def cached_model_path(method: str, train: ContextDataset, val: ContextDataset,
     return cache_dir() / "models" / f"{method}-{key}.pt"
 
 
+class ShippedCheckpointError(ValueError):
+    """A shipped checkpoint that is not what its manifest says: its file differs (sha256,
+    size), it does not load, its error on its shipped evaluation set differs from the recorded
+    one, or the data a reader simulated are not the data it was trained beside."""
+
+
+#: A shipped checkpoint's MSE on its evaluation set must equal the recorded one to this
+#: relative tolerance. The same weights, data and contexts give the same number up to float
+#: rounding (the thread count, the CPU: about 1e-7 of it); an edited file or entry does not.
+EVAL_RTOL = 1e-4
+#: When a reader's simulated validation split differs in its bytes from the split a checkpoint
+#: was trained beside (another MuJoCo build, say), the checkpoint's validation MSE on the
+#: reader's split must stay within this relative tolerance of the recorded one; otherwise the
+#: simulation differs in substance (a changed task, another simulator) and the model is not
+#: shown as if it fitted it.
+DATA_RTOL = 1e-2
+#: Where the evaluation sets live, inside the shipped-checkpoint folder.
+EVAL_FOLDER = "eval"
+#: An evaluation set keeps at most this many transitions of the validation split: the first
+#: ``EVAL_ROWS_PER_ENV`` rows of as many environments as fit (the whole split when it is small).
+EVAL_MAX_TRANSITIONS = 1024
+EVAL_ROWS_PER_ENV = 128
+#: Seed of the evaluation set's context draws.
+EVAL_SEED = 0
+#: Version of the shipped-recipe layout (``shipped_recipe``).
+RECIPE_VERSION = 1
+
+
+def _plain(value: Any) -> Any:
+    return json.loads(json.dumps(value, default=str))
+
+
+def recipe_key(recipe: Mapping[str, Any]) -> str:
+    """A short digest (16 hex digits) of a recipe, for file names."""
+    blob = json.dumps(_plain(dict(recipe)), sort_keys=True)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def shipped_recipe(method: str, train: ContextDataset | Mapping[str, Any],
+                   val: ContextDataset | Mapping[str, Any], config: TrainConfig, seed: int = 0,
+                   overrides: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """What made a shipped model, by which load mode finds it: the method, its overrides, the
+    training settings (``key_fields``, as trained on the CPU), the seed, and the recipes of the
+    training and validation data (``ContextDataset.recipe``: task, task version, sizes, data
+    seed...; a ``Mapping`` is taken as a recipe already). Not the data's bytes: another build of
+    the simulator changes their last bits, and ``check_data`` measures whether that matters."""
+    def of(data: ContextDataset | Mapping[str, Any]) -> dict[str, Any]:
+        return dict(data) if isinstance(data, Mapping) else data.recipe
+
+    return _plain({"recipe_version": RECIPE_VERSION, "method": method,
+                   "overrides": dict(overrides or {}),
+                   "config": key_fields(config.replace(seed=seed), "cpu"), "seed": seed,
+                   "data": {"train": of(train), "val": of(val)}})
+
+
 def shipped_model_path(method: str, train: ContextDataset, val: ContextDataset,
                        config: TrainConfig, seed: int = 0,
                        overrides: Mapping[str, Any] | None = None) -> Path:
-    """Where load mode looks for this model among the shipped checkpoints
-    (``iida_lite.modes.checkpoint_dir()``); keyed as trained on the CPU, so a GPU reader
-    loads the same files."""
-    config = config.replace(seed=seed)
-    key = _key(method, dict(overrides or {}), config, seed, train, val, device="cpu")
-    return checkpoint_dir() / f"{method}-{key}.pt"
+    """Where a model of this recipe (``shipped_recipe``) is shipped when it is built
+    (``iida_lite.modes.checkpoint_dir()``); load mode finds shipped files by the recipe
+    recorded in the manifest (``find_shipped``), whatever their names."""
+    recipe = shipped_recipe(method, train, val, config, seed, overrides)
+    return checkpoint_dir() / f"{method}-{recipe_key(recipe)}.pt"
+
+
+def find_shipped(recipe: Mapping[str, Any], folder: Path | None = None
+                 ) -> tuple[str, dict[str, Any]] | None:
+    """``(file name, manifest entry)`` of the shipped checkpoint whose recorded recipe is
+    ``recipe``, or None."""
+    want = _plain(dict(recipe))
+    for name, entry in sorted(manifest(folder)["models"].items()):
+        if entry.get("recipe") == want:
+            return name, entry
+    return None
+
+
+def evaluation_set(val: ContextDataset) -> ContextDataset:
+    """The compact evaluation set shipped beside the checkpoints trained with ``val``: the whole
+    split when it has at most ``EVAL_MAX_TRANSITIONS`` transitions, else the first
+    ``EVAL_ROWS_PER_ENV`` rows of each of its first environments (as many as fit; an
+    environment's rows are kept in order, so a body's environments share their states and
+    actions). Its recipe names the split it came from and the rows kept."""
+    counts = val.env_counts()
+    if val.n_transitions <= EVAL_MAX_TRANSITIONS:
+        rows_per_env, n_envs = int(counts.max()), val.n_envs
+    else:
+        rows_per_env = int(min(counts.max(), EVAL_ROWS_PER_ENV))
+        n_envs = max(1, min(val.n_envs, EVAL_MAX_TRANSITIONS // rows_per_env))
+    rank = np.zeros(val.n_transitions, dtype=np.int64)  # position of a row inside its env
+    order = np.argsort(val.env_ids, kind="stable")
+    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+    rank[order] = np.arange(val.n_transitions) - np.repeat(starts, counts)
+    keep = (val.env_ids < n_envs) & (rank < rows_per_env)
+    meta = {k: val.meta[k] for k in ("family", "split", "seed", "state_names", "action_names")
+            if k in val.meta}
+    for key in ("status", "duration_s"):
+        if val.meta.get(key) is not None:
+            meta[key] = np.asarray(val.meta[key])[keep].tolist()
+    recipe = {"kind": "evaluation_set", "of": val.recipe, "n_envs": n_envs,
+              "rows_per_env": rows_per_env}
+    return ContextDataset.from_arrays(
+        val.states[keep], val.actions[keep], val.next_states[keep], val.env_ids[keep],
+        params=None if val.params is None else val.params[:n_envs],
+        param_names=val.param_names, recipe=recipe, **meta)
+
+
+def _eval_path(folder: Path, val: ContextDataset) -> Path:
+    family = val.meta.get("family", "data")
+    split = val.meta.get("split", "val")
+    return folder / EVAL_FOLDER / f"{family}-{split}-{recipe_key(val.recipe)}.npz"
+
+
+def eval_mse(model: DynamicsModel, eval_set: ContextDataset, n_context: int) -> float:
+    """A model's MSE on an evaluation set (contexts of ``n_context`` points, seed
+    ``EVAL_SEED``), computed on the CPU: the number a manifest records and load mode checks."""
+    device = next(model.parameters()).device
+    model = model.to("cpu")
+    try:
+        return evaluate(model, eval_set, n_context, seed=EVAL_SEED)
+    finally:
+        model.to(device)
+
+
+def load_verified(name: str, entry: Mapping[str, Any], folder: Path | None = None,
+                  device: str = "cpu") -> Trained:
+    """Load the shipped checkpoint ``name`` and check it against its manifest ``entry``: the
+    file's sha256 and size, then its MSE on its shipped evaluation set (``entry["eval"]``)
+    against the recorded one (``EVAL_RTOL``). Raises ``ShippedCheckpointError`` naming the file,
+    what was recorded and what was measured."""
+    folder = folder or checkpoint_dir()
+    path = folder / name
+    if not path.is_file():
+        raise ShippedCheckpointError(f"shipped checkpoint {name} is listed in {folder / MANIFEST}"
+                                     " but missing")
+    if path.stat().st_size != entry.get("bytes") or sha256_file(path) != entry.get("sha256"):
+        raise ShippedCheckpointError(f"shipped checkpoint {name}: its sha256 or size differs "
+                                     "from the manifest (the file was changed or replaced)")
+    ev = entry.get("eval")
+    if not isinstance(ev, dict) or not {"file", "sha256", "n_context", "mse"} <= set(ev):
+        raise ShippedCheckpointError(f"shipped checkpoint {name} has no evaluation record in the "
+                                     "manifest (eval: file, sha256, n_context, mse); rebuild it "
+                                     f"with `{entry.get('command', 'checkpoints build')}`")
+    eval_file = folder / ev["file"]
+    if not eval_file.is_file() or sha256_file(eval_file) != ev["sha256"]:
+        raise ShippedCheckpointError(f"the evaluation set {ev['file']} of shipped checkpoint "
+                                     f"{name} is missing or differs from its manifest sha256")
+    method = str(entry.get("method"))
+    seed = int(entry.get("seed", 0))
+    try:
+        trained = _load_trained(path, method, seed, "cpu")
+        got = eval_mse(trained.model, ContextDataset.load(eval_file), int(ev["n_context"]))
+    except (ValueError, KeyError, TypeError) as err:
+        raise ShippedCheckpointError(f"shipped checkpoint {name} does not load: {err}") from err
+    want = float(ev["mse"])
+    if not abs(got - want) <= EVAL_RTOL * abs(want):
+        raise ShippedCheckpointError(
+            f"shipped checkpoint {name}: its MSE on its evaluation set {ev['file']} is "
+            f"{got:.6e}, its manifest records {want:.6e} (x{got / want:.5f}; allowed within "
+            f"{EVAL_RTOL:g} of it): the checkpoint or its manifest entry was changed, or this "
+            f"torch ({torch.__version__}) computes differently from the one that made it "
+            f"({entry.get('versions', {}).get('torch', '?')})")
+    trained.model.to(resolve_device(device))
+    return trained
+
+
+def check_data(trained: Trained, entry: Mapping[str, Any], train: ContextDataset,
+               val: ContextDataset, n_context: int) -> float | None:
+    """Whether a shipped model fits the data a reader simulated. When their bytes equal the
+    data it was trained beside (``entry["data"]``: content hashes) nothing is computed (None).
+    Otherwise its validation MSE on the reader's ``val`` (contexts of ``n_context`` points, the
+    training seed's draws, as ``ship_model`` measured it) must lie within ``DATA_RTOL`` of the
+    recorded one; returns their ratio, or raises ``ShippedCheckpointError`` naming the MuJoCo
+    builds of both sides."""
+    if list(entry.get("data", [])) == [train.content_hash(), val.content_hash()]:
+        return None
+    key = "val_mse_float16" if entry.get("precision") == "float16" else "val_mse_float32"
+    want = float(entry[key])
+    got = evaluate(trained.model, val, n_context, seed=int(entry.get("seed", 0)))
+    ratio = got / want
+    if abs(ratio - 1) <= DATA_RTOL:
+        return ratio
+    import mujoco  # the simulator that made the reader's data: named in the message
+
+    made = entry.get("versions", {}).get("mujoco", "?")
+    raise ShippedCheckpointError(
+        f"the {val.meta.get('family', '?')} data simulated here differ from the data shipped "
+        f"checkpoint {entry.get('method')} (seed {entry.get('seed')}) was trained beside: its "
+        f"validation MSE is {got:.4e} on your validation split against {want:.4e} recorded "
+        f"(x{ratio:.4f}; allowed within {DATA_RTOL:g}). The checkpoint was made with MuJoCo "
+        f"{made}; this is MuJoCo {mujoco.__version__}. Install the pinned versions "
+        "(`pip install -r requirements.txt`); if they are installed, the task's simulation "
+        "changed since the checkpoint was built: bump its version and rebuild it "
+        f"(`{entry.get('command', 'python -m iida_lite checkpoints build')}`)")
 
 
 def _load_trained(path: Path, method: str, seed: int, device: str) -> Trained:
@@ -198,18 +382,27 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                        **overrides)  # bad names or fields fail here, before any work
     path = cached_model_path(method, train, val, config, seed, overrides)
     load_mode = cache and run_mode() == "load"
+    strict = load_mode and not building_checkpoints() and strict_checkpoints()
     shipped = shipped_model_path(method, train, val, config, seed, overrides)
-    if load_mode and shipped.exists():
+    if load_mode:
+        recipe = shipped_recipe(method, train, val, config, seed, overrides)
+        found = find_shipped(recipe)
         try:
-            return _load_trained(shipped, method, seed, config.device)
-        except (ValueError, KeyError, TypeError) as err:
-            warnings.warn(f"shipped checkpoint {shipped.name} is unreadable ({err}); using the "
-                          "cache or training instead", stacklevel=2)
-    if load_mode and not building_checkpoints() and strict_checkpoints():
-        raise FileNotFoundError(f"load mode (IIDA_CHECKPOINTS_STRICT=1): no shipped checkpoint "
-                                f"{shipped.name} for {method} (seed {seed}, {config.steps} "
-                                f"steps) in {shipped.parent}; ship it with `python -m "
-                                "iida_lite checkpoints build <notebook>`")
+            if found is not None:
+                trained = load_verified(*found, device=config.device)
+                check_data(trained, found[1], train, val, config.n_context)
+                return trained
+        except ShippedCheckpointError as err:
+            if strict:
+                raise
+            warnings.warn(f"{err}; using the cache or training instead", stacklevel=2)
+        else:
+            if strict:
+                raise FileNotFoundError(
+                    f"load mode (IIDA_CHECKPOINTS_STRICT=1): no shipped checkpoint of {method} "
+                    f"(seed {seed}, {config.steps} steps, overrides {overrides}) for the data "
+                    f"{_describe(train.recipe)} in {shipped.parent}; ship it with `python -m "
+                    "iida_lite checkpoints build <notebook>`")
     if cache and path.exists():
         try:
             trained = _load_trained(path, method, seed, config.device)
@@ -247,12 +440,16 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
 
     float16 parameters when that moves the validation MSE (N = ``config.n_context``, the
     evaluation seed of training) by at most ``HALF_TOLERANCE`` of itself, float32 otherwise;
-    both MSEs go into the manifest with the file's sha256, size, training settings, the
-    command that made it (``IIDA_CHECKPOINTS_COMMAND``, set by ``checkpoints build``) and the
-    library versions.
+    both MSEs go into the manifest with the file's sha256, size, its recipe
+    (``shipped_recipe``: how load mode finds it), the content hashes of its data, its MSE on
+    the compact evaluation set written beside it (``evaluation_set``, under ``EVAL_FOLDER``:
+    how load mode checks it), the command that made it (``IIDA_CHECKPOINTS_COMMAND``, set by
+    ``checkpoints build``) and the library versions. An older entry of the same recipe is
+    replaced, its file removed.
     """
     extra = trained.extra()
-    path.parent.mkdir(parents=True, exist_ok=True)
+    folder = path.parent
+    folder.mkdir(parents=True, exist_ok=True)
     n = config.n_context
     full_mse = evaluate(trained.model, val, n, seed=config.seed)
     save_model(trained.model, path, extra=extra, half=True)
@@ -260,6 +457,11 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
     half = abs(half_mse - full_mse) <= HALF_TOLERANCE * abs(full_mse)
     if not half:
         save_model(trained.model, path, extra=extra)
+    eval_set = evaluation_set(val)
+    eval_file = _eval_path(folder, val)
+    if not eval_file.exists():
+        eval_set.save(eval_file)
+    shipped_weights = load_model(path, device="cpu")
     entry = {"method": trained.method, "seed": trained.seed, "overrides": dict(overrides),
              "steps": config.steps, "n_context": config.n_context,
              "precision": "float16" if half else "float32",
@@ -268,17 +470,31 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
              "torch_threads": trained.torch_threads,
              "bytes": path.stat().st_size, "sha256": sha256_file(path),
              "family": val.meta.get("family"), "config": key_fields(config, "cpu"),
-             "data": [train.content_hash(), val.content_hash()]}
+             "recipe": shipped_recipe(trained.method, train, val, config, trained.seed,
+                                      overrides),
+             "data": [train.content_hash(), val.content_hash()],
+             "eval": {"file": eval_file.relative_to(folder).as_posix(),
+                      "sha256": sha256_file(eval_file), "n_context": n, "seed": EVAL_SEED,
+                      "transitions": eval_set.n_transitions,
+                      "mse": eval_mse(shipped_weights, ContextDataset.load(eval_file), n)},
+             "versions": library_versions()}
     command = os.environ.get("IIDA_CHECKPOINTS_COMMAND", "IIDA_CHECKPOINTS_BUILD=1 (by hand)")
+    replaced: list[str] = []
 
     def change(old: Any) -> dict[str, Any]:
         doc = old if isinstance(old, dict) else {"models": {}}
         doc.update({k: v for k, v in file_header(MANIFEST_FORMAT, 1, command, None).items()
                     if k not in ("config",)})
+        for other, e in list(doc["models"].items()):
+            if other != path.name and e.get("recipe") == entry["recipe"]:
+                replaced.append(other)
+                del doc["models"][other]
         doc["models"][path.name] = {**entry, "command": command}
         return doc
 
-    update_json(path.parent / MANIFEST, change)
+    update_json(folder / MANIFEST, change)
+    for other in replaced:  # superseded: the manifest no longer lists them
+        (folder / other).unlink(missing_ok=True)
     return path
 
 
@@ -295,26 +511,52 @@ def manifest(folder: Path | None = None) -> dict[str, Any]:
 
 
 def load_shipped(method: str, family: str, config: TrainConfig, seed: int = 0,
-                 overrides: Mapping[str, Any] | None = None) -> Trained:
+                 overrides: Mapping[str, Any] | None = None,
+                 data: Mapping[str, Mapping[str, Any]] | None = None) -> Trained:
     """The shipped checkpoint of ``method`` trained on task ``family`` with ``config`` and
-    ``seed``, found by its recipe in the manifest, without the training data.
+    ``seed``, found in the manifest without the training data, and checked as load mode checks
+    every shipped model (``load_verified``).
 
-    ``train_method`` needs the training and validation data to compute a model's key; a chapter
-    that only evaluates a shipped model (on a test split it simulates) loads it this way instead
-    of simulating the paper-scale training set first. The file's digest is checked on load as
-    always. Raises ``FileNotFoundError`` when no entry matches, naming what was looked for.
+    ``train_method`` takes the training and validation data; a chapter that only evaluates a
+    shipped model (on a test split it simulates) loads it this way instead of simulating the
+    paper-scale training set first. ``data``: ``{"train": recipe, "val": recipe}``
+    (``DatasetConfig.recipe``, ``MultiStepConfig.recipe``) to pick among models of several
+    datasets; without it, the one entry of ``family`` that matches is taken. Raises
+    ``FileNotFoundError`` when none matches and ``ValueError`` when several do, naming them.
     """
     folder = checkpoint_dir()
     models = manifest(folder)["models"]
-    want = {"method": method, "family": family, "seed": seed,
-            "overrides": json.loads(json.dumps(dict(overrides or {}), default=str)),
-            "config": key_fields(config.replace(seed=seed), "cpu")}
-    for name, entry in sorted(models.items()):
-        if all(entry.get(k) == v for k, v in want.items()):
-            return _load_trained(folder / name, method, seed, config.device)
-    raise FileNotFoundError(f"no shipped checkpoint of {method} on {family} (seed {seed}, "
-                            f"{config.steps} steps, overrides {dict(overrides or {})}) in "
-                            f"{folder}; `python -m iida_lite checkpoints list` shows what ships")
+    want = _plain({"method": method, "seed": seed, "overrides": dict(overrides or {}),
+                   "config": key_fields(config.replace(seed=seed), "cpu")})
+    hits = [(name, e) for name, e in sorted(models.items())
+            if e.get("family") == family and isinstance(e.get("recipe"), dict)
+            and all(e["recipe"].get(k) == v for k, v in want.items())
+            and (data is None or e["recipe"].get("data") == _plain(
+                {"train": dict(data["train"]), "val": dict(data["val"])}))]
+    if not hits:
+        raise FileNotFoundError(f"no shipped checkpoint of {method} on {family} (seed {seed}, "
+                                f"{config.steps} steps, overrides {dict(overrides or {})}) in "
+                                f"{folder}; `python -m iida_lite checkpoints list` shows what "
+                                "ships")
+    if len(hits) > 1:
+        raise ValueError(f"{len(hits)} shipped checkpoints of {method} on {family} match "
+                         f"({[h[0] for h in hits]}); pass data={{'train': ..., 'val': ...}} "
+                         "recipes to choose")
+    return load_verified(*hits[0], folder=folder, device=config.device)
+
+
+def _describe(recipe: Mapping[str, Any]) -> str:
+    """A data recipe in a few words, for messages."""
+    kind = recipe.get("kind")
+    if kind == "single_step":
+        return (f"{recipe['task']} {recipe['split']} ({recipe['n_envs']} envs x "
+                f"{recipe['n_actions']} actions, seed {recipe['seed']})")
+    if kind == "multi_step":
+        return (f"{recipe['body']} {recipe['split']} ({recipe['n_paths']} paths x "
+                f"{recipe['envs_per_split']} envs, seed {recipe['seed']})")
+    if kind == "robot_log":
+        return f"robot log {str(recipe['log_sha256'])[:12]} ({recipe['splits']})"
+    return f"data {json.dumps(_plain(dict(recipe)), sort_keys=True)[:80]}"
 
 
 def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
