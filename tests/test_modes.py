@@ -167,3 +167,143 @@ def test_the_readme_states_the_shipped_set_as_the_manifest_has_it():
     models = manifest(DATA_DIR / "checkpoints")["models"]
     assert int(found.group(1)) == len(models)
     assert float(found.group(2)) == round(sum(e["bytes"] for e in models.values()) / 2**20, 1)
+
+
+# ------------------------------------------------------------ recipes and recorded numbers
+def _with_recipes(data):
+    return {split: d.with_recipe({"kind": "toy", "split": split, "seed": d.meta["seed"]})
+            for split, d in data.items()}
+
+
+def _moved(data, shift):
+    """The same recipe, its next states moved by ``shift`` (another simulator build)."""
+    return data.with_recipe(data.recipe).__class__.from_arrays(
+        data.states, data.actions, data.next_states + shift, data.env_ids, params=data.params,
+        param_names=data.param_names, **data.meta)
+
+
+def _ship(clean_env, monkeypatch, toy, cfg, seed=0):
+    monkeypatch.setenv("IIDA_MODE", "load")
+    monkeypatch.setenv("IIDA_CHECKPOINTS_BUILD", "1")
+    monkeypatch.setenv("IIDA_CHECKPOINTS_COMMAND", "python -m iida_lite checkpoints build x")
+    trained = train_method("iida-mean", toy["train"], toy["val"], cfg, seed=seed)
+    monkeypatch.delenv("IIDA_CHECKPOINTS_BUILD")
+    monkeypatch.setenv("IIDA_CACHE", str(clean_env / f"empty-cache-{seed}"))
+    return trained
+
+
+def test_a_shipped_model_is_found_by_its_recipe_whatever_the_last_bits(clean_env, monkeypatch,
+                                                                         toy):
+    """Load mode finds a shipped model by what made its data, not by their bytes: data of the
+    same recipe whose next states moved by 1e-6 (another MuJoCo build) load it without
+    training; data that moved in substance are named, not shown as if the model fitted them."""
+    toy = _with_recipes(toy)
+    cfg = TrainConfig(steps=60, eval_every=30, n_context=4, device="cpu")
+    shipped = _ship(clean_env, monkeypatch, toy, cfg)
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")
+
+    def no_training(*args, **kwargs):
+        raise AssertionError("load mode trained a model that was shipped")
+
+    real_fit = cached.fit
+    monkeypatch.setattr(cached, "fit", no_training)
+    near = {"train": _moved(toy["train"], 1e-6), "val": _moved(toy["val"], 1e-6)}
+    assert near["val"].content_hash() != toy["val"].content_hash()
+    assert near["val"].recipe == toy["val"].recipe
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        loaded = train_method("iida-mean", near["train"], near["val"], cfg, seed=0)
+    assert loaded.best_val_mse == shipped.best_val_mse
+    far = {"train": toy["train"], "val": _moved(toy["val"], 0.5)}
+    with pytest.raises(cached.ShippedCheckpointError, match="MuJoCo .* this is MuJoCo"):
+        train_method("iida-mean", far["train"], far["val"], cfg, seed=0)
+    # without strict mode the reader is told, and the model is trained on their data
+    monkeypatch.delenv("IIDA_CHECKPOINTS_STRICT")
+    monkeypatch.setattr(cached, "fit", real_fit)
+    with pytest.warns(UserWarning, match="validation MSE"):
+        train_method("iida-mean", far["train"], far["val"], cfg, seed=0)
+    # another recipe (another data seed, say) finds nothing
+    other = {s: d.with_recipe({**d.recipe, "seed": 7}) for s, d in toy.items()}
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")
+    with pytest.raises(FileNotFoundError, match="no shipped checkpoint"):
+        train_method("iida-mean", other["train"], other["val"], cfg, seed=0)
+
+
+def test_an_edited_recorded_number_or_evaluation_set_is_refused(clean_env, monkeypatch, toy):
+    """The manifest's MSE on the shipped evaluation set is re-measured on every load: an
+    edited number, or an edited evaluation set, fails ``verify`` and strict load mode."""
+    toy = _with_recipes(toy)
+    cfg = TrainConfig(steps=40, eval_every=20, n_context=4, device="cpu")
+    _ship(clean_env, monkeypatch, toy, cfg)
+    ship = clean_env / "ship"
+    assert verify_checkpoints(ship) == []
+    doc = json.loads((ship / "manifest.json").read_text())
+    (name, entry), = doc["models"].items()
+    assert entry["recipe"]["data"]["val"] == toy["val"].recipe
+    assert entry["eval"]["transitions"] == toy["val"].n_transitions  # small: the whole split
+    entry["eval"]["mse"] *= 1.001
+    (ship / "manifest.json").write_text(json.dumps(doc))
+    assert "manifest records" in "\n".join(verify_checkpoints(ship))
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")
+    with pytest.raises(cached.ShippedCheckpointError, match="evaluation set .* manifest records"):
+        train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
+    with pytest.raises(cached.ShippedCheckpointError, match="manifest records"):
+        load_shipped("iida-mean", "toy", cfg, seed=0)
+    entry["eval"]["mse"] /= 1.001
+    (ship / "manifest.json").write_text(json.dumps(doc))
+    assert verify_checkpoints(ship) == []
+    eval_file = ship / entry["eval"]["file"]
+    eval_file.write_bytes(eval_file.read_bytes() + b"\0")
+    assert "evaluation set" in "\n".join(verify_checkpoints(ship))
+    eval_file.unlink()
+    assert "missing" in "\n".join(verify_checkpoints(ship))
+    assert verify_checkpoints(clean_env / "nonexistent") != []  # never "all good" on nothing
+
+
+def test_recipes_name_what_made_the_data(monkeypatch, tmp_path):
+    """A split's recipe is the same whether it is built alone or with the others, differs with
+    the seed, the size and the task's simulation version, and a subset carries none."""
+    from iida_lite.data import DatasetConfig, build_datasets
+    from iida_lite.envs import get_task
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
+    cfg = DatasetConfig("slide_puck", (("train", 4, 3), ("val", 3, 3), ("test", 3, 3)), seed=0)
+    alone = DatasetConfig("slide_puck", (("test", 3, 3),), seed=0)
+    both = build_datasets(cfg, progress=False)
+    assert build_datasets(alone, progress=False)["test"].recipe == both["test"].recipe
+    assert cfg.recipe("test") == both["test"].recipe
+    assert cfg.recipe("test") != cfg.with_seed(1).recipe("test")
+    assert cfg.recipe("test") != alone.recipe("test") | {"n_envs": 4}
+    monkeypatch.setattr(type(get_task("slide_puck")), "version", 99)
+    assert cfg.recipe("test")["task_version"] == 99
+    assert "content" in both["test"].subset_envs([0, 1]).recipe  # not its parent's recipe
+
+
+def test_evaluation_sets_are_compact_and_replay_with_the_simulator(monkeypatch, tmp_path):
+    """An evaluation set keeps at most 1024 transitions; simulated again with the installed
+    MuJoCo its next states move only by float32 rounding, and a changed environment moves
+    them far (how a simulator that differs in substance is found)."""
+    from iida_lite.data import DatasetConfig, MultiStepConfig, build_datasets, build_multistep
+    from iida_lite.data.resimulate import can_resimulate, resimulate
+    from iida_lite.train.cached import EVAL_MAX_TRANSITIONS, evaluation_set
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path))
+    puck = build_datasets(DatasetConfig("slide_puck", (("val", 6, 4),), seed=0),
+                          progress=False)["val"]
+    body = build_multistep(MultiStepConfig("hopper", (("val", 2),), envs_per_split=3,
+                                           max_steps=700), progress=False)["val"]
+    assert body.n_transitions > EVAL_MAX_TRANSITIONS
+    for data, close in ((puck, 1e-6), (body, 1e-4)):
+        ev = evaluation_set(data)
+        assert ev.n_transitions <= EVAL_MAX_TRANSITIONS and can_resimulate(ev)
+        assert ev.recipe["of"] == data.recipe
+        replay = resimulate(ev)
+        assert replay.max_abs_diff < close, replay.max_abs_diff
+        params = ev.params.copy()
+        params[:, 0] *= 1.5  # another environment than the one the data came from
+        changed = ev.__class__(ev.states, ev.actions, ev.next_states, ev.env_ids, params,
+                               ev.param_names, dict(ev.meta))
+        assert resimulate(changed).max_abs_diff > 100 * max(replay.max_abs_diff, 1e-7)
+    assert evaluation_set(puck).n_transitions == puck.n_transitions  # small: all of it
+    rows = np.bincount(evaluation_set(body).env_ids)
+    assert rows.min() == rows.max()  # the same rows of every environment

@@ -32,6 +32,14 @@ PAPER_SIZES: dict[str, dict[str, tuple[int, int]]] = {
     "slide_puck": {"train": (1000, 10), "val": (100, 10), "test": (100, 10)},
     "push_box": {"train": (100, 2000), "val": (20, 100), "test": (20, 100)},
 }
+#: Load-mode sizes (a reader's default, who sees shipped models and needs no paper-scale
+#: training set): the paper's, but Push Box's training split simulates 50 of the paper's 2000
+#: actions in each of its 100 environments (the same environments: their parameters come from
+#: their own generator), about 20 s on 2 cores instead of about 12 min.
+LOAD_SIZES: dict[str, dict[str, tuple[int, int]]] = {
+    "slide_puck": PAPER_SIZES["slide_puck"],
+    "push_box": {**PAPER_SIZES["push_box"], "train": (100, 50)},
+}
 #: Smoke-mode sizes: small enough for a notebook to build its data in seconds.
 SMOKE_SIZES: dict[str, dict[str, tuple[int, int]]] = {
     "slide_puck": {"train": (200, 10), "val": (30, 10), "test": (30, 10)},
@@ -81,6 +89,15 @@ class DatasetConfig:
     @classmethod
     def for_mode(cls, task: str, smoke: bool, seed: int = 0) -> DatasetConfig:
         return cls.smoke(task, seed) if smoke else cls.paper(task, seed)
+
+    @classmethod
+    def for_run_mode(cls, task: str, mode: str, seed: int = 0) -> DatasetConfig:
+        """The sizes a notebook simulates in run mode ``mode`` (``"smoke"``, ``"load"``,
+        ``"full"``): ``SMOKE_SIZES``, ``LOAD_SIZES`` or the paper's."""
+        tables = {"smoke": SMOKE_SIZES, "load": LOAD_SIZES, "full": PAPER_SIZES}
+        if mode not in tables:
+            raise ValueError(f"unknown run mode {mode!r}; allowed: {list(tables)}")
+        return cls(task, _sizes(tables[mode], task), seed)
 
     def with_seed(self, seed: int) -> DatasetConfig:
         return replace(self, seed=seed)

@@ -368,9 +368,13 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                  cache: bool = True) -> Trained:
     """Train ``method`` (weights and batches seeded by ``seed``), or load it.
 
-    In load mode (``iida_lite.modes.run_mode()``) a shipped checkpoint comes first; then the
-    model cache; then training (load mode warns that it is training a model nobody shipped, and
-    with ``IIDA_CHECKPOINTS_BUILD=1`` ships what it trained). A cache entry that cannot be read
+    In load mode (``iida_lite.modes.run_mode()``) a shipped checkpoint comes first, found by
+    the recipe of the model and its data (``shipped_recipe``) and checked on load
+    (``load_verified``: its file and its recorded evaluation MSE; ``check_data``: the reader's
+    data against the ones it was trained beside); then the model cache; then training (load
+    mode warns that it is training a model nobody shipped, or one that failed a check, which
+    ``IIDA_CHECKPOINTS_STRICT=1`` makes an error; with ``IIDA_CHECKPOINTS_BUILD=1`` it ships
+    what it trained). A cache entry that cannot be read
     (damaged, or from another version) is trained again. A cache that cannot be written warns
     and returns the trained model anyway: training is never lost to a full disk or a read-only
     folder.
@@ -413,7 +417,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
             if load_mode and building_checkpoints():
                 ship_model(trained, shipped, train, val, config, overrides)
             return trained
-    if load_mode and not building_checkpoints():
+    if load_mode and not building_checkpoints() and found is None:
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
                       f"{config.steps} steps) in {shipped.parent}; training it now. "
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
