@@ -338,10 +338,11 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _readme(args: argparse.Namespace) -> int:
-    from iida_lite.experiments.readme import README, write_readme
+    from iida_lite.experiments.readme import README, RESULTS_PAGE, write_readme
 
-    changed = write_readme(README)
-    print(f"{README}: results block {'rewritten' if changed else 'already up to date'}")
+    changed = write_readme(RESULTS_PAGE, README)
+    print(f"{RESULTS_PAGE} and {README}: generated blocks "
+          f"{'rewritten' if changed else 'already up to date'}")
     return 0
 
 
@@ -424,8 +425,8 @@ def build_parser() -> argparse.ArgumentParser:
     add_launch_flags(p)
     p.set_defaults(func=_reproduce)
 
-    p = sub.add_parser("readme", help="rewrite the README's generated results block from "
-                                      "data/results/")
+    p = sub.add_parser("readme", help="rewrite the generated results (docs/results.md) and "
+                                      "the README's headline from data/results/")
     p.set_defaults(func=_readme)
 
     p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "

@@ -155,15 +155,15 @@ def test_the_command_line_and_benchmarks_default_to_full_mode(clean_env, monkeyp
         os.environ.pop("IIDA_MODE", None)
 
 
-def test_the_readme_states_the_shipped_set_as_the_manifest_has_it():
-    """The README's count and size of the shipped checkpoints come from the manifest."""
+def test_the_docs_state_the_shipped_set_as_the_manifest_has_it():
+    """The modes page's count and size of the shipped checkpoints come from the manifest."""
     import re
 
     from iida_lite.paths import DATA_DIR, REPO_DIR
 
-    text = " ".join((REPO_DIR / "README.md").read_text().split())
+    text = " ".join((REPO_DIR / "docs" / "modes.md").read_text().split())
     found = re.search(r"The shipped set is (\d+) checkpoints, ([\d.]+) MiB", text)
-    assert found, "the README no longer states the shipped set's count and size"
+    assert found, "docs/modes.md no longer states the shipped set's count and size"
     models = manifest(DATA_DIR / "checkpoints")["models"]
     assert int(found.group(1)) == len(models)
     assert float(found.group(2)) == round(sum(e["bytes"] for e in models.values()) / 2**20, 1)

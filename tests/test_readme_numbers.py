@@ -1,5 +1,6 @@
-"""Every number of the README's results section comes from a shipped file (or is the paper's,
-or a setting), and editing one by hand -- in the README or in a file -- fails."""
+"""Every number of the results page (docs/results.md) and of the README's headline comes from
+a shipped file (or is the paper's, or a setting), and editing one by hand -- in either page or
+in a file -- fails."""
 
 import json
 import shutil
@@ -13,7 +14,11 @@ from iida_lite.experiments import scales
 from iida_lite.experiments.readme import (
     BEGIN,
     END,
+    HEADLINE_BEGIN,
+    HEADLINE_END,
     README,
+    RESULTS_PAGE,
+    headline_block,
     numbers_in,
     replace_block,
     results_block,
@@ -43,20 +48,36 @@ def settings() -> set[str]:
     return out
 
 
-def test_the_readme_holds_exactly_the_block_generated_from_the_shipped_files():
-    text = README.read_text()
+def test_the_results_page_holds_exactly_the_block_generated_from_the_shipped_files():
+    text = RESULTS_PAGE.read_text()
     i, j = text.find(BEGIN), text.find(END)
-    assert 0 <= i < j, "the README lacks the generated results block"
+    assert 0 <= i < j, "docs/results.md lacks the generated results block"
     assert text[i:j + len(END)] == results_block(), (
-        "README results block differs from data/results/: run `python -m iida_lite readme`")
+        "docs/results.md's block differs from data/results/: run `python -m iida_lite readme`")
+
+
+def test_the_readme_holds_exactly_the_generated_headline():
+    text = README.read_text()
+    i, j = text.find(HEADLINE_BEGIN), text.find(HEADLINE_END)
+    assert 0 <= i < j, "the README lacks the generated headline"
+    assert text[i:j + len(HEADLINE_END)] == headline_block(), (
+        "the README's headline differs from data/results/: run `python -m iida_lite readme`")
+    head = headline_block()
+    nums = [n.rstrip("%") for n in numbers_in(head) if "." in n]
+    assert nums, "the headline shows no measured number"
+    edited = replace_block(text, head.replace(nums[0], f"{float(nums[0]) + 0.1:.1f}", 1),
+                           HEADLINE_BEGIN, HEADLINE_END)
+    k, m = edited.find(HEADLINE_BEGIN), edited.find(HEADLINE_END)
+    assert edited[k:m + len(HEADLINE_END)] != headline_block()  # the check above catches it
+    assert len(head.strip().splitlines()) == 2 + 2 + 3  # markers, blank lines, three lines
 
 
 def test_every_number_of_the_results_prose_is_backed():
-    assert unbacked_numbers(README.read_text(), settings()) == []
+    assert unbacked_numbers(RESULTS_PAGE.read_text(), settings()) == []
 
 
-def test_a_number_edited_by_hand_in_the_readme_fails():
-    text = README.read_text()
+def test_a_number_edited_by_hand_in_the_results_page_fails():
+    text = RESULTS_PAGE.read_text()
     block = results_block()
     nums = [n for n in numbers_in(block) if "." in n]
     assert nums, "the generated block shows no measured number"

@@ -232,8 +232,8 @@ def reproduce_command(body: str, iterations: int, seed: int, eval_paths: int) ->
     return cmd
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m iida_lite policy --body hopper [--iterations N] ...``."""
+def build_parser() -> argparse.ArgumentParser:
+    """The parser of ``python -m iida_lite policy`` (it parses its own arguments)."""
     parser = argparse.ArgumentParser(prog="python -m iida_lite policy",
                                      description="Train a behaviour policy by ARS and ship it.")
     parser.add_argument("--body", required=True, choices=BODIES)
@@ -243,7 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--eval-paths", type=int, default=10)
     parser.add_argument("--out", type=Path, default=None,
                         help="output JSON (default data/policies/<body>.json)")
-    args = parser.parse_args(argv)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line: ``python -m iida_lite policy --body hopper [--iterations N] ...``."""
+    args = build_parser().parse_args(argv)
     cfg = TRAIN_CONFIGS[args.body]
     overrides: dict[str, Any] = {"seed": args.seed}
     if args.iterations is not None:

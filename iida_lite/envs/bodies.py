@@ -464,7 +464,7 @@ class HumanoidFamily(BodyFamily):
       foot 0.05 m outward, -0.4 0.05 m inward; the nominal -0.45 is Gymnasium's pose), their
       height staying at Gymnasium's z = -0.45. ``foot_axis="vertical"``: the original code's
       edit, z of both foot bodies = ``foot_offset`` (more negative = longer legs); the shipped
-      Humanoid results files before issue 14 were made this way (README, "Differences").
+      Humanoid results files before issue 14 were made this way (``docs/differences.md``).
     * ``upper_arm_length`` L (m): per-axis extent of the upper-arm capsule, which runs from the
       shoulder to ``L (1, ∓1, -1)`` (so its length is ``sqrt(3) L``); the elbow (lower-arm body)
       sits at ``(L + 0.02) (1, ∓1, -1)``, as in Gymnasium's 0.16.

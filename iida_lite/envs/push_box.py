@@ -42,8 +42,8 @@ Data-collection actions (ours; the paper gives no values, only "a push ... for a
 distance"): a start on a circle of radius 0.2 m around the box centre (the original code: 0.15 m)
 at angle theta1 ~ U(-pi, pi), pushing towards the point of that circle at
 theta2 ~ N(theta1 + pi, 0.5) (the original code's spread), speed ``U(0.1, 0.25)`` m/s (the
-original code's real speeds), for 0.3 m (the original code: 0.5 m). README, "Differences from
-the paper and the original code". The circle clears the box's corners
+original code's real speeds), for 0.3 m (the original code: 0.5 m). ``docs/differences.md``
+(differences from the paper and the original code). The circle clears the box's corners
 (0.1 sqrt 2 + 0.05 = 0.191 m), so sampled starts never overlap.
 
 End: the first step after the push at which the box is at rest (planar speed < 1e-3 m/s and yaw

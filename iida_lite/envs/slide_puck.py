@@ -58,7 +58,7 @@ where it happens -- but wind drag *plus* the tilted gravity against static frict
 environments have a rest-force ratio (wind drag + m g sin(tilt), over mu m g) near or above 1,
 where MuJoCo's soft friction lets the puck creep. Re-simulated with the tilt off, every one of
 them stops; with the wind off, nearly all. They are a small tail of the paper's ranges (kept
-unchanged: README, "Differences"); Table I reports the MSE over all slides and over those at
+unchanged: ``docs/differences.md``); Table I reports the MSE over all slides and over those at
 rest, and selects checkpoints on the at-rest validation MSE.
 """
 

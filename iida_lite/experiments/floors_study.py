@@ -5,7 +5,7 @@ spread, what no context-free model can remove) and the train-mean bound
 state, which adds the train-to-test shift that identification can also remove).
 
 ``python -m iida_lite floors --scale cpu --seeds 0 1 2`` writes ``data/results/floors-cpu.json``;
-the README and notebook 08 read their floor figures from it.
+``docs/results.md`` and notebook 08 read their floor figures from it.
 """
 
 from __future__ import annotations

@@ -18,8 +18,8 @@ with its command, output files, status (``"ran"``, ``"cache hit"``: its results 
 complete and no model was trained, ``"failed"`` with its traceback or message,
 ``"not selected"``; ``"pending"`` until its turn), wall time, how many models it trained
 (new files in the model cache) and, for Table I, how many runs its file held before and after.
-At the end the README's results table is printed from the Table I files in ``<out>``, with
-Table II when it ran.
+At the end the results table of ``docs/results.md`` is printed from the Table I files in
+``<out>``, with Table II when it ran.
 """
 
 from __future__ import annotations
@@ -211,8 +211,8 @@ def render_manifest(manifest: dict[str, Any]) -> str:
 
 
 def results_tables(out: str | Path) -> str:
-    """The README's results table from the Table I files in ``out``, and Table II's when it
-    ran."""
+    """The results table (``docs/results.md``) from the Table I files in ``out``, and Table
+    II's when it ran."""
     out = Path(out)
     parts = []
     if any(out.glob("table1-*.json")):

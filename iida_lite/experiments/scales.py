@@ -244,8 +244,8 @@ def scale_label(config: dict[str, Any]) -> str:
     """The scale label of a results file's ``config``: its ``scale``, except that a single-step
     ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000; an iMAML-only file:
     1 000) is the CPU scale (same data, same steps and LR decay; the iMAML files validated every
-    1 000 steps where ``--scale cpu`` validates every 500) and is labelled ``"cpu"``: the README
-    and the tables say "cpu" for both."""
+    1 000 steps where ``--scale cpu`` validates every 500) and is labelled ``"cpu"``: the
+    results page and the tables say "cpu" for both."""
     task, scale, steps = config.get("task"), config.get("scale"), config.get("steps")
     if scale != "paper" or task not in CPU_TRAINING or task in BODIES:
         return str(scale)

@@ -1,4 +1,4 @@
-"""Training and evaluation of every model, and saving/loading trained models.
+"""Training and evaluation of every model.
 
 * ``TrainConfig`` -- a frozen description of one training run (paper defaults: Adam 1e-3,
   batch 64, 8 context points).
@@ -15,7 +15,9 @@
   (``"all"``, the paper's rule and the default of ``fit``) or over those at rest
   (``"at_rest"``, the Table I runner's default for single-step tasks: a few slides that never
   stop carry errors 10-100x the rest and would otherwise decide which checkpoint is kept).
-* ``save_model`` / ``load_model`` -- checkpoints that rebuild the model through ``make_model``.
+
+Saving and loading trained models (``save_model`` / ``load_model``, checkpoints that rebuild the
+model through ``make_model``) live in ``iida_lite.train.checkpoints``.
 """
 
 from __future__ import annotations
