@@ -156,3 +156,21 @@ def test_the_checks_catch_a_renamed_module_and_a_wrong_command(parser):
            "and `python -m iida_lite checkpoints build <notebook>`"
     assert commands(text) == [("python -m iida_lite checkpoints verify --simulate", True),
                               ("python -m iida_lite checkpoints build <notebook>", False)]
+
+
+def test_the_readme_load_times_are_the_shipped_measurements():
+    """The notebook table's load-mode times are those of ``benchmarks/bench_load_mode.py``'s
+    shipped file (each chapter alone, strict load mode, empty cache), within the issue's 300 s."""
+    import json
+
+    doc = json.loads((REPO / "data" / "results" / "load-mode-times.json").read_text())
+    assert doc["format"] == "iida-lite-load-mode-times"
+    readme = (REPO / "README.md").read_text()
+    rows = re.findall(r"^\| (\d\d) \| `(\w+)` \| [^|]+ \| (\d+) s \|$", readme, re.M)
+    assert [stem for _, stem, _ in rows] == sorted(p.stem for p in
+                                                   (REPO / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+    for _, stem, seconds in rows:
+        run = doc["chapters"][stem]
+        assert run["ok"], f"{stem} failed in the shipped measurement: {run['error']}"
+        assert seconds == f"{run['seconds']:.0f}", f"{stem}: README {seconds} s, file {run}"
+        assert run["seconds"] <= 300
