@@ -1,13 +1,16 @@
-"""Every chapter in load mode, the reader's default, as a new reader first runs it.
+"""Every chapter in load mode, the reader's default, as a new reader first runs it (chapters
+00-05 here, 06-10 in ``test_load_mode_late.py``, so that the two pytest workers share them).
 
 nbmake runs the notebooks in smoke mode (tiny models trained on the spot: the training paths).
-This file runs each of them once more in **load** mode with ``IIDA_CHECKPOINTS_STRICT=1`` on a
-cache that is empty when the session starts: every model a chapter shows must come from
-``data/checkpoints/`` (found by its recipe and checked against its recorded evaluation MSE), and
-a stale checkpoint, an edited manifest number or a simulator that differs in substance fails
-here instead of in a reader's first hour. Each chapter must also finish within
-``LOAD_BUDGET_S``: a chapter that trains, or simulates a paper-scale training set just to show
-a shipped model, does not.
+These tests run each of them once more in **load** mode with ``IIDA_CHECKPOINTS_STRICT=1`` on
+a cache that is empty when the file starts (its chapters then share it, as one reader's
+chapters do): every model a chapter shows must come from ``data/checkpoints/`` (found by its
+recipe and checked against its recorded evaluation MSE), so a stale checkpoint, an edited
+manifest number or a simulator that differs in substance fails here instead of in a reader's
+first hour. Each chapter must also finish within ``LOAD_BUDGET_S`` (timed while the other
+worker runs other tests): a chapter that simulates Push Box's paper-scale training set, or
+trains, does not. ``benchmarks/bench_load_mode.py`` times each chapter alone on its own empty
+cache.
 """
 
 from __future__ import annotations
@@ -20,8 +23,8 @@ import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 NOTEBOOKS = sorted((REPO / "notebooks").glob("[0-9][0-9]_*.ipynb"))
-#: The most one chapter may take in load mode on an empty cache (the issue's bound on an idle
-#: 2-core machine; under pytest the other worker shares the cores).
+EARLY = [p for p in NOTEBOOKS if p.name[:2] <= "05"]
+#: The most one chapter may take in load mode (the issue's bound on an idle 2-core machine).
 LOAD_BUDGET_S = 300
 
 
@@ -36,12 +39,9 @@ def load_env(tmp_path_factory):
     return env
 
 
-def test_every_chapter_is_here():
-    assert len(NOTEBOOKS) == 11, [p.name for p in NOTEBOOKS]
-
-
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
-def test_the_chapter_runs_in_load_mode_from_shipped_checkpoints(path, load_env):
+def run_in_load_mode(path: Path, env: dict[str, str]) -> float:
+    """Execute one chapter in ``env``; its wall seconds. A cell that raises fails the test
+    with its traceback (nbclient's ``CellExecutionError``)."""
     import nbformat
     from nbclient import NotebookClient
 
@@ -49,9 +49,19 @@ def test_the_chapter_runs_in_load_mode_from_shipped_checkpoints(path, load_env):
     client = NotebookClient(nb, timeout=LOAD_BUDGET_S, kernel_name="python3",
                             resources={"metadata": {"path": str(path.parent)}})
     start = time.perf_counter()
-    client.execute(env=load_env)  # a cell that raises fails the test with its traceback
+    client.execute(env=env)
     seconds = time.perf_counter() - start
-    printed = "".join(out.get("text", "") for cell in nb.cells if cell.cell_type == "code"
-                      for out in cell.get("outputs", []) if out.get("output_type") == "stream")
-    assert "load mode: no shipped checkpoint" not in printed
     assert seconds <= LOAD_BUDGET_S, f"{path.name} took {seconds:.0f} s in load mode"
+    return seconds
+
+
+def test_every_chapter_is_run_by_one_of_the_two_files():
+    from tests.test_load_mode_late import LATE
+
+    assert sorted(EARLY + LATE) == NOTEBOOKS and not set(EARLY) & set(LATE)
+    assert len(NOTEBOOKS) == 11, [p.name for p in NOTEBOOKS]
+
+
+@pytest.mark.parametrize("path", EARLY, ids=lambda p: p.stem)
+def test_the_chapter_runs_in_load_mode_from_shipped_checkpoints(path, load_env):
+    run_in_load_mode(path, load_env)

@@ -17,7 +17,8 @@ from tests.test_experiment import toy_split
 
 @pytest.fixture
 def clean_env(monkeypatch, tmp_path):
-    for var in ("IIDA_MODE", "IIDA_SMOKE", "IIDA_CHECKPOINTS_BUILD", "IIDA_CHECKPOINTS_COMMAND"):
+    for var in ("IIDA_MODE", "IIDA_SMOKE", "IIDA_CHECKPOINTS_BUILD", "IIDA_CHECKPOINTS_COMMAND",
+                "IIDA_CHECKPOINTS_STRICT"):
         monkeypatch.delenv(var, raising=False)
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     monkeypatch.setenv("IIDA_CHECKPOINTS", str(tmp_path / "ship"))
@@ -273,10 +274,63 @@ def test_recipes_name_what_made_the_data(monkeypatch, tmp_path):
     assert build_datasets(alone, progress=False)["test"].recipe == both["test"].recipe
     assert cfg.recipe("test") == both["test"].recipe
     assert cfg.recipe("test") != cfg.with_seed(1).recipe("test")
-    assert cfg.recipe("test") != alone.recipe("test") | {"n_envs": 4}
-    monkeypatch.setattr(type(get_task("slide_puck")), "version", 99)
-    assert cfg.recipe("test")["task_version"] == 99
+    wider = DatasetConfig("slide_puck", (("test", 4, 3),), seed=0)
+    assert wider.recipe("test") != alone.recipe("test")
     assert "content" in both["test"].subset_envs([0, 1]).recipe  # not its parent's recipe
+    task = get_task("slide_puck")
+    before = cfg.recipe("test")
+    monkeypatch.setattr(type(task), "version", 99)
+    assert cfg.recipe("test")["task_version"] == 99 and cfg.recipe("test") != before
+    monkeypatch.undo()
+    import dataclasses as dc  # a changed parameter range changes the space's digest
+
+    first = task.space.params[0]
+    wide = dc.replace(task.space, params=(dc.replace(first, high=2 * first.high),
+                                          *task.space.params[1:]))
+    assert wide.digest() != task.space.digest()
+    monkeypatch.setattr(type(task), "space", wide)
+    assert cfg.recipe("test") != before
+
+
+def test_multi_step_and_robot_recipes_name_what_made_the_data(tmp_path):
+    """A body's recipe follows its seed, paths, environments and behaviour policy file; the
+    robot's follows the log's bytes and the selection of splits."""
+    from iida_lite.data import MultiStepConfig
+    from iida_lite.data import multi_step as ms
+    from iida_lite.experiments.table1 import ROBOT_LOG
+    from iida_lite.robot.dataset import log_to_dataset
+
+    cfg = MultiStepConfig.cpu("hopper")
+    assert cfg.recipe("val") != cfg.with_seed(1).recipe("val")
+    assert cfg.recipe("val") != cfg.recipe("test")
+    assert cfg.recipe("val") != MultiStepConfig.smoke("hopper").recipe("val")
+    assert cfg.recipe("val")["policy_sha256"] == __import__("hashlib").sha256(
+        ms.policy_path("hopper").read_bytes()).hexdigest()
+    val = log_to_dataset(ROBOT_LOG, splits=["val"])
+    copy = tmp_path / "log.jsonl"
+    copy.write_bytes(ROBOT_LOG.read_bytes())
+    assert log_to_dataset(copy, splits=["val"]).recipe == val.recipe  # where it lies: no matter
+    copy.write_bytes(ROBOT_LOG.read_bytes() + b'{"type": "resume", "time": "", "command": ""}\n')
+    assert log_to_dataset(copy, splits=["val"]).recipe != val.recipe
+    assert log_to_dataset(ROBOT_LOG, splits=["test"]).recipe != val.recipe
+
+
+def test_a_manifest_that_cannot_be_read_is_named_not_a_crash(clean_env, monkeypatch, toy):
+    """A damaged manifest: strict load mode names it, plain load mode warns and trains."""
+    toy = _with_recipes(toy)
+    cfg = TrainConfig(steps=20, eval_every=10, n_context=4, device="cpu")
+    _ship(clean_env, monkeypatch, toy, cfg)
+    (clean_env / "ship" / "manifest.json").write_text('{"format": "something else"}')
+    monkeypatch.setenv("IIDA_CHECKPOINTS_STRICT", "1")
+    with pytest.raises(cached.ShippedCheckpointError, match="manifest cannot be read"):
+        train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
+    monkeypatch.delenv("IIDA_CHECKPOINTS_STRICT")
+    with pytest.warns(UserWarning, match="manifest cannot be read"):
+        train_method("iida-mean", toy["train"], toy["val"], cfg, seed=0)
+    doc = {"format": "iida-lite-checkpoints", "models": {}}
+    (clean_env / "ship" / "manifest.json").write_text(json.dumps(doc))
+    assert "nothing" not in " ".join(verify_checkpoints(clean_env / "ship"))
+    assert any("not in the manifest" in p for p in verify_checkpoints(clean_env / "ship"))
 
 
 def test_evaluation_sets_are_compact_and_replay_with_the_simulator(monkeypatch, tmp_path):

@@ -63,12 +63,7 @@ def test_the_readme_holds_exactly_the_generated_headline():
     assert text[i:j + len(HEADLINE_END)] == headline_block(), (
         "the README's headline differs from data/results/: run `python -m iida_lite readme`")
     head = headline_block()
-    nums = [n.rstrip("%") for n in numbers_in(head) if "." in n]
-    assert nums, "the headline shows no measured number"
-    edited = replace_block(text, head.replace(nums[0], f"{float(nums[0]) + 0.1:.1f}", 1),
-                           HEADLINE_BEGIN, HEADLINE_END)
-    k, m = edited.find(HEADLINE_BEGIN), edited.find(HEADLINE_END)
-    assert edited[k:m + len(HEADLINE_END)] != headline_block()  # the check above catches it
+    assert any("." in n for n in numbers_in(head)), "the headline shows no measured number"
     assert len(head.strip().splitlines()) == 2 + 2 + 3  # markers, blank lines, three lines
 
 

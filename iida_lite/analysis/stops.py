@@ -12,7 +12,7 @@ above 1 means the puck cannot stay at rest anywhere on the table.
 
 ``force_ratio_census`` applies the ratio to parameters drawn uniformly over the family's box
 (the paper's ranges) and finds the wind bound that would keep every environment below 1: the
-numbers behind the decision to keep the paper's wind range (README, "Differences").
+numbers behind the decision to keep the paper's wind range (``docs/differences.md``).
 """
 
 from __future__ import annotations

@@ -170,6 +170,7 @@ def replay_evaluation_sets(folder: Path | None = None) -> list[dict[str, Any]]:
     trusted."""
     import mujoco
 
+    # lazy: replaying needs MuJoCo and the data room; list and verify need neither
     from iida_lite.data.context import ContextDataset
     from iida_lite.data.resimulate import can_resimulate, resimulate
 

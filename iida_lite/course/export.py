@@ -68,8 +68,10 @@ c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
 # Smoke-mode notebooks finish in a few minutes; a stuck one is stopped.
 c.Execute.timeout = 600
 '''
-# Copied into the student version beside the notebooks (the package minus its solutions).
-STUDENT_FILES = ("iida_lite", "data", "pyproject.toml", "requirements.txt", "README.md")
+# Copied into the student version beside the notebooks (the package minus its solutions, and
+# the docs the README and the chapters link, minus the teacher's guide).
+STUDENT_FILES = ("iida_lite", "data", "docs", "pyproject.toml", "requirements.txt", "README.md")
+TEACHER_ONLY = ("teaching.md",)
 
 
 @dataclass(frozen=True)
@@ -282,7 +284,7 @@ def export(chapter: str, out: Path, notebook_dir: Path = NOTEBOOK_DIR) -> dict[s
             shutil.rmtree(dst)
         if src.is_dir():
             shutil.copytree(src, dst, ignore=shutil.ignore_patterns(
-                "__pycache__", "*.pyc", "*.lock", ".*", SOLUTIONS_FILE.name))
+                "__pycache__", "*.pyc", "*.lock", ".*", SOLUTIONS_FILE.name, *TEACHER_ONLY))
         elif src.is_file():
             shutil.copy2(src, dst)
     return {"instructor": inst, "student": stud}

@@ -178,7 +178,9 @@ class MultiStepConfig:
 
     def recipe(self, split: str) -> dict:
         """What makes one split, as plain values: the body, its simulation version and
-        revision (``BodyFamily.version``, ``revision``), the behaviour policy file (sha256),
+        revision (``BodyFamily.version``, ``revision``), its parameter space
+        (``ParameterSpace.digest``), the behaviour policy file (sha256 of its bytes: git keeps
+        ``data/`` byte for byte, ``.gitattributes``),
         the split's paths, the environments, the path cap, the exploration noise, the seed, the
         ribbon split and the edits. Shipped checkpoints are found by these recipes
         (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
@@ -186,12 +188,12 @@ class MultiStepConfig:
         path = policy_path(self.body)
         policy = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
         return {"kind": "multi_step", "body": self.body, "body_version": family.version,
-                "body_revision": family.revision, "policy_sha256": policy, "split": split,
+                "body_revision": family.revision, "space": family.space.digest(),
+                "policy_sha256": policy, "split": split,
                 "n_paths": self.n_paths(split), "envs_per_split": self.envs_per_split,
                 "max_steps": self.max_steps, "action_noise": self.action_noise,
                 "seed": self.seed, "n_ribbons": self.n_ribbons,
-                "train_fraction": self.train_fraction, "edits": self.edits,
-                "format": FORMAT_VERSION}
+                "train_fraction": self.train_fraction, "edits": self.edits}
 
     def key(self, split: str) -> str:
         """Cache key of one split: changes with the configuration, the policy file, the dataset

@@ -104,7 +104,8 @@ class DatasetConfig:
 
     def recipe(self, split: str) -> dict:
         """What makes one split, as plain values: the task and its simulation version
-        (``SingleStepTask.version``), the split, its size, the seed and the ribbon split. A
+        (``SingleStepTask.version``), its parameter space (``ParameterSpace.digest``: names,
+        units, ranges), the split, its size, the seed and the ribbon split. A
         split's content is a function of these alone (each split draws from its own seed), so
         a configuration that builds only the test split gives the test split the same recipe.
         Shipped checkpoints are found by the recipes of their training and validation data
@@ -112,11 +113,11 @@ class DatasetConfig:
         sizes = {name: (n_envs, n_actions) for name, n_envs, n_actions in self.sizes}
         if split not in sizes:
             raise KeyError(f"split {split!r} is not in this configuration ({sorted(sizes)})")
-        return {"kind": "single_step", "task": self.task,
-                "task_version": get_task(self.task).version, "split": split,
-                "n_envs": sizes[split][0], "n_actions": sizes[split][1], "seed": self.seed,
-                "n_ribbons": self.n_ribbons, "train_fraction": self.train_fraction,
-                "format": FORMAT_VERSION}
+        task = get_task(self.task)
+        return {"kind": "single_step", "task": self.task, "task_version": task.version,
+                "space": task.space.digest(), "split": split, "n_envs": sizes[split][0],
+                "n_actions": sizes[split][1], "seed": self.seed, "n_ribbons": self.n_ribbons,
+                "train_fraction": self.train_fraction}
 
     def key(self, split: str) -> str:
         """Cache key of one split (changes with anything that changes its content)."""

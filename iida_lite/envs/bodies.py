@@ -127,8 +127,10 @@ class BodyFamily(abc.ABC):
         policy_body: the family whose policy and dataset sizes an extension borrows.
         version: the body's simulation version, part of every dataset's recipe
             (``MultiStepConfig.recipe``), which is how shipped checkpoints are found: bump it
-            with any change to the model edits or the stepping that changes relabelled
-            transitions (``revision`` names variants such as the Humanoid's foot axis).
+            with any change to the model edits, the stepping or the reset that changes paths or
+            relabelled transitions (``revision`` names variants such as the Humanoid's foot
+            axis; a changed parameter range changes the recipe through
+            ``ParameterSpace.digest``).
         space: the varied parameters (built in ``__init__``).
 
     All arrays of states have shape ``(..., state_dim)`` with ``state_dim = nq + nv``; actions

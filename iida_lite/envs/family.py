@@ -7,6 +7,8 @@ parameters' physical units, in the order of ``ParameterSpace.names``.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -78,6 +80,13 @@ class ParameterSpace:
     @property
     def units(self) -> tuple[str, ...]:
         return tuple(p.unit for p in self.params)
+
+    def digest(self) -> str:
+        """SHA-256 (16 hex digits) of every parameter's name, unit, range and nominal value:
+        part of every dataset recipe, so a changed range is never taken for the old one."""
+        blob = json.dumps([[p.name, p.unit, float(p.low), float(p.high), float(p.nominal)]
+                           for p in self.params])
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def nominal(self) -> np.ndarray:
         """Nominal parameter vector, shape ``(dim,)``."""

@@ -140,7 +140,9 @@ class SingleStepTask(abc.ABC):
         object_half_height: half-height (m) of the object (its centre height before settling).
         version: the task's simulation version. Part of every dataset's recipe
             (``DatasetConfig.recipe``), which is how shipped checkpoints are found: bump it with
-            any change to the scene, the push or the end rule that changes simulated transitions.
+            any change that changes simulated transitions -- the scene, the push, the end rule,
+            the samplers of states and actions (a change of the parameter ranges changes the
+            recipe by itself, through ``ParameterSpace.digest``).
     """
 
     name: str

@@ -380,7 +380,8 @@ def table2_lines() -> list[str]:
 
 
 def results_block() -> str:
-    """The generated part of the README's results section (markdown, between the markers)."""
+    """The generated part of the results page (``RESULTS_PAGE``; markdown, between the
+    markers)."""
     lines = [BEGIN, ""] + table_rows() + [""]
     feet = (" ‡ made with the original code's vertical foot offset, before the feet moved "
             "horizontally as the paper says." if any(map(vertical_feet, _blocks())) else "")
@@ -475,7 +476,7 @@ def numbers_in(text: str) -> list[str]:
 
 
 def paper_numbers() -> set[str]:
-    """Numbers the paper prints that the README may quote (Table I, reductions)."""
+    """Numbers the paper prints that the results page may quote (Table I, reductions)."""
     out = set()
     for rows in paper.TABLE_I.values():
         for v in rows.values():

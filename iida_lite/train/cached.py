@@ -11,6 +11,7 @@ import contextlib
 import dataclasses
 import hashlib
 import json
+import math
 import os
 import warnings
 from collections.abc import Iterator, Mapping, Sequence
@@ -231,8 +232,14 @@ def find_shipped(recipe: Mapping[str, Any], folder: Path | None = None
     """``(file name, manifest entry)`` of the shipped checkpoint whose recorded recipe is
     ``recipe``, or None."""
     want = _plain(dict(recipe))
-    for name, entry in sorted(manifest(folder)["models"].items()):
-        if entry.get("recipe") == want:
+    try:
+        models = manifest(folder)["models"]
+    except (ValueError, KeyError, TypeError) as err:
+        raise ShippedCheckpointError(f"the checkpoint manifest cannot be read: {err}") from err
+    if not isinstance(models, dict):
+        raise ShippedCheckpointError("the checkpoint manifest's 'models' is not a mapping")
+    for name, entry in sorted(models.items()):
+        if isinstance(entry, dict) and entry.get("recipe") == want:
             return name, entry
     return None
 
@@ -276,7 +283,7 @@ def _eval_path(folder: Path, val: ContextDataset) -> Path:
 def eval_mse(model: DynamicsModel, eval_set: ContextDataset, n_context: int) -> float:
     """A model's MSE on an evaluation set (contexts of ``n_context`` points, seed
     ``EVAL_SEED``), computed on the CPU: the number a manifest records and load mode checks."""
-    device = next(model.parameters()).device
+    device = next(iter(model.state_dict().values())).device  # parameters or buffers
     model = model.to("cpu")
     try:
         return evaluate(model, eval_set, n_context, seed=EVAL_SEED)
@@ -307,14 +314,14 @@ def load_verified(name: str, entry: Mapping[str, Any], folder: Path | None = Non
     if not eval_file.is_file() or sha256_file(eval_file) != ev["sha256"]:
         raise ShippedCheckpointError(f"the evaluation set {ev['file']} of shipped checkpoint "
                                      f"{name} is missing or differs from its manifest sha256")
+    want = _recorded(ev, "mse", name)
     method = str(entry.get("method"))
-    seed = int(entry.get("seed", 0))
     try:
+        seed = int(entry.get("seed", 0))
         trained = _load_trained(path, method, seed, "cpu")
         got = eval_mse(trained.model, ContextDataset.load(eval_file), int(ev["n_context"]))
     except (ValueError, KeyError, TypeError) as err:
         raise ShippedCheckpointError(f"shipped checkpoint {name} does not load: {err}") from err
-    want = float(ev["mse"])
     if not abs(got - want) <= EVAL_RTOL * abs(want):
         raise ShippedCheckpointError(
             f"shipped checkpoint {name}: its MSE on its evaluation set {ev['file']} is "
@@ -324,6 +331,17 @@ def load_verified(name: str, entry: Mapping[str, Any], folder: Path | None = Non
             f"({entry.get('versions', {}).get('torch', '?')})")
     trained.model.to(resolve_device(device))
     return trained
+
+
+def _recorded(entry: Mapping[str, Any], key: str, name: str) -> float:
+    """A recorded MSE of a manifest entry: a finite number > 0, else
+    ``ShippedCheckpointError``."""
+    value = entry.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not (
+            math.isfinite(value) and value > 0):
+        raise ShippedCheckpointError(f"shipped checkpoint {name}: its recorded {key} is "
+                                     f"{value!r}, not a positive number")
+    return float(value)
 
 
 def check_data(trained: Trained, entry: Mapping[str, Any], train: ContextDataset,
@@ -337,7 +355,7 @@ def check_data(trained: Trained, entry: Mapping[str, Any], train: ContextDataset
     if list(entry.get("data", [])) == [train.content_hash(), val.content_hash()]:
         return None
     key = "val_mse_float16" if entry.get("precision") == "float16" else "val_mse_float32"
-    want = float(entry[key])
+    want = _recorded(entry, key, str(entry.get("method")))
     got = evaluate(trained.model, val, n_context, seed=int(entry.get("seed", 0)))
     ratio = got / want
     if abs(ratio - 1) <= DATA_RTOL:
@@ -388,10 +406,10 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
     load_mode = cache and run_mode() == "load"
     strict = load_mode and not building_checkpoints() and strict_checkpoints()
     shipped = shipped_model_path(method, train, val, config, seed, overrides)
+    found, rejected = None, False
     if load_mode:
-        recipe = shipped_recipe(method, train, val, config, seed, overrides)
-        found = find_shipped(recipe)
         try:
+            found = find_shipped(shipped_recipe(method, train, val, config, seed, overrides))
             if found is not None:
                 trained = load_verified(*found, device=config.device)
                 check_data(trained, found[1], train, val, config.n_context)
@@ -399,6 +417,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         except ShippedCheckpointError as err:
             if strict:
                 raise
+            rejected = True
             warnings.warn(f"{err}; using the cache or training instead", stacklevel=2)
         else:
             if strict:
@@ -417,7 +436,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
             if load_mode and building_checkpoints():
                 ship_model(trained, shipped, train, val, config, overrides)
             return trained
-    if load_mode and not building_checkpoints() and found is None:
+    if load_mode and not building_checkpoints() and found is None and not rejected:
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
                       f"{config.steps} steps) in {shipped.parent}; training it now. "
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
@@ -496,9 +515,13 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
         doc["models"][path.name] = {**entry, "command": command}
         return doc
 
-    update_json(folder / MANIFEST, change)
+    doc = update_json(folder / MANIFEST, change)
     for other in replaced:  # superseded: the manifest no longer lists them
         (folder / other).unlink(missing_ok=True)
+    used = {e.get("eval", {}).get("file") for e in doc["models"].values()}
+    for stale in (folder / EVAL_FOLDER).glob("*.npz"):  # evaluation sets no entry uses
+        if stale.relative_to(folder).as_posix() not in used:
+            stale.unlink(missing_ok=True)
     return path
 
 

@@ -48,7 +48,7 @@ def free_port() -> int:
 # Settings of a fresh student machine, minus what covers screenshots (the news and update
 # notifications and the empty space after the last cell), with every cell in the DOM
 # (windowing off) so the checks see all outputs. The widget manager saves widget state on save,
-# as the README tells students to set it, so a reopened notebook shows its controls instead of
+# as docs/modes.md tells students to set it, so a reopened notebook shows its controls instead of
 # "model not found".
 USER_SETTINGS = {
     "@jupyterlab/apputils-extension/notification.jupyterlab-settings":
