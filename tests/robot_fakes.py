@@ -1,8 +1,14 @@
 """Hand-written stateful fakes of ur_rtde's ``rtde_control`` and ``rtde_receive`` for the robot
-tests: every call is recorded, the TCP pose follows ``moveL``, an asynchronous ``moveL`` runs for
-a few polls, and faults can be injected (constructor errors, protective stop during the push, a
-Ctrl-C while polling, a push that never finishes, failing safety-limit or IK checks). A drawn
-top-view camera shows the object where the fake world has put it.
+tests, behaving as ur-rtde 1.6.5 does: every call is recorded, the TCP pose follows ``moveL``; an
+asynchronous ``moveL`` first spends ``start_delay_s`` (simulated time) *not started* --
+``getAsyncOperationProgressEx().isAsyncOperationRunning()`` False, the deprecated
+``getAsyncOperationProgress()`` negative, as after the end -- then runs for ``async_polls``
+polls with progress counted from 0. Faults can be injected: constructor errors, a protective
+stop mid-push (the controller aborts the move), one after the push, a Ctrl-C while polling, a
+push that never finishes, failing safety-limit or IK checks, the pendant's speed slider, another
+TCP offset or payload, a disconnected receive interface. Constructor defaults are the real ones
+(``tests/test_robot_ur.py`` compares every signature with the real wheel where it is
+installed). A drawn top-view camera shows the object where the fake world has put it.
 
 Install with ``install_fake_ur(monkeypatch)``, which puts the fake modules into ``sys.modules``.
 """
@@ -19,9 +25,15 @@ from iida_lite.robot import vision
 
 MOTION_CALLS = ("moveL", "moveJ", "speedL", "servoL", "stopL", "speedStop", "servoStop")
 """Calls that move (or stop) the arm."""
-CLEARING_CALLS = ("unlockProtectiveStop", "closeSafetyPopup", "reconnect", "powerOn",
-                  "brakeRelease", "triggerProtectiveStop")
-"""Calls the code must never make by itself."""
+CONTROL_NEVER = ("reconnect", "reuploadScript", "triggerProtectiveStop", "setTcp", "setPayload")
+"""``RTDEControlInterface`` calls the code must never make by itself: it does not reconnect,
+re-upload the control script, stop the arm on purpose through the safety system, or change the
+tool settings the operator set on the pendant (it refuses to start instead)."""
+DASHBOARD_ONLY = ("unlockProtectiveStop", "closeSafetyPopup", "powerOn", "brakeRelease")
+"""``dashboard_client.DashboardClient`` calls (not on the RTDE interfaces): the backend never
+imports the dashboard, so a fault is always cleared by the operator on the pendant."""
+CLEARING_CALLS = CONTROL_NEVER + DASHBOARD_ONLY
+"""Every call the code must never make by itself."""
 
 
 @dataclass
@@ -40,7 +52,16 @@ class FakeWorld:
     safety_ok: bool = True
     ik_ok: bool = True
     async_polls: int = 5
+    start_delay_s: float = 0.0
     fault_on_push: bool = False
+    fault_mid_push: bool = False
+    speed_fraction: float = 1.0
+    tcp: list[float] = field(default_factory=lambda: [0.0] * 6)
+    payload: float = 0.0
+    receive_connected: bool = True
+    robot_mode: int = 7
+    track: float = 0.97
+    clock: object = None
     interrupt_on_poll: int | None = None
     hang: bool = False
     object_hidden: bool = False
@@ -52,6 +73,30 @@ class FakeWorld:
 
     def motion_calls(self) -> list[str]:
         return [n for n in self.names() if n in MOTION_CALLS]
+
+    def now(self) -> float:
+        return 0.0 if self.clock is None else float(self.clock())
+
+    def _async_running(self) -> bool:
+        """Advance the asynchronous move by one poll; whether it is running now."""
+        a = self._async
+        if a is None:
+            return False
+        if not a["started"]:
+            if self.now() - a["t0"] < self.start_delay_s:
+                return False
+            a["started"] = True
+        if self.hang:
+            return True
+        if self.fault_mid_push and a["left"] <= self.async_polls // 2:
+            self.protective, self.safety_mode, self.robot_mode = True, 3, 7
+            self._async = None  # the controller aborts the move
+            return False
+        a["left"] -= 1
+        if a["left"] <= 0:
+            self._finish_push()
+            return False
+        return True
 
     def _finish_push(self) -> None:
         start, target, speed = self._async["start"], self._async["target"], self._async["speed"]
@@ -70,8 +115,19 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
     def rec(name: str, *args: object) -> None:
         world.calls.append((name, args))
 
+    class AsyncOperationStatus:
+        def __init__(self, running: bool, progress: int) -> None:
+            self._running, self.progress = running, progress
+            self.operationId, self.changeCount, self.value = 0, 0, progress
+
+        def isAsyncOperationRunning(self):
+            return self._running
+
+        def equals(self, other):
+            return self._running == other._running and self.progress == other.progress
+
     class RTDEControlInterface:
-        def __init__(self, hostname, frequency=-1.0, flags=0, ur_cap_port=50002,
+        def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002,
                      rt_priority=0):
             rec("RTDEControlInterface", hostname)
             if world.ctor_errors["control"]:
@@ -84,7 +140,7 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
                 return False
             if asynchronous:
                 world._async = {"start": list(world.pose), "target": list(pose), "speed": speed,
-                                "left": world.async_polls}
+                                "left": world.async_polls, "started": False, "t0": world.now()}
             else:
                 world.pose = list(pose)
             return True
@@ -94,22 +150,37 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             world._async = None
 
         def getAsyncOperationProgress(self):
+            """Deprecated in ur_rtde: negative before the move starts *and* after it ends."""
             rec("getAsyncOperationProgress")
-            if world._async is None:
+            if not world._async_running():
                 return -1
-            if world.hang:
-                return 0
-            world._async["left"] -= 1
-            if world._async["left"] <= 0:
-                world._finish_push()
-                return -1
-            return world.async_polls - world._async["left"]
+            return world.async_polls - world._async["left"] - 1 if not world.hang else 0
 
-        def isPoseWithinSafetyLimits(self, pose):
+        def getAsyncOperationProgressEx(self):
+            rec("getAsyncOperationProgressEx")
+            running = world._async_running()
+            done = 0 if world._async is None else world.async_polls - world._async["left"] - 1
+            return AsyncOperationStatus(running, max(done, 0) if running else -1)
+
+        def getTCPOffset(self):
+            rec("getTCPOffset")
+            return list(world.tcp)
+
+        def reuploadScript(self):
+            rec("reuploadScript")
+            return True
+
+        def isProgramRunning(self):
+            return self._connected
+
+        def isPoseWithinSafetyLimits(self, arg0):
+            pose = arg0
             rec("isPoseWithinSafetyLimits", list(pose))
             return world.safety_ok
 
-        def getInverseKinematicsHasSolution(self, pose, qnear=()):
+        def getInverseKinematicsHasSolution(self, x, qnear=(), max_position_error=1e-10,
+                                            max_orientation_error=1e-10):
+            pose = x
             rec("getInverseKinematicsHasSolution", list(pose))
             return world.ik_ok
 
@@ -128,7 +199,8 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             self._connected = False
 
     class RTDEReceiveInterface:
-        def __init__(self, hostname, frequency=-1.0, variables=(), *args):
+        def __init__(self, hostname, frequency=-1.0, variables=(), verbose=False,
+                     use_upper_range_registers=False, rt_priority=0):
             rec("RTDEReceiveInterface", hostname)
             if world.ctor_errors["receive"]:
                 raise RuntimeError(world.ctor_errors["receive"].pop(0))
@@ -143,8 +215,21 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             if world.interrupt_on_poll is not None and world._polls >= world.interrupt_on_poll:
                 world.interrupt_on_poll = None
                 raise KeyboardInterrupt
-            v = 0.0 if world._async is None else 0.97 * world._async["speed"]
+            running = world._async is not None and world._async["started"]
+            v = world.track * world._async["speed"] if running else 0.0
             return [v, 0.0, 0.0, 0.0, 0.0, 0.0]
+
+        def getTargetSpeedFraction(self):
+            rec("getTargetSpeedFraction")
+            return world.speed_fraction
+
+        def getPayload(self):
+            rec("getPayload")
+            return world.payload
+
+        def isConnected(self):
+            rec("receive.isConnected")
+            return world.receive_connected
 
         def isProtectiveStopped(self):
             rec("isProtectiveStopped")
@@ -159,13 +244,15 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             return world.safety_mode
 
         def getRobotMode(self):
-            return 7
+            rec("getRobotMode")
+            return world.robot_mode
 
         def disconnect(self):
             rec("receive.disconnect")
 
     control = types.ModuleType("rtde_control")
     control.RTDEControlInterface = RTDEControlInterface
+    control.AsyncOperationStatus = AsyncOperationStatus
     receive = types.ModuleType("rtde_receive")
     receive.RTDEReceiveInterface = RTDEReceiveInterface
     return control, receive
@@ -214,6 +301,7 @@ def fake_ur_robot(world: FakeWorld, dry_run: bool = False, **kw):
     from iida_lite.robot.ur import URSliderRobot
 
     clock = FakeClock()
+    world.clock = clock.clock
     kw.setdefault("confirm", None)
     kw.setdefault("operator", lambda xy, obj: setattr(
         world, "object_xy", np.array([0.0, -0.2]) if xy is None else np.asarray(xy, float)))

@@ -1,7 +1,9 @@
 """The UR backend over hand-written fake ur_rtde modules (no hardware, no network)."""
 
+import ast
 import inspect
 import math
+import os
 import re
 
 import numpy as np
@@ -18,7 +20,13 @@ from iida_lite.robot.contract import (
     UnreachablePoseError,
     check_robot,
 )
-from tests.robot_fakes import CLEARING_CALLS, FakeWorld, fake_ur_robot, install_fake_ur
+from tests.robot_fakes import (
+    CLEARING_CALLS,
+    DASHBOARD_ONLY,
+    FakeWorld,
+    fake_ur_robot,
+    install_fake_ur,
+)
 
 FLAT = ObjectInfo("flat_puck", "test", "table", 0.0)  # height 0: the drawn camera is ideal
 UP = (math.pi / 2, 0.3)
@@ -180,27 +188,227 @@ def test_tall_object_without_camera_position_is_a_calibration_error(world):
     assert "moveL" not in world.names()  # only the exit's stopL
 
 
-def test_the_backend_only_makes_calls_the_real_ur_rtde_has():
-    """Where ur-rtde is installed (``pip install iida-lite[ur]``): every method the backend
-    calls on an interface exists on the real class (the fakes could hide a misspelt name)."""
-    control = pytest.importorskip("rtde_control")
-    receive = pytest.importorskip("rtde_receive")
+def _real_ur_rtde():
+    """The real ur_rtde modules; under ``CI=true`` (``.ci/run`` installs ur-rtde) a missing
+    wheel is a failure, not a skip."""
+    try:
+        import rtde_control
+        import rtde_receive
+    except ImportError:
+        if os.environ.get("CI", "").lower() == "true":
+            pytest.fail("ur-rtde is not installed, though .ci/run installs it")
+        pytest.skip("ur-rtde is not installed (pip install 'iida-lite[ur]')")
+    return rtde_control, rtde_receive
+
+
+PYBIND_SIG = re.compile(r"^(?:\d+\. )?(\w+)\((.*)\)(?: -> .*)?$")
+
+
+def pybind_signatures(method) -> list[list[tuple[str, str | None]]]:
+    """Every overload of a pybind11 method as ``[(parameter, default or None), ...]`` (without
+    ``self``), read from the signature lines of its docstring."""
+    out = []
+    for line in (method.__doc__ or "").splitlines():
+        m = PYBIND_SIG.match(line.strip())
+        if not m or m.group(1) != method.__name__ or "*args" in m.group(2):
+            continue
+        params, depth, cur = [], 0, ""
+        for ch in m.group(2) + ",":
+            if ch in "[(<":
+                depth += 1
+            elif ch in "])>":
+                depth -= 1
+            if ch == "," and depth == 0:
+                params.append(cur.strip())
+                cur = ""
+            else:
+                cur += ch
+        sig = []
+        for part in params:
+            if not part or part.startswith("self"):
+                continue
+            name, _, rest = part.partition(":")
+            default = rest.partition("=")[2].strip() or None
+            sig.append((name.strip(), default))
+        out.append(sig)
+    return out
+
+
+def _same_default(real: str | None, fake: object) -> bool:
+    if real is None:
+        return fake is inspect.Parameter.empty
+    if fake is inspect.Parameter.empty:
+        return False
+    enum = re.fullmatch(r"<[\w.]+: (-?\d+)>", real)  # <Flags.FLAG_UPLOAD_SCRIPT: 1>
+    value = int(enum.group(1)) if enum else ast.literal_eval(real)
+    if isinstance(value, list) and isinstance(fake, tuple | list):
+        return list(value) == list(fake)
+    return value == fake and type(value) is type(fake)
+
+
+def conformance_problems(real_cls, fake_cls, used: set[str]) -> list[str]:
+    """Names the backend or the fake uses that the real class lacks, and fake signatures
+    (parameter names, order, defaults) that match none of the real overloads."""
+    problems = [f"{real_cls.__name__}.{n} does not exist" for n in sorted(used)
+                if not hasattr(real_cls, n)]
+    for name, fn in vars(fake_cls).items():
+        if name.startswith("_") and name != "__init__" or not callable(fn):
+            continue
+        if not hasattr(real_cls, name):
+            problems.append(f"the fake's {fake_cls.__name__}.{name} is not on the real class")
+            continue
+        fake = [(p.name, p.default) for p in list(inspect.signature(fn).parameters.values())[1:]]
+        real = pybind_signatures(getattr(real_cls, name))
+        if not any(len(r) == len(fake) and all(a == b[0] and _same_default(d, b[1])
+                                               for (a, d), b in zip(r, fake, strict=True))
+                   for r in real):
+            problems.append(f"{fake_cls.__name__}.{name}{[p for p, _ in fake]} matches none "
+                            f"of the real signatures {real}")
+    return problems
+
+
+def _used_calls() -> dict[str, set[str]]:
     import iida_lite.robot.ur as ur
 
     src = inspect.getsource(ur)
-    for cls, handle in ((control.RTDEControlInterface, r"(?:self\.rtde_c|\bc)"),
-                        (receive.RTDEReceiveInterface, r"(?:self\.rtde_r|\br)")):
-        used = set(re.findall(handle + r"\.(\w+)\(", src))
-        assert len(used) >= 5, f"too few calls of {cls.__name__} found: {used}"
-        missing = sorted(n for n in used if not hasattr(cls, n))
-        assert not missing, f"{cls.__name__} has no {missing}"
+    return {"control": set(re.findall(r"(?:self\.rtde_c|\bc)\.(\w+)\(", src)),
+            "receive": set(re.findall(r"(?:self\.rtde_r|\br)\.(\w+)\(", src))}
+
+
+def test_the_backend_and_the_fakes_conform_to_the_real_ur_rtde():
+    """Against the real ur-rtde wheel: every method the backend calls exists on the real class,
+    and every method of the fakes has a real overload with the same parameter names, order and
+    defaults (pybind11 hides signatures from ``inspect``; its docstrings carry them)."""
+    control, receive = _real_ur_rtde()
+    from tests.robot_fakes import make_modules
+
+    fake_control, fake_receive = make_modules(FakeWorld())
+    used = _used_calls()
+    assert len(used["control"]) >= 5 and len(used["receive"]) >= 5, used
+    problems = (conformance_problems(control.RTDEControlInterface,
+                                     fake_control.RTDEControlInterface, used["control"])
+                + conformance_problems(receive.RTDEReceiveInterface,
+                                       fake_receive.RTDEReceiveInterface, used["receive"]))
+    assert not problems, "\n".join(problems)
+    status = control.AsyncOperationStatus
+    assert hasattr(status, "isAsyncOperationRunning") and hasattr(status, "progress")
+    import dashboard_client
+
+    for name in DASHBOARD_ONLY:  # the names the backend must never call live on the dashboard
+        assert hasattr(dashboard_client.DashboardClient, name)
+        assert not hasattr(control.RTDEControlInterface, name)
+
+
+def test_the_conformance_check_fails_on_a_changed_name_or_signature():
+    """Shown once: the check above catches a misspelt call and a changed default."""
+    control, _ = _real_ur_rtde()
+    from tests.robot_fakes import make_modules
+
+    fake_control, _ = make_modules(FakeWorld())
+    real = control.RTDEControlInterface
+    assert conformance_problems(real, fake_control.RTDEControlInterface, {"moveL"}) == []
+    assert conformance_problems(real, fake_control.RTDEControlInterface, {"moveLL"})
+
+    class Changed(fake_control.RTDEControlInterface):
+        def stopL(self, a=5.0, asynchronous=False):  # the real default is 10.0
+            pass
+
+        def moveL(self, pose, velocity=0.25, acceleration=1.2, asynchronous=False):
+            pass
+
+    bad = conformance_problems(real, Changed, set())
+    assert any("stopL" in p for p in bad) and any("moveL" in p for p in bad)
 
 
 def test_real_ur_rtde_refused_connection_becomes_the_fix():
-    pytest.importorskip("rtde_receive")
+    _real_ur_rtde()
     from iida_lite.robot.ur import URConfig, URSliderRobot
 
     robot = URSliderRobot(URConfig(host="127.0.0.1", retry_wait_s=0.0), dry_run=True)
     with pytest.raises(RobotConnectionError, match="IP address") as info:
         robot.connect()
     assert "Could not connect" in str(info.value) and not robot.is_connected
+
+
+# ------------------------------------------------------------------ the push as ur_rtde runs it
+def test_a_push_that_starts_50_ms_late_is_followed_to_its_end(world):
+    """ur_rtde reports a move that has not started yet like one that has ended; the backend
+    waits for the start, so a late start never truncates the push."""
+    world.start_delay_s = 0.05
+    with fake_ur_robot(world) as robot:
+        robot.set_object(FLAT)
+        res = robot.slide(UP)
+    names = world.names()
+    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    retract = names.index("moveL", push + 1)
+    assert "stopL" not in names[push:retract]  # nothing cut the push short
+    assert world._async is None and res.status == "ok"
+    assert res.end_xy[1] > res.start_xy[1] + 0.1  # the whole push moved the object
+    assert "getAsyncOperationProgress" not in names  # the deprecated call is never used
+
+
+def test_a_push_that_never_starts_is_stopped_and_not_logged_as_ok(world, tmp_path):
+    from iida_lite.robot.collect import collect
+    from iida_lite.robot.log import read_log
+
+    world.start_delay_s = 10.0
+    with fake_ur_robot(world) as robot, pytest.raises(RobotFaultError, match="did not start"):
+        collect(robot, [FLAT], n_slides=1, log_path=tmp_path / "log.jsonl")
+    assert "stopL" in world.names()
+    log = read_log(tmp_path / "log.jsonl")
+    assert log.completed_slides(("ok",)) == [] and log.of_type("result") == []
+
+
+def test_a_protective_stop_mid_push_stops_at_once(world):
+    world.fault_mid_push = True
+    with fake_ur_robot(world) as robot:
+        robot.set_object(FLAT)
+        with pytest.raises(RobotFaultError, match="safety mode went 1 -> 3") as info:
+            robot.slide(UP)
+    assert info.value.safety_mode == 3
+    names = world.names()
+    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    assert "stopL" in names[push:] and "moveL" not in names[push + 1:]  # no retract after it
+    assert not any(n in CLEARING_CALLS for n in names)
+
+
+@pytest.mark.parametrize("setting, value, match", [
+    ("speed_fraction", 0.5, "speed slider .* 50%"),
+    ("tcp", [0.0, 0.0, 0.1, 0.0, 0.0, 0.0], "TCP offset"),
+    ("payload", 1.2, "payload is 1.200 kg"),
+])
+def test_a_cell_set_up_otherwise_is_refused_before_any_motion(world, setting, value, match):
+    from iida_lite.robot.contract import RobotSetupError
+
+    setattr(world, setting, value)
+    robot = fake_ur_robot(world)
+    with pytest.raises(RobotSetupError, match=match):
+        robot.connect()
+    assert not robot.is_connected and world.motion_calls() == []
+
+
+def test_a_disconnected_receive_interface_is_refused(world):
+    world.receive_connected = False
+    with pytest.raises(RobotConnectionError, match="receive interface"):
+        fake_ur_robot(world).connect()
+    assert world.motion_calls() == []
+
+
+def test_a_push_slower_than_planned_is_marked_not_ok(world):
+    world.track = 0.5  # the arm reached half the planned peak speed
+    with fake_ur_robot(world) as robot:
+        robot.set_object(FLAT)
+        res = robot.slide(UP)
+    assert res.status == "speed_mismatch"
+    assert res.achieved_speed == pytest.approx(0.5 * 0.3) and res.commanded_speed == 0.3
+
+
+def test_the_backend_never_touches_the_dashboard():
+    """No import of ur_rtde's DashboardClient (it could unlock a protective stop)."""
+    import iida_lite.robot.ur as ur
+
+    tree = ast.parse(inspect.getsource(ur))
+    imported = {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+    imported |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
+    assert "dashboard_client" not in imported and "rtde_control" in imported
+    assert not any(name in inspect.getsource(ur) for name in DASHBOARD_ONLY)

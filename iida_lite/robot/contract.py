@@ -31,7 +31,7 @@ UR_RTDE_MAX_TOOL_SPEED = 3.0
 UR_RTDE_MAX_TOOL_ACCEL = 150.0
 """ur_rtde refuses tool accelerations above 150 m/s^2 (``rtde_control_interface.h``)."""
 
-STATUSES = ("ok", "not_stopped", "off_table", "dry_run")
+STATUSES = ("ok", "not_stopped", "off_table", "dry_run", "speed_mismatch")
 """Allowed ``SlideResult.status`` values."""
 
 
@@ -74,6 +74,11 @@ class RobotFaultError(IIDARobotError):
         self.safety_mode = safety_mode
         super().__init__(f"{message} (safety mode {safety_mode!r}); the code never clears a "
                          "stop: check the cell, then clear it on the teach pendant")
+
+
+class RobotSetupError(IIDARobotError):
+    """The cell is not set up as the plan assumes (pendant speed slider, TCP offset, payload):
+    refused before any motion; the message names the setting and how to fix it."""
 
 
 class DetectionError(IIDARobotError):
@@ -343,7 +348,9 @@ class SlideResult:
         action: the action executed (after clipping, if requested).
         start_xy, end_xy: ``(2,)`` object position before and after (detected), m.
         status: ``"ok"`` (at rest inside the table), ``"not_stopped"`` (still moving at the
-            time cap), ``"off_table"`` (left ``table_bounds``) or ``"dry_run"`` (nothing moved,
+            time cap), ``"off_table"`` (left ``table_bounds``), ``"speed_mismatch"`` (at rest,
+            but the measured peak tool speed missed the planned one by more than the backend's
+            tolerance: not the planned slide, so not data) or ``"dry_run"`` (nothing moved,
             ``end_xy = start_xy``).
         commanded_speed: the commanded tool speed, m/s.
         achieved_speed: peak tool speed measured (UR) or simulated, m/s (0 in a dry run).

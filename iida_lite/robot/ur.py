@@ -9,12 +9,25 @@ Follows the course's reference sheet (robot.md sections 1, 4 and 6):
 * ``plan`` (before anything moves): every slider pose (approach, start, end, retract) in the
   base frame must lie inside ``URConfig.workspace_box`` and pass ``isPoseWithinSafetyLimits``
   and ``getInverseKinematicsHasSolution``, else ``UnreachablePoseError``.
+* ``connect`` then refuses to start (``RobotSetupError``) unless the receive interface is
+  connected, the pendant's speed slider is at 100% (``getTargetSpeedFraction``), and, with a
+  control interface, the TCP offset (``getTCPOffset``) and the payload (``getPayload``) are the
+  configured ones (``URConfig.tcp_offset``, ``payload_kg``): a slide at another speed, with
+  another tool point or another payload, is not the slide the plan describes.
 * ``slide``: safety state (``isProtectiveStopped``, ``isEmergencyStopped``, ``getSafetyMode``)
-  checked before and after every motion; ``moveL`` to the approach and down to the start; the
-  push is an asynchronous ``moveL(end, v, a, True)`` polled (``getAsyncOperationProgress``,
-  ``getActualTCPSpeed`` for the achieved peak speed beside the commanded one) and stopped with
-  ``stopL`` on timeout or ``KeyboardInterrupt`` (which is re-raised); retract; wait until the
-  object is still; observe.
+  checked before and after every motion, and every ``moveL``'s return checked; ``moveL`` to
+  the approach and down to the start; the push is an asynchronous ``moveL(end, v, a, True)``
+  followed as ur_rtde documents it (its ``move_async`` example): first wait until
+  ``getAsyncOperationProgressEx().isAsyncOperationRunning()`` says it started (at most
+  ``URConfig.push_start_timeout_s``), then until it says it ended, polling the safety mode and
+  the robot mode every ``poll_s`` and calling ``stopL`` on any change (a protective stop
+  mid-push raises at once, not at the timeout), on the timeout or on ``KeyboardInterrupt``
+  (re-raised). The deprecated ``getAsyncOperationProgress`` is never used: it is negative both
+  before the move starts and after it ends, so a first poll before the start looked like the
+  end, the retract cut the push short and a truncated push was logged as ``ok``. The achieved
+  peak tool speed (``getActualTCPSpeed``) is compared with the planned peak: beyond
+  ``URConfig.speed_tolerance`` the slide's status is ``speed_mismatch`` (kept in the log, not
+  used as data); then retract, wait until the object is still, observe.
 * The code never unlocks a protective stop and never calls the dashboard: a fault raises
   ``RobotFaultError`` with the safety mode, and the operator clears it on the pendant.
 * The first real motion asks the operator to confirm; ``reset_object`` asks the operator to put
@@ -42,6 +55,7 @@ from iida_lite.robot.contract import (
     ObjectInfo,
     RobotConnectionError,
     RobotFaultError,
+    RobotSetupError,
     SlideLimits,
     SlidePlan,
     SliderRobot,
@@ -94,6 +108,19 @@ class URConfig:
         still_tol_m, still_window_s, still_timeout_s: the object is at rest once two detections
             ``still_window_s`` apart agree within ``still_tol_m``; ``not_stopped`` after
             ``still_timeout_s``.
+        push_start_timeout_s: the asynchronous push must report running within this long
+            (assumed: ur_rtde hands a command to the controller within a few 2 ms control
+            cycles; its example polls every 10 ms).
+        tcp_offset: the tool centre point the slider tip is, ``[x, y, z, rx, ry, rz]`` (m, rad,
+            flange frame), as set on the pendant; ``connect`` refuses another.
+        tcp_tolerance: largest difference allowed per TCP component (m or rad; assumed: well
+            below the 5 cm success radius and the 2 mm rest test).
+        payload_kg, payload_tolerance_kg: the tool's mass as set on the pendant, and the largest
+            difference allowed (assumed: a slider tool of a few hundred grams).
+        speed_tolerance: relative difference between the achieved and the planned peak tool
+            speed beyond which a slide is marked ``speed_mismatch`` (assumed 10%: the fakes'
+            tracking error is 3%; the push is short, so the controller may not reach its
+            cruise speed when the acceleration limit binds).
     """
 
     host: str = "192.168.1.10"
@@ -115,6 +142,12 @@ class URConfig:
     still_tol_m: float = 0.002
     still_window_s: float = 0.5
     still_timeout_s: float = 10.0
+    push_start_timeout_s: float = 0.5
+    tcp_offset: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    tcp_tolerance: float = 1e-3
+    payload_kg: float = 0.0
+    payload_tolerance_kg: float = 0.05
+    speed_tolerance: float = 0.10
 
     def __post_init__(self) -> None:
         if len(self.base_from_table) != 16:
@@ -123,6 +156,12 @@ class URConfig:
             raise ValueError("home_pose and workspace_box need 6 numbers each")
         if self.connect_retries < 1:
             raise ValueError("connect_retries must be >= 1")
+        if len(self.tcp_offset) != 6:
+            raise ValueError("tcp_offset needs 6 numbers [x, y, z, rx, ry, rz] (m, rad)")
+        for name in ("push_start_timeout_s", "tcp_tolerance", "payload_tolerance_kg",
+                     "speed_tolerance", "poll_s"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"URConfig.{name} must be > 0; got {getattr(self, name)!r}")
 
     def to_base(self, xy: Sequence[float], z: float) -> list[float]:
         """Pose ``[x, y, z, rx, ry, rz]`` in the base frame of table point ``(x, y, z)``."""
@@ -216,6 +255,7 @@ class URSliderRobot(SliderRobot):
                 self.rtde_c = self._construct(rtde_control.RTDEControlInterface,
                                               "RTDE control")
             self.check_safety("connect")
+            self.check_setup()
             if self.camera is None:
                 self.camera = vision.OpenCVCamera(self.camera_index)
                 self._own_camera = True
@@ -265,6 +305,34 @@ class URSliderRobot(SliderRobot):
         if mode != SAFETY_NORMAL:
             raise RobotFaultError(f"{when}: safety mode is not normal", mode)
 
+    def check_setup(self) -> None:
+        """Refuse (``RobotSetupError``, before anything moves) a cell that would not run the
+        slide the plan describes: the receive interface disconnected, the pendant's speed
+        slider below 100%, or (with a control interface) a TCP offset or payload other than
+        ``URConfig.tcp_offset`` / ``payload_kg``."""
+        r, cfg = self.rtde_r, self.config
+        if not r.isConnected():
+            raise RobotConnectionError("the RTDE receive interface is not connected",
+                                       "check the network, then reconnect")
+        fraction = float(r.getTargetSpeedFraction())
+        if fraction < 0.999:
+            raise RobotSetupError(f"the speed slider on the teach pendant is at "
+                                  f"{100 * fraction:.0f}%: every slide would run slower than "
+                                  "planned; set it to 100%")
+        if self.rtde_c is None:
+            return  # a dry run reads no control state
+        tcp = [float(v) for v in self.rtde_c.getTCPOffset()]
+        if len(tcp) != 6 or max(abs(a - b) for a, b in zip(tcp, cfg.tcp_offset,
+                                                           strict=True)) > cfg.tcp_tolerance:
+            raise RobotSetupError(f"the robot's TCP offset is {np.round(tcp, 4).tolist()}, the "
+                                  f"cell's is {list(cfg.tcp_offset)} (URConfig.tcp_offset): set "
+                                  "the slider's TCP on the pendant or in the configuration")
+        payload = float(r.getPayload())
+        if abs(payload - cfg.payload_kg) > cfg.payload_tolerance_kg:
+            raise RobotSetupError(f"the robot's payload is {payload:.3f} kg, the cell's is "
+                                  f"{cfg.payload_kg:.3f} kg (URConfig.payload_kg): set the "
+                                  "slider tool's mass on the pendant or in the configuration")
+
     def _poses(self, plan: SlidePlan) -> dict[str, list[float]]:
         cfg = self.config
         return {"approach": cfg.to_base(plan.start_xy, cfg.approach_height),
@@ -310,23 +378,47 @@ class URSliderRobot(SliderRobot):
         self.check_safety("after home")
 
     def _push(self, end: list[float], plan: SlidePlan) -> float:
-        """The asynchronous push, polled; returns the peak measured tool speed (m/s)."""
-        c, r = self.rtde_c, self.rtde_r
-        timeout = plan.push_duration_s + self.config.push_timeout_margin_s
+        """The asynchronous push, followed to its end (see the module docstring); returns the
+        peak measured tool speed (m/s). Raises ``RobotFaultError`` (after ``stopL``) when the
+        push is refused, does not start, changes safety or robot mode, or overruns."""
+        c, r, cfg = self.rtde_c, self.rtde_r, self.config
+        timeout = plan.push_duration_s + cfg.push_timeout_margin_s
         peak = 0.0
-        t0 = self.clock()
+        safety, mode = r.getSafetyMode(), r.getRobotMode()
+
+        def watch(phase: str) -> None:
+            nonlocal peak
+            now_safety, now_mode = r.getSafetyMode(), r.getRobotMode()
+            if now_safety != safety or now_mode != mode:
+                c.stopL(10.0)
+                raise RobotFaultError(f"{phase}: the safety mode went {safety} -> {now_safety} "
+                                      f"and the robot mode {mode} -> {now_mode}; the push was "
+                                      "stopped", now_safety)
+            speed = r.getActualTCPSpeed()
+            peak = max(peak, float(np.linalg.norm(np.asarray(speed[:3], dtype=float))))
+
         try:
-            c.moveL(end, plan.velocity, plan.accel, True)
-            while True:
-                speed = r.getActualTCPSpeed()
-                peak = max(peak, float(np.linalg.norm(np.asarray(speed[:3], dtype=float))))
-                if c.getAsyncOperationProgress() < 0:
-                    break
+            if not c.moveL(end, plan.velocity, plan.accel, True):
+                self.check_safety("the push was refused")
+                raise RobotFaultError("the asynchronous push (moveL) was refused by the "
+                                      "controller", r.getSafetyMode())
+            t0 = self.clock()
+            while not c.getAsyncOperationProgressEx().isAsyncOperationRunning():
+                watch("waiting for the push to start")
+                if self.clock() - t0 > cfg.push_start_timeout_s:
+                    c.stopL(10.0)
+                    raise RobotFaultError(f"the push did not start within "
+                                          f"{cfg.push_start_timeout_s:.2f} s and was stopped",
+                                          r.getSafetyMode())
+                self.sleep(cfg.poll_s)
+            while c.getAsyncOperationProgressEx().isAsyncOperationRunning():
+                watch("during the push")
                 if self.clock() - t0 > timeout:
                     c.stopL(10.0)
                     raise RobotFaultError(f"the push did not finish within {timeout:.2f} s and "
                                           "was stopped", r.getSafetyMode())
-                self.sleep(self.config.poll_s)
+                self.sleep(cfg.poll_s)
+            watch("at the end of the push")
         except KeyboardInterrupt:
             c.stopL(10.0)
             raise
@@ -359,8 +451,12 @@ class URSliderRobot(SliderRobot):
         self._move(poses["retract"], cfg.travel_speed, cfg.travel_accel, "retract")
         self.check_safety("after the retract")
         status, _ = self._wait_until_still()
+        mismatch = abs(peak - plan.peak_speed) > cfg.speed_tolerance * plan.peak_speed
+        if mismatch and status == "ok":
+            status = "speed_mismatch"
         return {"achieved_speed": peak, "duration_s": self.clock() - t0, "status": status,
-                "meta": {"poses": poses, "planned_peak_speed": plan.peak_speed}}
+                "meta": {"poses": poses, "planned_peak_speed": plan.peak_speed,
+                         "speed_tolerance": cfg.speed_tolerance}}
 
     def _stop(self) -> None:
         if self.rtde_c is not None:
