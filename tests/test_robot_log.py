@@ -253,3 +253,89 @@ def test_the_shipped_collection_matches_the_frozen_task():
     counts = [log_to_dataset(path, splits=[s]).env_counts() for s in ("train", "val", "test")]
     assert [len(x) for x in counts] == [27, 5, 10]
     assert all((x == 20).all() for x in counts)
+
+
+# ------------------------------------------------------------------ one writer per log
+def test_a_second_writer_is_refused_at_once(tmp_path):
+    """While one collector holds the log (in this process or another), a second one is
+    refused before it reads or writes anything."""
+    from iida_lite.robot.log import LogLockedError
+
+    log = tmp_path / "s.jsonl"
+    first = SlideLog.open(log, {"robot": {}}, command="first")
+    try:
+        with pytest.raises(LogLockedError, match="another process"):
+            SlideLog.open(log, {"robot": {}}, command="second")
+        holder = subprocess.run(
+            [sys.executable, "-c", "import sys; from iida_lite.robot.log import SlideLog, "
+             "LogLockedError\ntry:\n    SlideLog.open(sys.argv[1], {})\nexcept LogLockedError "
+             "as e:\n    print(e); sys.exit(3)", str(log)],
+            env={**os.environ, "PYTHONPATH": str(ROOT)}, capture_output=True, text=True,
+            timeout=60)
+        assert holder.returncode == 3 and "one collector per log" in holder.stdout
+    finally:
+        first.close()
+    size = log.stat().st_size
+    SlideLog.open(log, {"robot": {}}, command="third").close()  # free again once closed
+    assert log.stat().st_size > size and len(read_log(log).of_type("resume")) == 1
+
+
+def test_a_log_whose_last_record_lost_its_newline_resumes_readable(tmp_path):
+    log = tmp_path / "s.jsonl"
+    run_collect(log)
+    raw = log.read_bytes()
+    log.write_bytes(raw[:-1])  # the last record is complete, its newline lost
+    before = read_log(log)
+    assert before.truncated_line is None
+    with SlideLog.open(log, before.header, command="resume") as w:
+        w.append({"type": "resume", "time": "", "command": "again"})
+    after = read_log(log)  # readable: the resume record did not land on the last line
+    assert len(after.records) == len(before.records) + 2
+    assert log.read_bytes().startswith(raw)
+
+
+@pytest.mark.parametrize("change, named", [({"seed": 1}, "robot.seed"),
+                                           ({"preset": "clean"}, "robot.preset")])
+def test_a_resume_with_other_settings_is_refused_naming_them(tmp_path, change, named):
+    log = tmp_path / "s.jsonl"
+    run_collect(log)
+    size = log.stat().st_size
+    robot = SimSliderRobot(**{"seed": 0, "preset": "realistic", "use_camera": False, **change})
+    with robot, pytest.raises(LogError, match=named):
+        collect(robot, [robot.catalogue.get(n) for n in OBJECTS], n_slides=N, log_path=log,
+                seed=5)
+    robot = SimSliderRobot(seed=0, preset="realistic", use_camera=False)
+    with robot, pytest.raises(LogError, match="collect.seed"):
+        collect(robot, [robot.catalogue.get(n) for n in OBJECTS], n_slides=N, log_path=log,
+                seed=6)
+    assert log.stat().st_size == size  # nothing written by a refused resume
+
+
+def test_a_duplicated_record_is_refused_with_its_line(tmp_path):
+    log = tmp_path / "s.jsonl"
+    run_collect(log)
+    lines = log.read_bytes().split(b"\n")[:-1]
+    result = next(i for i, line in enumerate(lines) if b'"type": "result"' in line)
+    log.write_bytes(b"\n".join(lines + [lines[result]]) + b"\n")
+    with pytest.raises(LogError, match=f"line {len(lines) + 1} is a second outcome .* line "
+                                       f"{result + 1}"):
+        read_log(log)
+    intent = next(i for i, line in enumerate(lines) if b'"type": "intent"' in line)
+    log.write_bytes(b"\n".join(lines + [lines[intent]]) + b"\n")
+    with pytest.raises(LogError, match="repeats the intent"):
+        read_log(log)
+
+
+def test_ctrl_c_in_the_cli_prints_how_to_resume(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    import iida_lite.robot.cli as cli
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_collect", interrupted)
+    args = argparse.Namespace(action="collect", log=str(tmp_path / "s.jsonl"))
+    assert cli.main(args) == 130
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "rerun the same command to resume" in err

@@ -148,3 +148,10 @@ def main(args: argparse.Namespace) -> int:
     except IIDARobotError as err:
         print(f"robot error: {type(err).__name__}: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        log = getattr(args, "log", None)
+        where = (f" The log {log} keeps every finished slide (an unfinished one is not data); "
+                 "rerun the same command to resume." if args.action == "collect" and log
+                 else "")
+        print(f"interrupted (Ctrl-C): the arm was stopped.{where}", file=sys.stderr)
+        return 130

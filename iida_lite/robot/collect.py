@@ -18,6 +18,7 @@ on (seed, object, k, attempt), so a resumed collection neither loses nor repeats
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import warnings
@@ -37,7 +38,7 @@ from iida_lite.robot.contract import (
     SlideLimits,
     SliderRobot,
 )
-from iida_lite.robot.log import SlideLog, new_uuid, utc_now
+from iida_lite.robot.log import LogError, SlideLog, new_uuid, utc_now
 
 
 @dataclass(frozen=True)
@@ -150,7 +151,10 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
         progress: called with one line per slide (e.g. ``print``).
 
     Returns the log path. A ``KeyboardInterrupt`` or a robot fault propagates (the robot's
-    context manager stops it); rerun the same command to resume.
+    context manager stops it); rerun the same command to resume. A resume with other settings
+    (``resume_settings``: another preset, robot seed, action seed, noise, limits...) is refused
+    with ``LogError`` naming them, before anything is written; so is a log another process is
+    writing (``LogLockedError``).
     """
     cfg = config or CollectConfig()
     cfg = CollectConfig(**{**asdict(cfg), "n_slides": int(n_slides), "seed": int(seed)})
@@ -164,19 +168,48 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
               "task_version": cat.TASK_VERSION}
     if frames_dir is not None:
         Path(frames_dir).mkdir(parents=True, exist_ok=True)
-    with SlideLog.open(log_path, header, command=command) as log:
+    def same_settings(old: dict[str, Any]) -> None:
+        if old.get("objects") not in (None, names):
+            raise LogError(f"{log_path} was started for objects {old['objects']}; this run "
+                           f"asks for {names}: use another log path")
+        differ = sorted(k for k, v in resume_settings(header).items()
+                        if resume_settings(old).get(k) != v)
+        if differ:
+            was, now = resume_settings(old), resume_settings(header)
+            raise LogError(f"{log_path} was collected with other settings than this run's: "
+                           + "; ".join(f"{k}: {was.get(k)!r} in the log, {now[k]!r} now"
+                                       for k in differ)
+                           + ". Resume with the log's settings, or use another --log")
+
+    with SlideLog.open(log_path, header, command=command, check=same_settings) as log:
         done = log.contents.ok_counts()
         attempts = log.contents.attempts()
         known = log.contents.bounds()
-        if log.contents.header.get("objects") not in (None, names):
-            raise ValueError(f"{log_path} was started for objects "
-                             f"{log.contents.header['objects']}; this run asks for {names}: use "
-                             "another log path")
         for obj in objects:
             if done.get(obj.name, 0) >= cfg.n_slides:
                 continue
             _collect_object(robot, obj, cfg, log, done, attempts, known, frames_dir, progress)
     return Path(log_path)
+
+
+#: Robot-description fields that may differ between runs of one collection: the camera's
+#: calibration is measured anew at every connect; a dry run never collects.
+_VOLATILE_ROBOT = ("calibration", "dry_run")
+
+
+def resume_settings(header: Mapping[str, Any]) -> dict[str, Any]:
+    """What must be equal for a run to resume a log (``collect``): every field of the robot's
+    description but ``_VOLATILE_ROBOT`` (backend, preset, seeds, noise, limits, ...), every
+    collection setting but ``n_slides`` (a resume may extend the collection), the task
+    version. Flat ``{"robot.preset": ..., "collect.seed": ...}``."""
+    out: dict[str, Any] = {"task_version": header.get("task_version")}
+    for k, v in dict(header.get("robot") or {}).items():
+        if k not in _VOLATILE_ROBOT:
+            out[f"robot.{k}"] = v
+    for k, v in dict(header.get("collect") or {}).items():
+        if k != "n_slides":
+            out[f"collect.{k}"] = v
+    return json.loads(json.dumps(out, default=str))
 
 
 def _collect_object(robot: SliderRobot, obj: ObjectInfo, cfg: CollectConfig, log: SlideLog,

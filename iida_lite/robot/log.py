@@ -16,6 +16,15 @@ One JSON object per line, in this order of appearance:
 * ``error``: a slide that raised (fault, detection failure): uuid and message.
 
 Every line is flushed and ``os.fsync``-ed; the file is only ever appended to, never rewritten.
+**One writer**: ``SlideLog.open`` takes an exclusive ``flock`` on the file before it reads it and
+holds it until ``close``; a second writer is refused at once (``LogLockedError``). On a local
+filesystem the lock is exact. On NFS, Linux emulates ``flock`` with byte-range locks, which hold
+across clients when the server runs its lock manager; a share mounted ``nolock`` keeps locks
+local to each client, so two machines could still both append: collect onto a local disk. A
+file whose last record lost its newline (a crash between the record and its newline, or an
+editor) gets the newline before anything is appended, so the next record never lands on the
+same line. ``read_log`` refuses a duplicated record (an intent, result or error uuid seen twice)
+and names its line.
 A data set is a pure function of the log (``read_log`` then ``completed_slides``). An intent
 without a result is an interrupted slide: it is not data, and the object's position is unknown,
 so it is observed (or reset) again before the next slide.
@@ -23,12 +32,13 @@ so it is observed (or reset) again before the next slide.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import time
 import uuid as uuid_mod
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -43,6 +53,10 @@ RECORD_TYPES = ("header", "resume", "object", "bounds", "intent", "result", "err
 
 class LogError(IIDARobotError, ValueError):
     """The file is not a slide log of this format, or it is corrupt (the message says where)."""
+
+
+class LogLockedError(LogError):
+    """Another process is writing the log (it holds the log's exclusive lock)."""
 
 
 def utc_now() -> str:
@@ -142,6 +156,7 @@ def read_log(path: str | Path) -> LogContents:
                        f"reads version {LOG_VERSION}")
     out = LogContents(header)
     seen_intents: set[str] = set()
+    seen_ends: dict[str, int] = {}
     for i, rec in enumerate(parsed[1:], start=2):
         if rec is None:
             last = i == len(parsed)
@@ -161,49 +176,77 @@ def read_log(path: str | Path) -> LogContents:
         if kind not in RECORD_TYPES or kind == "header":
             raise LogError(f"{path}: line {i} has record type {kind!r}; allowed after the header: "
                            f"{list(RECORD_TYPES[1:])}")
+        uid = rec.get("uuid")
         if kind == "intent":
-            seen_intents.add(rec.get("uuid"))
-        if kind in ("result", "error") and rec.get("uuid") not in seen_intents:
-            raise LogError(f"{path}: line {i} is a {kind} for uuid {rec.get('uuid')!r} with no "
-                           "intent before it: the log is corrupt")
+            if uid in seen_intents:
+                raise LogError(f"{path}: line {i} repeats the intent of slide {uid!r}: the log "
+                               "is corrupt (two writers, or a copied line)")
+            seen_intents.add(uid)
+        if kind in ("result", "error"):
+            if uid not in seen_intents:
+                raise LogError(f"{path}: line {i} is a {kind} for uuid {uid!r} with no intent "
+                               "before it: the log is corrupt")
+            if uid in seen_ends:
+                raise LogError(f"{path}: line {i} is a second outcome of slide {uid!r} (the "
+                               f"first is line {seen_ends[uid]}): the log is corrupt (two "
+                               "writers, or a copied line)")
+            seen_ends[uid] = i
         out.records.append(rec)
     return out
 
 
 class SlideLog:
     """Appends records to a slide log: ``SlideLog.open(path, header)`` creates it or reopens it
-    for resuming (checking that it is a log of this format)."""
+    for resuming (checking that it is a log of this format), holding its exclusive lock."""
 
-    def __init__(self, path: Path, contents: LogContents) -> None:
+    def __init__(self, path: Path, contents: LogContents, handle: Any) -> None:
         self.path = path
         self.contents = contents
-        self._f = open(path, "ab")  # noqa: SIM115 - closed in close()
+        self._f = handle
 
     @classmethod
-    def open(cls, path: str | Path, header: Mapping[str, Any], command: str = "") -> SlideLog:
+    def open(cls, path: str | Path, header: Mapping[str, Any], command: str = "",
+             check: Callable[[dict[str, Any]], None] | None = None) -> SlideLog:
         """Create ``path`` with ``header`` (format and version are added), or reopen it.
 
-        Reopening appends a ``resume`` record (naming a cut last line, if any, which the new
-        records then follow on a fresh line). Raises ``LogError`` for a foreign or corrupt file.
+        The file's exclusive lock is taken first (``LogLockedError`` if another process holds
+        it). Reopening calls ``check(existing header)`` (which raises to refuse a resume with
+        other settings) before anything is written, writes the newline a last record may lack,
+        then appends a ``resume`` record (naming a cut last line, if any). Raises ``LogError``
+        for a foreign or corrupt file.
         """
         path = Path(path)
-        if path.exists() and path.stat().st_size > 0:
-            contents = read_log(path)
-            log = cls(path, contents)
-            cut = contents.truncated_line
-            if cut is not None:
-                log._write_raw(b"\n")
-            log.append({"type": "resume", "time": utc_now(), "command": command,
-                        **({"after_truncated_line": cut} if cut is not None else {})})
-            return log
         path.parent.mkdir(parents=True, exist_ok=True)
-        head = {"type": "header", "format": LOG_FORMAT, "version": LOG_VERSION,
-                "created": utc_now(), "command": command, **dict(header)}
-        with open(path, "ab") as f:
-            f.write((json.dumps(head) + "\n").encode())
-            f.flush()
-            os.fsync(f.fileno())
-        return cls(path, LogContents(head))
+        handle = open(path, "ab")  # noqa: SIM115 - kept open (and locked) until close()
+        try:
+            try:
+                fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                raise LogLockedError(f"{path} is being written by another process (it holds "
+                                     "the log's lock): one collector per log; wait for it or "
+                                     "use another --log") from None
+            if path.stat().st_size > 0:
+                contents = read_log(path)
+                if check is not None:
+                    check(contents.header)
+                log = cls(path, contents, handle)
+                cut = contents.truncated_line
+                with open(path, "rb") as f:
+                    f.seek(-1, os.SEEK_END)
+                    if f.read(1) != b"\n":
+                        log._write_raw(b"\n")
+                log.append({"type": "resume", "time": utc_now(), "command": command,
+                            **({"after_truncated_line": cut} if cut is not None else {})})
+                return log
+            head = {"type": "header", "format": LOG_FORMAT, "version": LOG_VERSION,
+                    "created": utc_now(), "command": command, **dict(header)}
+            handle.write((json.dumps(head) + "\n").encode())
+            handle.flush()
+            os.fsync(handle.fileno())
+            return cls(path, LogContents(head), handle)
+        except BaseException:
+            handle.close()  # releases the lock
+            raise
 
     def _write_raw(self, data: bytes) -> None:
         self._f.write(data)
@@ -219,6 +262,7 @@ class SlideLog:
         self.contents.records.append(rec)
 
     def close(self) -> None:
+        """Close the file, which releases its lock."""
         self._f.close()
 
     def __enter__(self) -> SlideLog:
