@@ -186,3 +186,28 @@ def test_contract_module_is_numpy_only():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, env=ENV).stdout.strip()
     assert out == "[]"
+
+
+# ------------------------------------------------------------------ strict values and names
+@pytest.mark.parametrize("bad", [("1.57", 0.5), (True, 0.5), (1.57, True),
+                                 np.zeros((2, 1)), np.zeros(3), "1.57,0.5"])
+def test_actions_refuse_bools_strings_and_wrong_shapes(bad):
+    from iida_lite.robot.contract import SlideAction
+
+    with pytest.raises(ValueError):
+        SlideAction.coerce(bad)
+
+
+def test_set_object_takes_a_catalogue_name_and_check_robot_picks_one():
+    from iida_lite.robot import check_robot, make_robot
+
+    robot = make_robot("sim", use_camera=False)
+    said = []
+    passed = check_robot(robot, say=said.append)  # the project's own arm, no object given
+    assert "slide result inside the table" in passed
+    assert said[0].startswith("no object given: sliding the catalogue's")
+    with make_robot("sim", use_camera=False) as arm:
+        arm.set_object("green_cup")
+        assert arm.object.name == "green_cup" and arm.object.params
+        with pytest.raises(ValueError, match="unknown object 'nosuch'"):
+            arm.set_object("nosuch")

@@ -181,10 +181,20 @@ def test_cli_dry_run_and_collect(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "iida_lite", "robot"]
     out = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
-                                "green_cup", "--angle", "1.5", "--velocity", "0.5"],
+                                "green_cup", "--angle", "1.5", "--velocity", "0.6"],
                          env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "status dry_run, motions 0" in out.stdout
+    assert "green_cup's bounds measured now" in out.stdout
+    slow = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
+                                 "green_cup", "--velocity", "0.1", "--log",
+                                 str(ROOT / "data" / "robot" / "sim_slides.jsonl")],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert slow.returncode == 2 and "outside the allowed interval" in slow.stderr  # measured
+    unknown = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
+                                    "nosuch"], env=env, capture_output=True, text=True,
+                             timeout=120)
+    assert unknown.returncode == 2 and "'nosuch' is not among the objects" in unknown.stderr
     bad = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--angle", "3.1"],
                          env=env, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "ActionOutOfBoundsError" in bad.stderr

@@ -412,3 +412,34 @@ def test_the_backend_never_touches_the_dashboard():
     imported |= {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)}
     assert "dashboard_client" not in imported and "rtde_control" in imported
     assert not any(name in inspect.getsource(ur) for name in DASHBOARD_ONLY)
+
+
+def test_chapter_10s_owner_cell_runs_against_a_fake_host(world, monkeypatch, capsys):
+    """The notebook's only hardware path, run as an owner would run it (``IIDA_UR_HOST`` set),
+    with the fakes in place of ur_rtde and the camera."""
+    import json
+    from pathlib import Path
+
+    import iida_lite.robot.vision as vision
+    from iida_lite.robot import SlideAction, make_robot
+    from tests.robot_fakes import FakeTableCamera
+
+    nb = json.loads((Path(__file__).resolve().parent.parent / "notebooks" /
+                     "10_robot_sliding.ipynb").read_text())
+    cells = ["".join(c["source"]) for c in nb["cells"] if c["cell_type"] == "code"]
+    (cell,) = [c for c in cells if "IIDA_UR_HOST" in c]
+    monkeypatch.setenv("IIDA_UR_HOST", "10.0.0.7")
+    monkeypatch.setattr(vision, "OpenCVCamera", lambda index=0: FakeTableCamera(world))
+
+    class Closable:
+        def disconnect(self):
+            pass
+
+        close = disconnect
+
+    exec(cell, {"make_robot": make_robot, "SlideAction": SlideAction, "math": math,  # noqa: S102
+                "robot": Closable(), "game": Closable()})
+    out = capsys.readouterr().out
+    assert "SlidePlan(" in out and world.calls[0] == ("RTDEReceiveInterface", ("10.0.0.7",))
+    assert "RTDEControlInterface" not in world.names()  # a dry run: no control interface
+    assert world.motion_calls() == []

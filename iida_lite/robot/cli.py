@@ -48,7 +48,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--object", default=None, help="dry-run: the object (default: the first)")
     p.add_argument("--angle", type=float, default=None, help="dry-run: push angle, rad")
     p.add_argument("--velocity", type=float, default=None, help="dry-run: velocity, m/s")
-    p.add_argument("--log", default="slides.jsonl", help="collect: the JSONL log (resumed)")
+    p.add_argument("--log", default="slides.jsonl",
+                   help="collect: the JSONL log (resumed); dry-run: where to read the object's "
+                        "measured velocity bounds")
     p.add_argument("--n-slides", type=int, default=20)
     p.add_argument("--seed", type=int, default=0, help="collect: action seed")
     p.add_argument("--frames-dir", default=None, help="collect: save start/end PNGs there")
@@ -108,9 +110,13 @@ def _dry_run(args: argparse.Namespace) -> int:
     from iida_lite.robot.contract import SlideAction
 
     objs = _objects(args)
-    obj = next((o for o in objs if o.name == args.object), objs[0]) if args.object else objs[0]
+    if args.object is not None and args.object not in [o.name for o in objs]:
+        raise ValueError(f"--object {args.object!r} is not among the objects of this run; "
+                         f"allowed: {[o.name for o in objs]}")
+    obj = next(o for o in objs if o.name == args.object) if args.object else objs[0]
     with _make(args, dry_run=True) as robot:
         robot.set_object(obj)
+        where = _measured_limits(robot, args)
         lim = robot.limits
         angle = args.angle if args.angle is not None else 0.5 * (lim.angle_min + lim.angle_max)
         vel = args.velocity if args.velocity is not None else lim.v_min
@@ -119,9 +125,32 @@ def _dry_run(args: argparse.Namespace) -> int:
         print(f"{obj.name}: object at {np.round(res.start_xy, 4).tolist()} m; push from "
               f"{np.round(plan['start_xy'], 4).tolist()} to {np.round(plan['end_xy'], 4).tolist()}"
               f" m at {vel:.3f} m/s (peak {plan['peak_speed']:.3f} m/s, "
-              f"{plan['push_duration_s']:.3f} s): valid, status {res.status}, "
+              f"{plan['push_duration_s']:.3f} s): valid within {where}, status {res.status}, "
               f"motions {robot.motion_count}")
     return 0
+
+
+def _measured_limits(robot: SliderRobot, args: argparse.Namespace) -> str:
+    """Give the robot its object's measured velocity bounds: from ``--log`` when it has them,
+    else (simulated arm) measured now with ``collect.feasible_bounds``; a real arm without a
+    log's bounds keeps the task-wide limits. Returns which, for the printed line."""
+    from pathlib import Path
+
+    # lazy: a robot command loads only the backend and vision code it needs
+    from iida_lite.robot.collect import feasible_bounds, limits_from_bounds
+    from iida_lite.robot.log import read_log
+
+    name = robot.object.name
+    log = Path(args.log) if args.log else None
+    if log is not None and log.is_file():
+        known = read_log(log).bounds().get(name)
+        if known is not None:
+            robot.set_limits(limits_from_bounds(robot.base_limits, known))
+            return f"{name}'s measured bounds in {log}"
+    if robot.name == "sim":
+        robot.set_limits(limits_from_bounds(robot.base_limits, feasible_bounds(robot)))
+        return f"{name}'s bounds measured now"
+    return f"the task-wide limits (no measured bounds of {name} in {log})"
 
 
 def _collect(args: argparse.Namespace) -> int:

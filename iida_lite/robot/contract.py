@@ -91,6 +91,10 @@ class CalibrationError(IIDARobotError):
 
 # ======================================================================================= values
 def _finite_float(name: str, value: Any) -> float:
+    if isinstance(value, bool | np.bool_ | str | bytes) or (
+            isinstance(value, np.ndarray) and value.ndim != 0):
+        raise NonFiniteActionError(f"{name} must be a real number (not a bool, a string or an "
+                                   f"array), got {value!r}")
     try:
         out = float(value)
     except (TypeError, ValueError):
@@ -122,9 +126,13 @@ class SlideAction:
         """A ``SlideAction`` from itself or from a length-2 sequence ``(angle, velocity)``."""
         if isinstance(action, SlideAction):
             return action
-        arr = np.asarray(action, dtype=object).reshape(-1)
-        if arr.size != 2:
-            raise ValueError(f"an action is (angle [rad], velocity [m/s]); got {action!r}")
+        if isinstance(action, str | bytes):
+            raise NonFiniteActionError(f"an action is (angle [rad], velocity [m/s]) numbers; "
+                                       f"got the string {action!r}")
+        arr = np.asarray(action, dtype=object)
+        if arr.shape != (2,):
+            raise ValueError(f"an action is (angle [rad], velocity [m/s]): shape (2,); got "
+                             f"{action!r} of shape {arr.shape}")
         return cls(arr[0], arr[1])
 
 
@@ -473,11 +481,28 @@ class SliderRobot(abc.ABC):
             self.dry_run = before
 
     # ------------------------------------------------------------------ objects and limits
-    def set_object(self, obj: ObjectInfo) -> None:
-        """Make ``obj`` the object on the table (sim: loads its physics; real: records it)."""
+    def set_object(self, obj: ObjectInfo | str) -> None:
+        """Make ``obj`` the object on the table (sim: loads its physics; real: records it).
+        A name is looked up in the arm's catalogue (``object_named``)."""
+        if isinstance(obj, str):
+            obj = self.object_named(obj)
+        if not isinstance(obj, ObjectInfo):
+            raise TypeError(f"set_object takes an ObjectInfo or a catalogue name; got "
+                            f"{type(obj).__name__}")
         self.object = obj
         self.limits = self.base_limits
         self._set_object(obj)
+
+    def object_named(self, name: str) -> ObjectInfo:
+        """The catalogue object called ``name``; ``ValueError`` names the allowed ones. The
+        base class has no catalogue (a backend with one overrides this)."""
+        raise ValueError(f"{type(self).__name__} has no object catalogue: pass an ObjectInfo, "
+                         f"not the name {name!r}")
+
+    def default_object(self) -> ObjectInfo | None:
+        """An object ``check_robot`` may slide when it is given none (None: the arm needs
+        none, or has no catalogue)."""
+        return None
 
     def _set_object(self, obj: ObjectInfo) -> None:  # noqa: B027 - optional hook
         """Backend hook of ``set_object``."""
@@ -616,6 +641,9 @@ def check_robot(robot: SliderRobot, obj: ObjectInfo | None = None,
                 say: Callable[[str], None] | None = None) -> list[str]:
     """Run the contract against a (not yet connected) arm; return the names of passed checks.
 
+    An arm that needs an object (the simulated one) gets its ``default_object()`` when ``obj``
+    is None, and ``say`` names it.
+
     Checks: ``NotConnectedError`` before ``connect``; idempotent ``connect``/``disconnect``;
     non-finite, out-of-bounds and unreachable actions refused with zero motion; a dry run with
     zero motion; one real slide whose result lies inside ``table_bounds`` (status ``ok``); a
@@ -646,6 +674,10 @@ def check_robot(robot: SliderRobot, obj: ObjectInfo | None = None,
 
     if robot.is_connected:
         raise AssertionError("check_robot needs an arm that is not connected yet")
+    if obj is None and robot.object is None:
+        obj = robot.default_object()
+        if obj is not None and say:
+            say(f"no object given: sliding the catalogue's {obj.name!r}")
     lim = robot.limits
     good = SlideAction(0.5 * (lim.angle_min + lim.angle_max), lim.v_min)
     expect(NotConnectedError, robot.observe_object, "observe before connect")

@@ -328,6 +328,17 @@ class SimSliderRobot(SliderRobot):
         self.motion_log.append("stop")
 
     # ------------------------------------------------------------------ objects
+    def object_named(self, name: str) -> ObjectInfo:
+        """The catalogue's object ``name`` (its physics included)."""
+        try:
+            return self.catalogue.get(name)
+        except KeyError as err:
+            raise ValueError(str(err).strip("\"'")) from None
+
+    def default_object(self) -> ObjectInfo:
+        """The catalogue's first object (the simulated arm needs one to slide)."""
+        return self.catalogue.objects[0]
+
     def _set_object(self, obj: ObjectInfo) -> None:
         self._params = object_params(obj)
         self._model = self.task.build_model(self._params)

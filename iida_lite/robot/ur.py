@@ -39,6 +39,7 @@ calibration and detection as the simulated arm.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -48,7 +49,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.robot import vision
-from iida_lite.robot.catalogue import default_limits
+from iida_lite.robot.catalogue import build_catalogue, default_limits
 from iida_lite.robot.contract import (
     DetectionError,
     IIDARobotError,
@@ -185,6 +186,7 @@ class URSliderRobot(SliderRobot):
 
     Args:
         config: the cell (``URConfig``).
+        host: the robot's address, replacing ``config.host`` (``make_robot("ur", host=...)``).
         limits: slide limits in the table frame (default ``catalogue.default_limits()``).
         camera: a ``vision.Camera`` (default: ``vision.OpenCVCamera(camera_index)`` at connect).
         calibration: a ``vision.Calibration`` (default: calibrated at connect from a frame).
@@ -199,7 +201,8 @@ class URSliderRobot(SliderRobot):
 
     name = "ur"
 
-    def __init__(self, config: URConfig | None = None, limits: SlideLimits | None = None,
+    def __init__(self, config: URConfig | None = None, host: str | None = None,
+                 limits: SlideLimits | None = None,
                  camera: vision.Camera | None = None,
                  calibration: vision.Calibration | None = None,
                  camera_matrix: np.ndarray | None = None,
@@ -212,6 +215,11 @@ class URSliderRobot(SliderRobot):
                  clock: Callable[[], float] = time.monotonic) -> None:
         super().__init__(limits or default_limits(), dry_run=dry_run)
         self.config = config or URConfig()
+        if host is not None:
+            if not isinstance(host, str) or not host.strip():
+                raise ValueError(f"host must be the robot's address, e.g. '192.168.1.10'; got "
+                                 f"{host!r}")
+            self.config = dataclasses.replace(self.config, host=host)
         self.camera = camera
         self.calibration = calibration
         self.camera_matrix = camera_matrix
@@ -464,6 +472,15 @@ class URSliderRobot(SliderRobot):
                 self.rtde_c.stopL(10.0)
             except RuntimeError:
                 pass  # best effort: the connection may be gone already
+
+    def object_named(self, name: str) -> ObjectInfo:
+        """The catalogue's object ``name`` as a real object: name, split, surface and height
+        (a real arm has no simulated physics)."""
+        try:
+            o = build_catalogue(0).get(name)
+        except KeyError as err:
+            raise ValueError(str(err).strip("\"'")) from None
+        return ObjectInfo(o.name, o.split, o.surface, o.height)
 
     # ------------------------------------------------------------------ sensing and objects
     def _observe(self) -> tuple[np.ndarray, np.ndarray | None]:
