@@ -1,12 +1,16 @@
-"""``python -m iida_lite robot calibrate|dry-run|collect --robot sim|ur ...``
+"""``python -m iida_lite robot calibrate|calibrate-table|dry-run|collect --robot sim|ur ...``
 
     python -m iida_lite robot calibrate --robot sim      # writes results/calibration-sim.json
+    python -m iida_lite robot calibrate-table --robot ur --host 192.168.1.10 --out cell.json
     python -m iida_lite robot dry-run --robot sim --object green_cup --angle 1.57 --velocity 0.5
     python -m iida_lite robot collect --robot sim --log data/robot/sim_slides.jsonl
     python -m iida_lite robot collect --robot ur --host 192.168.1.10 --objects green_cup \\
         --calibration calibration.json --log my_slides.jsonl
 
-``collect`` resumes when its log exists (rerun the same command after a crash or Ctrl-C).
+``calibrate-table`` measures a real cell's table-to-robot transform by touching the marker
+centres with the TCP (``iida_lite.robot.cell``; it reads poses and never moves the arm); pass
+the file to every later UR command with ``--cell``. ``collect`` resumes when its log exists
+(rerun the same command after a crash or Ctrl-C).
 On ``--robot ur`` the objects are the catalogue's names, surfaces and heights (no physics), and
 the first motion asks for confirmation.
 """
@@ -27,11 +31,13 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                                             "collect slides on the simulated or a UR arm",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("action", choices=["calibrate", "dry-run", "collect"])
+    p.add_argument("action", choices=["calibrate", "calibrate-table", "dry-run", "collect"])
     p.add_argument("--robot", choices=["sim", "ur"], default="sim")
     p.add_argument("--host", default="192.168.1.10", help="UR: the robot's IP address")
     p.add_argument("--camera-index", type=int, default=0, help="UR: OpenCV camera index")
     p.add_argument("--calibration", default=None, help="UR: calibration JSON to use")
+    p.add_argument("--cell", default=None,
+                   help="UR: the table-to-robot transform measured by calibrate-table (JSON)")
     p.add_argument("--camera-xyz", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
                    help="UR: measured camera centre in the table frame, m (for the parallax "
                         "correction of objects' heights)")
@@ -87,7 +93,13 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
     from iida_lite.robot.vision import Calibration
 
     cal = Calibration.load(args.calibration) if args.calibration else None
-    return make_robot("ur", config=URConfig(host=args.host), camera_index=args.camera_index,
+    config = URConfig(host=args.host)
+    if args.cell:
+        # lazy: a robot command loads only the backend and vision code it needs
+        from iida_lite.robot.cell import load_base_from_table
+
+        config = URConfig(host=args.host, base_from_table=load_base_from_table(args.cell))
+    return make_robot("ur", config=config, camera_index=args.camera_index,
                       calibration=cal, camera_xyz=args.camera_xyz, dry_run=dry_run)
 
 
@@ -100,6 +112,37 @@ def _calibrate(args: argparse.Namespace) -> int:
     cam = "unknown" if cal.camera_xyz is None else [round(float(v), 4) for v in cal.camera_xyz]
     print(f"calibration: RMS {1000 * cal.rms_m:.2f} mm over {4 * len(cal.layout.ids)} marker "
           f"corners, image {cal.image_size}, camera at {cam} m -> {out}")
+    return 0
+
+
+def _calibrate_table(args: argparse.Namespace) -> int:
+    # lazy: a robot command loads only the backend and vision code it needs
+    from iida_lite.robot.cell import CellCalibration, touch_points
+    from iida_lite.robot.contract import RobotConnectionError
+
+    if args.robot != "ur":
+        raise ValueError("calibrate-table measures a real cell's table-to-robot transform: use "
+                         "--robot ur (the simulated arm has no base frame; tests run the "
+                         "command against fake ur_rtde modules)")
+    try:
+        import rtde_receive
+    except ImportError:
+        raise RobotConnectionError("ur_rtde is not installed", "pip install 'iida-lite[ur]'"
+                                   ) from None
+    try:
+        receive = rtde_receive.RTDEReceiveInterface(args.host)
+    except RuntimeError as err:
+        raise RobotConnectionError(f"RTDE receive to {args.host} failed: {err}",
+                                   "check the robot's IP address and network") from None
+    try:
+        table, base = touch_points(receive.getActualTCPPose)
+    finally:
+        receive.disconnect()
+    cell = CellCalibration.fit(table, base)
+    out = cell.save(args.out or results_dir() / "cell-ur.json")
+    per = ", ".join(f"{1000 * r:.1f}" for r in cell.residuals_m)
+    print(f"table-to-robot transform from {len(table)} touched points: RMS residual "
+          f"{1000 * cell.rms_m:.2f} mm (per point: {per} mm) -> {out}; pass --cell {out}")
     return 0
 
 
@@ -172,8 +215,8 @@ def _collect(args: argparse.Namespace) -> int:
 def main(args: argparse.Namespace) -> int:
     """Run ``robot calibrate|dry-run|collect``; robot errors print and return 2."""
     try:
-        return {"calibrate": _calibrate, "dry-run": _dry_run, "collect": _collect}[args.action](
-            args)
+        return {"calibrate": _calibrate, "calibrate-table": _calibrate_table,
+                "dry-run": _dry_run, "collect": _collect}[args.action](args)
     except IIDARobotError as err:
         print(f"robot error: {type(err).__name__}: {err}", file=sys.stderr)
         return 2
