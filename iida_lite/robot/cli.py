@@ -1,13 +1,18 @@
 """``python -m iida_lite robot calibrate|calibrate-table|dry-run|collect --robot sim|ur ...``
 
     python -m iida_lite robot calibrate --robot sim      # writes results/calibration-sim.json
+    python -m iida_lite robot calibrate-camera --robot ur --camera-index 0 --out intrinsics.json
     python -m iida_lite robot calibrate-table --robot ur --host 192.168.1.10 --out cell.json
     python -m iida_lite robot dry-run --robot sim --object green_cup --angle 1.57 --velocity 0.5
     python -m iida_lite robot collect --robot sim --log data/robot/sim_slides.jsonl
     python -m iida_lite robot collect --robot ur --host 192.168.1.10 --objects green_cup \\
         --calibration calibration.json --log my_slides.jsonl
 
-``calibrate-table`` measures a real cell's table-to-robot transform by touching the marker
+``calibrate-camera`` measures the camera's intrinsics and lens distortion from views of the
+ChArUco board (``iida_lite.robot.intrinsics``; ``--robot sim`` runs it on simulated views of a
+known lens and prints what it recovered); pass the file to later UR commands with
+``--intrinsics`` and every frame is undistorted before detection. ``calibrate-table`` measures
+a real cell's table-to-robot transform by touching the marker
 centres with the TCP (``iida_lite.robot.cell``; it reads poses and never moves the arm); pass
 the file to every later UR command with ``--cell``. ``collect`` resumes when its log exists
 (rerun the same command after a crash or Ctrl-C).
@@ -31,11 +36,15 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                                             "collect slides on the simulated or a UR arm",
                               description=__doc__,
                               formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("action", choices=["calibrate", "calibrate-table", "dry-run", "collect"])
+    p.add_argument("action", choices=["calibrate", "calibrate-camera", "calibrate-table",
+                                      "dry-run", "collect"])
     p.add_argument("--robot", choices=["sim", "ur"], default="sim")
     p.add_argument("--host", default="192.168.1.10", help="UR: the robot's IP address")
     p.add_argument("--camera-index", type=int, default=0, help="UR: OpenCV camera index")
     p.add_argument("--calibration", default=None, help="UR: calibration JSON to use")
+    p.add_argument("--intrinsics", default=None,
+                   help="UR: camera intrinsics measured by calibrate-camera (JSON)")
+    p.add_argument("--views", type=int, default=12, help="calibrate-camera: views of the board")
     p.add_argument("--cell", default=None,
                    help="UR: the table-to-robot transform measured by calibrate-table (JSON)")
     p.add_argument("--camera-xyz", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
@@ -93,6 +102,12 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
     from iida_lite.robot.vision import Calibration
 
     cal = Calibration.load(args.calibration) if args.calibration else None
+    intrinsics = None
+    if getattr(args, "intrinsics", None):
+        # lazy: a robot command loads only the backend and vision code it needs
+        from iida_lite.robot.intrinsics import Intrinsics
+
+        intrinsics = Intrinsics.load(args.intrinsics)
     config = URConfig(host=args.host)
     if args.cell:
         # lazy: a robot command loads only the backend and vision code it needs
@@ -100,7 +115,8 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
 
         config = URConfig(host=args.host, base_from_table=load_base_from_table(args.cell))
     return make_robot("ur", config=config, camera_index=args.camera_index,
-                      calibration=cal, camera_xyz=args.camera_xyz, dry_run=dry_run)
+                      calibration=cal, camera_xyz=args.camera_xyz, intrinsics=intrinsics,
+                      dry_run=dry_run)
 
 
 def _calibrate(args: argparse.Namespace) -> int:
@@ -112,6 +128,42 @@ def _calibrate(args: argparse.Namespace) -> int:
     cam = "unknown" if cal.camera_xyz is None else [round(float(v), 4) for v in cal.camera_xyz]
     print(f"calibration: RMS {1000 * cal.rms_m:.2f} mm over {4 * len(cal.layout.ids)} marker "
           f"corners, image {cal.image_size}, camera at {cam} m -> {out}")
+    return 0
+
+
+def _calibrate_camera(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    # lazy: a robot command loads only the backend and vision code it needs
+    from iida_lite.robot import intrinsics as intr
+    from iida_lite.robot.vision import OpenCVCamera
+
+    if args.views < intr.MIN_VIEWS:
+        raise ValueError(f"--views must be at least {intr.MIN_VIEWS}; got {args.views}")
+    truth = None
+    if args.robot == "sim":  # a dry run of the procedure on a simulated lens of known truth
+        k = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+        truth = (k, np.array([-0.25, 0.08, 0.0, 0.0, 0.0]))
+        frames = intr.synthetic_views(*truth, n=args.views)
+    else:
+        camera = OpenCVCamera(args.camera_index)
+        frames = []
+        try:
+            for i in range(args.views):
+                input(f"View {i + 1}/{args.views}: hold the printed ChArUco board in view, tilted "
+                      "differently from the last view, then press Enter ")
+                frames.append(camera.grab())
+        finally:
+            camera.close()
+    found = intr.calibrate_intrinsics(frames)
+    out = found.save(args.out or results_dir() / f"intrinsics-{args.robot}.json")
+    k = found.k
+    print(f"camera intrinsics from {found.n_views} views: fx {k[0, 0]:.1f} px, fy {k[1, 1]:.1f} "
+          f"px, centre ({k[0, 2]:.1f}, {k[1, 2]:.1f}) px, k1 {found.dist[0]:.3f}, RMS "
+          f"reprojection {found.rms_px:.2f} px -> {out}")
+    if truth is not None:
+        print(f"simulated lens: fx {truth[0][0, 0]:.1f} px, centre ({truth[0][0, 2]:.1f}, "
+              f"{truth[0][1, 2]:.1f}) px, k1 {truth[1][0]:.3f}")
     return 0
 
 
@@ -215,7 +267,8 @@ def _collect(args: argparse.Namespace) -> int:
 def main(args: argparse.Namespace) -> int:
     """Run ``robot calibrate|dry-run|collect``; robot errors print and return 2."""
     try:
-        return {"calibrate": _calibrate, "calibrate-table": _calibrate_table,
+        return {"calibrate": _calibrate, "calibrate-camera": _calibrate_camera,
+                "calibrate-table": _calibrate_table,
                 "dry-run": _dry_run, "collect": _collect}[args.action](args)
     except IIDARobotError as err:
         print(f"robot error: {type(err).__name__}: {err}", file=sys.stderr)

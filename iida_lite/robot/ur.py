@@ -62,6 +62,7 @@ from iida_lite.robot.contract import (
     SliderRobot,
     UnreachablePoseError,
 )
+from iida_lite.robot.intrinsics import Intrinsics, UndistortedCamera
 
 SAFETY_NORMAL = 1
 """``getSafetyMode()`` value of normal operation (UR RTDE: 1 NORMAL, 2 REDUCED, 3 PROTECTIVE_STOP,
@@ -193,6 +194,10 @@ class URSliderRobot(SliderRobot):
         camera_matrix: intrinsics for the parallax correction when calibrating at connect.
         camera_xyz: or the measured camera centre in the table frame, m.
         camera_index: OpenCV camera index for the default camera.
+        intrinsics: the camera's measured intrinsics and distortion
+            (``intrinsics.Intrinsics``, ``robot calibrate-camera``): every frame is undistorted
+            with them before detection, and their camera matrix serves the parallax correction
+            unless ``camera_matrix`` is given.
         dry_run: plan, validate and report with zero motion; never creates a control interface.
         confirm: ``confirm(question) -> bool`` before the first real motion (``None``: never ask).
         operator: ``operator(xy, object)`` puts the object back (default: a terminal prompt).
@@ -207,6 +212,7 @@ class URSliderRobot(SliderRobot):
                  calibration: vision.Calibration | None = None,
                  camera_matrix: np.ndarray | None = None,
                  camera_xyz: Sequence[float] | None = None, camera_index: int = 0,
+                 intrinsics: Intrinsics | None = None,
                  layout: vision.MarkerLayout | None = None, dry_run: bool = False,
                  confirm: Callable[[str], bool] | None = _ask_terminal,
                  operator: Callable[[np.ndarray | None, ObjectInfo | None], None] = (
@@ -225,6 +231,9 @@ class URSliderRobot(SliderRobot):
         self.camera_matrix = camera_matrix
         self.camera_xyz = camera_xyz
         self.camera_index = camera_index
+        self.intrinsics = intrinsics
+        if intrinsics is not None and camera_matrix is None:
+            self.camera_matrix = intrinsics.k
         self.layout = layout
         self.confirm = confirm
         self.operator = operator
@@ -267,6 +276,8 @@ class URSliderRobot(SliderRobot):
             if self.camera is None:
                 self.camera = vision.OpenCVCamera(self.camera_index)
                 self._own_camera = True
+            if self.intrinsics is not None and not isinstance(self.camera, UndistortedCamera):
+                self.camera = UndistortedCamera(self.camera, self.intrinsics)
             if self.calibration is None:
                 self.calibration = self.calibrate()
         except BaseException:
@@ -495,5 +506,6 @@ class URSliderRobot(SliderRobot):
 
     def describe(self) -> dict[str, Any]:
         d = super().describe()
-        d.update({"host": self.config.host, "config": self.config.__dict__})
+        d.update({"host": self.config.host, "config": self.config.__dict__,
+                  "intrinsics": None if self.intrinsics is None else self.intrinsics.__dict__})
         return d
