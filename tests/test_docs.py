@@ -17,7 +17,7 @@ DOCS = REPO / "docs"
 PAGES = sorted(DOCS.rglob("*.md"))
 TEXTS = [REPO / "README.md", *PAGES]
 REQUIRED = ["modes.md", "cli.md", "results.md", "differences.md", "scaling.md",
-            "architecture.md", "teaching.md", "methods/dr.md", "methods/explicit_id.md",
+            "architecture.md", "teaching.md", "robot.md", "methods/dr.md", "methods/explicit_id.md",
             "methods/imaml.md", "methods/iida.md", "methods/cem.md"]
 MODULE = re.compile(r"\biida_lite(?:\.[A-Za-z_][A-Za-z0-9_]*)+")
 
