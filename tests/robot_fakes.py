@@ -62,6 +62,7 @@ class FakeWorld:
     robot_mode: int = 7
     track: float = 0.97
     clock: object = None
+    operations: int = 0
     interrupt_on_poll: int | None = None
     hang: bool = False
     object_hidden: bool = False
@@ -116,9 +117,9 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
         world.calls.append((name, args))
 
     class AsyncOperationStatus:
-        def __init__(self, running: bool, progress: int) -> None:
+        def __init__(self, running: bool, progress: int, operation: int) -> None:
             self._running, self.progress = running, progress
-            self.operationId, self.changeCount, self.value = 0, 0, progress
+            self.operationId, self.changeCount, self.value = operation, 0, progress
 
         def isAsyncOperationRunning(self):
             return self._running
@@ -139,6 +140,7 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             if world.protective or world.estop:
                 return False
             if asynchronous:
+                world.operations += 1
                 world._async = {"start": list(world.pose), "target": list(pose), "speed": speed,
                                 "left": world.async_polls, "started": False, "t0": world.now()}
             else:
@@ -160,7 +162,10 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
             rec("getAsyncOperationProgressEx")
             running = world._async_running()
             done = 0 if world._async is None else world.async_polls - world._async["left"] - 1
-            return AsyncOperationStatus(running, max(done, 0) if running else -1)
+            started = world._async is None or world._async["started"]
+            # the operation id changes once the controller has started the move (ur_rtde)
+            return AsyncOperationStatus(running, max(done, 0) if running else -1,
+                                        world.operations if started else world.operations - 1)
 
         def getTCPOffset(self):
             rec("getTCPOffset")

@@ -443,3 +443,16 @@ def test_chapter_10s_owner_cell_runs_against_a_fake_host(world, monkeypatch, cap
     assert "SlidePlan(" in out and world.calls[0] == ("RTDEReceiveInterface", ("10.0.0.7",))
     assert "RTDEControlInterface" not in world.names()  # a dry run: no control interface
     assert world.motion_calls() == []
+
+
+def test_a_push_over_before_the_first_poll_counts_as_started(world):
+    """A move that started and ended between two polls shows a new operation id while not
+    running: it is over, not 'never started'."""
+    world.async_polls = 1
+    with fake_ur_robot(world) as robot:
+        robot.set_object(FLAT)
+        res = robot.slide(UP)
+    names = world.names()
+    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    assert world._async is None and "stopL" not in names[push:names.index("moveL", push + 1)]
+    assert res.status == "speed_mismatch"  # over, never stopped; its speed never sampled

@@ -417,12 +417,16 @@ class URSliderRobot(SliderRobot):
             peak = max(peak, float(np.linalg.norm(np.asarray(speed[:3], dtype=float))))
 
         try:
+            before = c.getAsyncOperationProgressEx().operationId
             if not c.moveL(end, plan.velocity, plan.accel, True):
                 self.check_safety("the push was refused")
                 raise RobotFaultError("the asynchronous push (moveL) was refused by the "
                                       "controller", r.getSafetyMode())
             t0 = self.clock()
-            while not c.getAsyncOperationProgressEx().isAsyncOperationRunning():
+            while True:  # started: running, or already over under a new operation id
+                status = c.getAsyncOperationProgressEx()
+                if status.isAsyncOperationRunning() or status.operationId != before:
+                    break
                 watch("waiting for the push to start")
                 if self.clock() - t0 > cfg.push_start_timeout_s:
                     c.stopL(10.0)
