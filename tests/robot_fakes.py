@@ -117,15 +117,29 @@ def make_modules(world: FakeWorld) -> tuple[types.ModuleType, types.ModuleType]:
         world.calls.append((name, args))
 
     class AsyncOperationStatus:
+        """As ur_rtde's: every field is a method."""
+
         def __init__(self, running: bool, progress: int, operation: int) -> None:
-            self._running, self.progress = running, progress
-            self.operationId, self.changeCount, self.value = operation, 0, progress
+            self._running, self._progress, self._operation = running, progress, operation
 
         def isAsyncOperationRunning(self):
             return self._running
 
+        def progress(self):
+            return self._progress
+
+        def operationId(self):
+            return self._operation
+
+        def changeCount(self):
+            return 0
+
+        def value(self):
+            return self._progress
+
         def equals(self, other):
-            return self._running == other._running and self.progress == other.progress
+            return (self._running, self._progress, self._operation) == (
+                other._running, other._progress, other._operation)
 
     class RTDEControlInterface:
         def __init__(self, hostname, frequency=-1.0, flags=1, ur_cap_port=50002,

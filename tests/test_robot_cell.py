@@ -61,6 +61,13 @@ def test_a_cell_file_round_trips_and_a_foreign_one_is_refused(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps(doc))
     with pytest.raises(CalibrationError, match="not a rigid transform"):
         CellCalibration.load(tmp_path / "bad.json")
+    doc = json.loads((tmp_path / "cell.json").read_text())
+    doc["base_from_table"][0] = -doc["base_from_table"][0]  # a mirrored x axis
+    doc["base_from_table"][4] = -doc["base_from_table"][4]
+    doc["base_from_table"][8] = -doc["base_from_table"][8]
+    (tmp_path / "mirror.json").write_text(json.dumps(doc))
+    with pytest.raises(CalibrationError, match="without reflection"):
+        CellCalibration.load(tmp_path / "mirror.json")
     (tmp_path / "other.json").write_text('{"format": "something"}')
     with pytest.raises(CalibrationError, match="not a cell calibration"):
         CellCalibration.load(tmp_path / "other.json")
@@ -94,8 +101,10 @@ def test_the_calibrate_table_command_writes_a_cell_the_backend_loads(monkeypatch
     assert "RMS residual" in capsys.readouterr().out
     assert world.motion_calls() == [] and "RTDEControlInterface" not in world.names()
     made = cli._make(argparse.Namespace(robot="ur", host="10.0.0.7", calibration=None,
-                                        cell=str(out), camera_index=0, camera_xyz=None),
+                                        cell=str(out), camera_index=0, camera_xyz=None,
+                                        tcp_offset=[0, 0, 0.1, 0, 0, 0], payload_kg=0.4),
                      dry_run=True)
+    assert made.config.tcp_offset == (0, 0, 0.1, 0, 0, 0) and made.config.payload_kg == 0.4
     assert np.allclose(np.reshape(made.config.base_from_table, (4, 4)), cell, atol=2e-3)
     assert made.describe()["config"]["base_from_table"] == made.config.base_from_table
     sim = argparse.Namespace(action="calibrate-table", robot="sim", host="x", out=None)

@@ -66,11 +66,18 @@ def test_intrinsics_round_trip_and_refuse_another_frame_size(tmp_path):
 
 
 def test_the_ur_backend_undistorts_every_frame_and_records_the_lens(monkeypatch):
+    import cv2
+
+    from tests.robot_fakes import FakeTableCamera
+
     world = install_fake_ur(monkeypatch, FakeWorld())
-    ideal = Intrinsics(tuple(K.reshape(-1)), (0.0,) * 5, (640, 480), 0.1, 8)
-    with fake_ur_robot(world, intrinsics=ideal) as robot:
+    mild = (-0.005, 0.0, 0.0, 0.0, 0.0)  # the drawn table's markers stay in view
+    lens = Intrinsics(tuple(K.reshape(-1)), mild, (640, 480), 0.1, 8)
+    with fake_ur_robot(world, intrinsics=lens) as robot:
         assert isinstance(robot.camera, UndistortedCamera)
-        assert robot.describe()["intrinsics"]["camera_matrix"] == ideal.camera_matrix
+        assert robot.describe()["intrinsics"]["dist_coeffs"] == lens.dist_coeffs
         assert np.array_equal(robot.camera_matrix, K)
-        xy = robot.observe_object()
-    assert np.allclose(xy, world.object_xy, atol=0.003)
+        raw = FakeTableCamera(world).grab()
+        seen = robot.camera.grab()
+    assert np.array_equal(seen, cv2.undistort(raw, K, np.array(mild)))
+    assert not np.array_equal(seen, raw)

@@ -246,13 +246,15 @@ def _same_default(real: str | None, fake: object) -> bool:
     return value == fake and type(value) is type(fake)
 
 
-def conformance_problems(real_cls, fake_cls, used: set[str]) -> list[str]:
+def conformance_problems(real_cls, fake_cls, used: set[str], constructor: bool = True
+                         ) -> list[str]:
     """Names the backend or the fake uses that the real class lacks, and fake signatures
-    (parameter names, order, defaults) that match none of the real overloads."""
+    (parameter names, order, defaults; the constructor's too unless ``constructor=False``)
+    that match none of the real overloads."""
     problems = [f"{real_cls.__name__}.{n} does not exist" for n in sorted(used)
                 if not hasattr(real_cls, n)]
     for name, fn in vars(fake_cls).items():
-        if name.startswith("_") and name != "__init__" or not callable(fn):
+        if name.startswith("_") and not (constructor and name == "__init__") or not callable(fn):
             continue
         if not hasattr(real_cls, name):
             problems.append(f"the fake's {fake_cls.__name__}.{name} is not on the real class")
@@ -289,9 +291,11 @@ def test_the_backend_and_the_fakes_conform_to_the_real_ur_rtde():
                                      fake_control.RTDEControlInterface, used["control"])
                 + conformance_problems(receive.RTDEReceiveInterface,
                                        fake_receive.RTDEReceiveInterface, used["receive"]))
+    problems += conformance_problems(control.AsyncOperationStatus,
+                                     fake_control.AsyncOperationStatus,
+                                     {"isAsyncOperationRunning", "operationId"},
+                                     constructor=False)  # made by ur_rtde, never by us
     assert not problems, "\n".join(problems)
-    status = control.AsyncOperationStatus
-    assert hasattr(status, "isAsyncOperationRunning") and hasattr(status, "progress")
     import dashboard_client
 
     for name in DASHBOARD_ONLY:  # the names the backend must never call live on the dashboard

@@ -18,8 +18,10 @@ when fewer than three points are given or when they are nearly collinear (the ro
 their line is then undetermined); ``residuals`` names each point's error, so a bad touch is found.
 
 The result is saved as a small JSON file (``CellCalibration.save``) that
-``python -m iida_lite robot ... --cell FILE`` loads into ``URConfig.base_from_table``; the log
-header records it with the rest of the robot's configuration.
+``python -m iida_lite robot ... --cell FILE`` loads into ``URConfig.base_from_table``, which the
+log header records with the rest of the robot's configuration. ``CellCalibration.load``
+refuses another format, a transform that is not a rotation and a translation, and a fit whose
+recorded RMS residual is over ``MAX_RMS_M``.
 """
 
 from __future__ import annotations
@@ -146,10 +148,18 @@ class CellCalibration:
                          (tuple(v) if isinstance(v, list) else v) for k, v in fields.items()})
         except TypeError as err:
             raise CalibrationError(f"{path} lacks a field of a cell calibration: {err}") from None
+        if len(cal.base_from_table) != 16:
+            raise CalibrationError(f"{path}: base_from_table needs 16 numbers (a row-major "
+                                   f"4x4), got {len(cal.base_from_table)}")
         t = np.asarray(cal.base_from_table, dtype=float).reshape(4, 4)
-        if not np.allclose(t[:3, :3] @ t[:3, :3].T, np.eye(3), atol=1e-6) or not np.allclose(
-                t[3], [0, 0, 0, 1]):
-            raise CalibrationError(f"{path}: base_from_table is not a rigid transform")
+        rot = t[:3, :3]
+        if not (np.allclose(rot @ rot.T, np.eye(3), atol=1e-6) and np.linalg.det(rot) > 0
+                and np.allclose(t[3], [0, 0, 0, 1])):
+            raise CalibrationError(f"{path}: base_from_table is not a rigid transform (a "
+                                   "rotation without reflection, and a translation)")
+        if not float(cal.rms_m) <= MAX_RMS_M:
+            raise CalibrationError(f"{path}: its fit's RMS residual {cal.rms_m!r} m is over "
+                                   f"{MAX_RMS_M} m: measure the cell again")
         return cal
 
 
@@ -176,9 +186,3 @@ def touch_points(read_tcp: Callable[[], Sequence[float]],
 def load_base_from_table(path: str | Path) -> tuple[float, ...]:
     """``URConfig.base_from_table`` from a cell calibration file."""
     return CellCalibration.load(path).base_from_table
-
-
-def describe(cal: CellCalibration) -> dict[str, Any]:
-    """What a log records of a cell calibration."""
-    return {"rms_m": cal.rms_m, "n_points": len(cal.table_points), "created": cal.created,
-            "method": cal.method}

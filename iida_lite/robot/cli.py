@@ -45,6 +45,11 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--intrinsics", default=None,
                    help="UR: camera intrinsics measured by calibrate-camera (JSON)")
     p.add_argument("--views", type=int, default=12, help="calibrate-camera: views of the board")
+    p.add_argument("--tcp-offset", type=float, nargs=6, default=None,
+                   metavar=("X", "Y", "Z", "RX", "RY", "RZ"),
+                   help="UR: the slider's TCP as set on the pendant (m, rad; default zeros)")
+    p.add_argument("--payload-kg", type=float, default=None,
+                   help="UR: the tool's mass as set on the pendant, kg (default 0)")
     p.add_argument("--cell", default=None,
                    help="UR: the table-to-robot transform measured by calibrate-table (JSON)")
     p.add_argument("--camera-xyz", type=float, nargs=3, default=None, metavar=("X", "Y", "Z"),
@@ -108,12 +113,17 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
         from iida_lite.robot.intrinsics import Intrinsics
 
         intrinsics = Intrinsics.load(args.intrinsics)
-    config = URConfig(host=args.host)
+    fields: dict[str, Any] = {"host": args.host}
+    if getattr(args, "tcp_offset", None) is not None:
+        fields["tcp_offset"] = tuple(args.tcp_offset)
+    if getattr(args, "payload_kg", None) is not None:
+        fields["payload_kg"] = float(args.payload_kg)
     if args.cell:
         # lazy: a robot command loads only the backend and vision code it needs
         from iida_lite.robot.cell import load_base_from_table
 
-        config = URConfig(host=args.host, base_from_table=load_base_from_table(args.cell))
+        fields["base_from_table"] = load_base_from_table(args.cell)
+    config = URConfig(**fields)
     return make_robot("ur", config=config, camera_index=args.camera_index,
                       calibration=cal, camera_xyz=args.camera_xyz, intrinsics=intrinsics,
                       dry_run=dry_run)
@@ -222,6 +232,9 @@ def _dry_run(args: argparse.Namespace) -> int:
               f" m at {vel:.3f} m/s (peak {plan['peak_speed']:.3f} m/s, "
               f"{plan['push_duration_s']:.3f} s): valid within {where}, status {res.status}, "
               f"motions {robot.motion_count}")
+        if robot.name == "ur":
+            print("a dry run has no control interface: the arm's own safety limits, inverse "
+                  "kinematics, TCP offset and payload are checked when collect connects")
     return 0
 
 

@@ -172,12 +172,11 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
         if old.get("objects") not in (None, names):
             raise LogError(f"{log_path} was started for objects {old['objects']}; this run "
                            f"asks for {names}: use another log path")
-        differ = sorted(k for k, v in resume_settings(header).items()
-                        if resume_settings(old).get(k) != v)
+        was, now = resume_settings(old), resume_settings(header)
+        differ = sorted(k for k in set(was) | set(now) if was.get(k) != now.get(k))
         if differ:
-            was, now = resume_settings(old), resume_settings(header)
             raise LogError(f"{log_path} was collected with other settings than this run's: "
-                           + "; ".join(f"{k}: {was.get(k)!r} in the log, {now[k]!r} now"
+                           + "; ".join(f"{k}: {was.get(k)!r} in the log, {now.get(k)!r} now"
                                        for k in differ)
                            + ". Resume with the log's settings, or use another --log")
 
@@ -193,8 +192,10 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
 
 
 #: Robot-description fields that may differ between runs of one collection: the camera's
-#: calibration is measured anew at every connect; a dry run never collects.
-_VOLATILE_ROBOT = ("calibration", "dry_run")
+#: calibration is measured anew at every connect; a dry run never collects; a UR arm's address
+#: and connection retries say how it was reached, not what a slide does.
+_VOLATILE_ROBOT = ("calibration", "dry_run", "host")
+_VOLATILE_CONFIG = ("host", "connect_retries", "retry_wait_s", "poll_s")
 
 
 def resume_settings(header: Mapping[str, Any]) -> dict[str, Any]:
@@ -204,7 +205,10 @@ def resume_settings(header: Mapping[str, Any]) -> dict[str, Any]:
     version. Flat ``{"robot.preset": ..., "collect.seed": ...}``."""
     out: dict[str, Any] = {"task_version": header.get("task_version")}
     for k, v in dict(header.get("robot") or {}).items():
-        if k not in _VOLATILE_ROBOT:
+        if k == "config" and isinstance(v, Mapping):  # the UR cell, field by field
+            out.update({f"robot.config.{c}": w for c, w in v.items()
+                        if c not in _VOLATILE_CONFIG})
+        elif k not in _VOLATILE_ROBOT:
             out[f"robot.{k}"] = v
     for k, v in dict(header.get("collect") or {}).items():
         if k != "n_slides":

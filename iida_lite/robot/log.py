@@ -233,10 +233,12 @@ class SlideLog:
                 cut = contents.truncated_line
                 with open(path, "rb") as f:
                     f.seek(-1, os.SEEK_END)
-                    if f.read(1) != b"\n":
-                        log._write_raw(b"\n")
+                    lacks_newline = f.read(1) != b"\n"
+                # the newline and the resume record in one write: a crash between the two
+                # would leave a cut line that ends in a newline, with no resume naming it
                 log.append({"type": "resume", "time": utc_now(), "command": command,
-                            **({"after_truncated_line": cut} if cut is not None else {})})
+                            **({"after_truncated_line": cut} if cut is not None else {})},
+                           prefix=b"\n" if lacks_newline else b"")
                 return log
             head = {"type": "header", "format": LOG_FORMAT, "version": LOG_VERSION,
                     "created": utc_now(), "command": command, **dict(header)}
@@ -253,12 +255,13 @@ class SlideLog:
         self._f.flush()
         os.fsync(self._f.fileno())
 
-    def append(self, record: Mapping[str, Any]) -> None:
-        """Append one record as one line, flushed and synced before returning."""
+    def append(self, record: Mapping[str, Any], prefix: bytes = b"") -> None:
+        """Append one record as one line (after ``prefix``, in the same write), flushed and
+        synced before returning."""
         rec = dict(record)
         if rec.get("type") not in RECORD_TYPES[1:]:
             raise ValueError(f"record type must be one of {list(RECORD_TYPES[1:])}")
-        self._write_raw((json.dumps(rec, allow_nan=True) + "\n").encode())
+        self._write_raw(prefix + (json.dumps(rec, allow_nan=True) + "\n").encode())
         self.contents.records.append(rec)
 
     def close(self) -> None:

@@ -17,9 +17,11 @@ Follows the course's reference sheet (robot.md sections 1, 4 and 6):
 * ``slide``: safety state (``isProtectiveStopped``, ``isEmergencyStopped``, ``getSafetyMode``)
   checked before and after every motion, and every ``moveL``'s return checked; ``moveL`` to
   the approach and down to the start; the push is an asynchronous ``moveL(end, v, a, True)``
-  followed as ur_rtde documents it (its ``move_async`` example): first wait until
-  ``getAsyncOperationProgressEx().isAsyncOperationRunning()`` says it started (at most
-  ``URConfig.push_start_timeout_s``), then until it says it ended, polling the safety mode and
+  followed to its end: first wait until it has started --
+  ``getAsyncOperationProgressEx().isAsyncOperationRunning()``, or a new ``operationId()`` (a
+  push that started and ended between two polls) -- at most ``URConfig.push_start_timeout_s``,
+  then until it is no longer running (ur_rtde's asynchronous-path example waits the same two
+  phases), polling the safety mode and
   the robot mode every ``poll_s`` and calling ``stopL`` on any change (a protective stop
   mid-push raises at once, not at the timeout), on the timeout or on ``KeyboardInterrupt``
   (re-raised). The deprecated ``getAsyncOperationProgress`` is never used: it is negative both
@@ -417,7 +419,7 @@ class URSliderRobot(SliderRobot):
             peak = max(peak, float(np.linalg.norm(np.asarray(speed[:3], dtype=float))))
 
         try:
-            before = c.getAsyncOperationProgressEx().operationId
+            before = c.getAsyncOperationProgressEx().operationId()
             if not c.moveL(end, plan.velocity, plan.accel, True):
                 self.check_safety("the push was refused")
                 raise RobotFaultError("the asynchronous push (moveL) was refused by the "
@@ -425,7 +427,7 @@ class URSliderRobot(SliderRobot):
             t0 = self.clock()
             while True:  # started: running, or already over under a new operation id
                 status = c.getAsyncOperationProgressEx()
-                if status.isAsyncOperationRunning() or status.operationId != before:
+                if status.isAsyncOperationRunning() or status.operationId() != before:
                     break
                 watch("waiting for the push to start")
                 if self.clock() - t0 > cfg.push_start_timeout_s:
@@ -445,6 +447,11 @@ class URSliderRobot(SliderRobot):
         except KeyboardInterrupt:
             c.stopL(10.0)
             raise
+        except RuntimeError as err:  # ur_rtde's own errors (a lost connection, say)
+            self._stop()
+            raise RobotConnectionError(f"ur_rtde failed during the push: {err}",
+                                       "check the network and the pendant, then reconnect"
+                                       ) from err
         return peak
 
     def _wait_until_still(self) -> tuple[str, float]:
