@@ -69,7 +69,7 @@ def test_a_cell_file_round_trips_and_a_foreign_one_is_refused(tmp_path):
     with pytest.raises(CalibrationError, match="without reflection"):
         CellCalibration.load(tmp_path / "mirror.json")
     (tmp_path / "other.json").write_text('{"format": "something"}')
-    with pytest.raises(CalibrationError, match="not a cell calibration"):
+    with pytest.raises(CalibrationError, match="not an iida-lite cell calibration file"):
         CellCalibration.load(tmp_path / "other.json")
 
 

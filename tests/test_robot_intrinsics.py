@@ -61,7 +61,7 @@ def test_intrinsics_round_trip_and_refuse_another_frame_size(tmp_path):
     with pytest.raises(CalibrationError, match="measured at 640x480"):
         back.undistort(np.zeros((240, 320, 3), np.uint8))
     (tmp_path / "x.json").write_text('{"format": "other"}')
-    with pytest.raises(CalibrationError, match="not a camera-intrinsics file"):
+    with pytest.raises(CalibrationError, match="not an iida-lite camera-intrinsics file"):
         Intrinsics.load(tmp_path / "x.json")
 
 

@@ -335,6 +335,11 @@ def test_real_ur_rtde_refused_connection_becomes_the_fix():
 
 
 # ------------------------------------------------------------------ the push as ur_rtde runs it
+def _last_push(world) -> int:
+    """Index in ``world.calls`` of the last asynchronous ``moveL`` (the push)."""
+    return max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+
+
 def test_a_push_that_starts_50_ms_late_is_followed_to_its_end(world):
     """ur_rtde reports a move that has not started yet like one that has ended; the backend
     waits for the start, so a late start never truncates the push."""
@@ -343,7 +348,7 @@ def test_a_push_that_starts_50_ms_late_is_followed_to_its_end(world):
         robot.set_object(FLAT)
         res = robot.slide(UP)
     names = world.names()
-    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    push = _last_push(world)
     retract = names.index("moveL", push + 1)
     assert "stopL" not in names[push:retract]  # nothing cut the push short
     assert world._async is None and res.status == "ok"
@@ -371,7 +376,7 @@ def test_a_protective_stop_mid_push_stops_at_once(world):
             robot.slide(UP)
     assert info.value.safety_mode == 3
     names = world.names()
-    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    push = _last_push(world)
     assert "stopL" in names[push:] and "moveL" not in names[push + 1:]  # no retract after it
     assert not any(n in CLEARING_CALLS for n in names)
 
@@ -457,6 +462,6 @@ def test_a_push_over_before_the_first_poll_counts_as_started(world):
         robot.set_object(FLAT)
         res = robot.slide(UP)
     names = world.names()
-    push = max(i for i, c in enumerate(world.calls) if c[0] == "moveL" and c[1][3] is True)
+    push = _last_push(world)
     assert world._async is None and "stopL" not in names[push:names.index("moveL", push + 1)]
     assert res.status == "speed_mismatch"  # over, never stopped; its speed never sampled

@@ -26,7 +26,6 @@ recorded RMS residual is over ``MAX_RMS_M``.
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -35,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.io import read_json_file, write_json
 from iida_lite.robot.catalogue import MARKER_CENTERS
 from iida_lite.robot.contract import CalibrationError
 
@@ -120,13 +120,9 @@ class CellCalibration:
                    created=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        doc = {"format": CELL_FORMAT, "version": 1, **self.__dict__}
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
-        tmp.replace(path)
-        return path
+        """Write it as JSON, atomically."""
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        return write_json(path, {"format": CELL_FORMAT, "version": 1, **self.__dict__})
 
     @classmethod
     def load(cls, path: str | Path) -> CellCalibration:
@@ -134,13 +130,9 @@ class CellCalibration:
         rigid."""
         path = Path(path)
         try:
-            doc = json.loads(path.read_text())
+            doc = read_json_file(path, CELL_FORMAT, 1, "cell calibration")
         except (OSError, ValueError) as err:
-            raise CalibrationError(f"cannot read the cell calibration {path}: {err}") from None
-        if not isinstance(doc, dict) or doc.get("format") != CELL_FORMAT:
-            raise CalibrationError(f"{path} is not a cell calibration (format "
-                                   f"{doc.get('format') if isinstance(doc, dict) else None!r}, "
-                                   f"expected {CELL_FORMAT!r})")
+            raise CalibrationError(str(err)) from None
         fields = {k: doc[k] for k in ("base_from_table", "table_points", "base_points",
                                       "residuals_m", "rms_m", "method", "created") if k in doc}
         try:

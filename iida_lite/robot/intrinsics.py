@@ -19,7 +19,6 @@ makes the UR backend undistort every frame with it (the log records the file's n
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.io import read_json_file, write_json
 from iida_lite.robot.contract import CalibrationError
 
 INTRINSICS_FORMAT = "iida-lite-camera-intrinsics"
@@ -98,13 +98,9 @@ class Intrinsics:
         return cv2.undistort(frame, self.k, self.dist)
 
     def save(self, path: str | Path) -> Path:
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        doc = {"format": INTRINSICS_FORMAT, "version": 1, **self.__dict__}
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        tmp.write_text(json.dumps(doc, indent=1) + "\n")
-        tmp.replace(path)
-        return path
+        """Write it as JSON, atomically."""
+        Path(path).parent.mkdir(parents=True, exist_ok=True)
+        return write_json(path, {"format": INTRINSICS_FORMAT, "version": 1, **self.__dict__})
 
     @classmethod
     def load(cls, path: str | Path) -> Intrinsics:
@@ -112,12 +108,9 @@ class Intrinsics:
         ``MAX_RMS_PX``."""
         path = Path(path)
         try:
-            doc = json.loads(path.read_text())
+            doc = read_json_file(path, INTRINSICS_FORMAT, 1, "camera-intrinsics")
         except (OSError, ValueError) as err:
-            raise CalibrationError(f"cannot read the camera intrinsics {path}: {err}") from None
-        if not isinstance(doc, dict) or doc.get("format") != INTRINSICS_FORMAT:
-            raise CalibrationError(f"{path} is not a camera-intrinsics file (expected format "
-                                   f"{INTRINSICS_FORMAT!r})")
+            raise CalibrationError(str(err)) from None
         try:
             out = cls(tuple(doc["camera_matrix"]), tuple(doc["dist_coeffs"]),
                       tuple(doc["image_size"]), float(doc["rms_px"]), int(doc["n_views"]))
