@@ -26,7 +26,10 @@ CHILD = textwrap.dedent("""
     from iida_lite.robot.log import SlideLog
     from iida_lite.robot.sim import SimSliderRobot
 
+    from iida_lite.robot.collect import CollectConfig
+
     log_path, kill_at = sys.argv[1], int(sys.argv[2])
+    independent = len(sys.argv) > 3 and sys.argv[3] == "independent"
     written = [0]
     original = SlideLog._write_raw
 
@@ -41,7 +44,8 @@ CHILD = textwrap.dedent("""
     robot = SimSliderRobot(seed=0, preset="realistic", use_camera=False)
     with robot:
         objs = [robot.catalogue.get(n) for n in {objects!r}]
-        collect(robot, objs, n_slides={n}, log_path=log_path, seed=5, command="child")
+        collect(robot, objs, n_slides={n}, log_path=log_path, seed=5, command="child",
+                config=CollectConfig(independent_slides=independent))
 """).format(objects=OBJECTS, n=N)
 
 
@@ -349,3 +353,32 @@ def test_ctrl_c_in_the_cli_prints_how_to_resume(tmp_path, monkeypatch, capsys):
     assert cli.main(args) == 130
     err = capsys.readouterr().err
     assert "Traceback" not in err and "rerun the same command to resume" in err
+
+
+@pytest.mark.parametrize("kill_at", [13, 14, 21])
+def test_a_killed_and_resumed_independent_collection_equals_an_uninterrupted_one(tmp_path,
+                                                                                  kill_at):
+    """With ``independent_slides`` every slide is a pure function of (robot seed, object,
+    index, attempt): SIGKILL anywhere, resume, and every slide equals the uninterrupted run's
+    bit for bit (the cut slide is run again under its own key)."""
+    from iida_lite.robot.collect import CollectConfig
+
+    cfg = CollectConfig(independent_slides=True)
+    whole = tmp_path / "whole.jsonl"
+    run_collect(whole, config=cfg)
+    log = tmp_path / "killed.jsonl"
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
+    proc = subprocess.run([sys.executable, "-c", CHILD, str(log), str(kill_at), "independent"],
+                          env=env, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == -9, proc.stderr
+    with pytest.warns(UserWarning, match="cut off"):
+        run_collect(log, config=cfg)
+
+    def slides(path):
+        return {(s["intent"]["object"], s["intent"]["index"]):
+                (s["intent"]["attempt"], s["intent"]["action"], s["result"]["start_xy"],
+                 s["result"]["end_xy"], s["result"]["achieved_speed"], s["result"]["meta"])
+                for s in read_log(path).completed_slides()}
+
+    assert slides(log) == slides(whole)
+    assert len(slides(whole)) == len(OBJECTS) * N

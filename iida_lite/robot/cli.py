@@ -74,6 +74,9 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--n-slides", type=int, default=20)
     p.add_argument("--seed", type=int, default=0, help="collect: action seed")
     p.add_argument("--frames-dir", default=None, help="collect: save start/end PNGs there")
+    p.add_argument("--independent-slides", action="store_true",
+                   help="collect (sim): every slide from a fresh start with its own noise "
+                        "key, so a resumed collection equals an uninterrupted one bit for bit")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=main)
     return p
@@ -263,7 +266,7 @@ def _measured_limits(robot: SliderRobot, args: argparse.Namespace) -> str:
 
 def _collect(args: argparse.Namespace) -> int:
     # lazy: a robot command loads only the backend and vision code it needs
-    from iida_lite.robot.collect import collect, print_progress
+    from iida_lite.robot.collect import CollectConfig, collect, print_progress
     from iida_lite.robot.log import read_log
 
     objs = _objects(args)
@@ -271,6 +274,7 @@ def _collect(args: argparse.Namespace) -> int:
     with _make(args, dry_run=False) as robot:
         path = collect(robot, objs, n_slides=args.n_slides, log_path=args.log, seed=args.seed,
                        command=command, frames_dir=args.frames_dir,
+                       config=CollectConfig(independent_slides=args.independent_slides),
                        progress=None if args.quiet else print_progress)
     counts = read_log(path).ok_counts()
     print(f"{path}: {sum(counts.values())} ok slides of {len(counts)} objects")

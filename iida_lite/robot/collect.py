@@ -22,6 +22,7 @@ import json
 import math
 import sys
 import warnings
+import zlib
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -52,6 +53,13 @@ class CollectConfig:
         min_displacement, margin: see ``catalogue.MIN_DISPLACEMENT`` and ``FEASIBLE_MARGIN``.
         start_region: where slides start (``catalogue.START_REGION``).
         max_attempts: give up an object after this many slides per requested slide.
+        independent_slides: make every slide a pure function of (robot seed, object, slide
+            index, attempt): before each slide the arm's noise streams restart from that key
+            (``reseed``, the simulated arm only) and the object is put back at a random start
+            drawn from them, instead of starting where the last slide left it. A collection
+            interrupted anywhere (even by SIGKILL) and resumed then equals an uninterrupted one
+            bit for bit: a slide cut off before its result is run again under the same key.
+            Off by default, so that the shipped log's own command still reproduces it.
     """
 
     n_slides: int = 20
@@ -62,6 +70,7 @@ class CollectConfig:
     margin: float = cat.FEASIBLE_MARGIN
     start_region: tuple[float, float, float, float] = cat.START_REGION
     max_attempts: int = 3
+    independent_slides: bool = False
 
     def __post_init__(self) -> None:
         if self.n_slides < 1 or self.n_velocities < 2 or self.n_angles < 1:
@@ -164,6 +173,9 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
     if not objects:
         raise ValueError("collect needs at least one object")
     robot._require_connected("collect()")
+    if cfg.independent_slides and not callable(getattr(robot, "reseed", None)):
+        raise ValueError(f"independent_slides needs an arm whose noise can be reseeded per "
+                         f"slide (the simulated one); {robot.name!r} cannot")
     header = {"robot": robot.describe(), "collect": asdict(cfg), "objects": names,
               "task_version": cat.TASK_VERSION}
     if frames_dir is not None:
@@ -210,7 +222,8 @@ def resume_settings(header: Mapping[str, Any]) -> dict[str, Any]:
                         if c not in _VOLATILE_CONFIG})
         elif k not in _VOLATILE_ROBOT:
             out[f"robot.{k}"] = v
-    for k, v in dict(header.get("collect") or {}).items():
+    # a setting added after a log was made takes its default there (the log was made with it)
+    for k, v in {**asdict(CollectConfig()), **dict(header.get("collect") or {})}.items():
         if k != "n_slides":
             out[f"collect.{k}"] = v
     return json.loads(json.dumps(out, default=str))
@@ -231,18 +244,27 @@ def _collect_object(robot: SliderRobot, obj: ObjectInfo, cfg: CollectConfig, log
     robot.set_limits(limits_from_bounds(robot.base_limits, bounds))
     k = done.get(obj.name, 0)
     tries = attempts.get(obj.name, 0)
+    if cfg.independent_slides:  # a slide cut off before its outcome is run again, same key
+        cut = [r for r in log.contents.interrupted() if r["object"] == obj.name]
+        if cut and cut[-1]["index"] == k:
+            tries = int(cut[-1]["attempt"])
     while k < cfg.n_slides:
         if tries >= cfg.max_attempts * cfg.n_slides:
             warnings.warn(f"{obj.name}: giving up after {tries} attempts with {k} ok slides",
                           stacklevel=2)
             return
-        try:
-            xy = robot.observe_object()
-        except DetectionError:
-            xy = np.full(2, np.nan)
-        if not _in_region(cfg.start_region, xy):
+        if cfg.independent_slides:
+            robot.reseed(zlib.crc32(obj.name.encode()), k, tries)
             robot.reset_object(None)
             xy = robot.observe_object()
+        else:
+            try:
+                xy = robot.observe_object()
+            except DetectionError:
+                xy = np.full(2, np.nan)
+            if not _in_region(cfg.start_region, xy):
+                robot.reset_object(None)
+                xy = robot.observe_object()
         rng = _action_rng(cfg.seed, obj.name, k, tries)
         action = SlideAction(*robot.limits.sample(1, rng)[0])
         plan = robot.plan(action, object_xy=xy)  # validates: raises before any motion or line
