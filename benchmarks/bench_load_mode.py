@@ -29,26 +29,16 @@ FORMAT = "iida-lite-load-mode-times"
 
 def run_chapter(path: Path, timeout_s: int) -> dict:
     """Execute one chapter in load mode on a fresh cache; its seconds, outcome, load averages."""
-    import nbformat
-    from nbclient import NotebookClient
     from nbclient.exceptions import CellExecutionError
 
+    from iida_lite.course.checkpoints import first_run_env, run_notebook
+
     with tempfile.TemporaryDirectory() as tmp:
-        env = {k: v for k, v in os.environ.items()
-               if k not in ("IIDA_SMOKE", "IIDA_MODE", "IIDA_CHECKPOINTS",
-                            "IIDA_CHECKPOINTS_BUILD")}
-        env.update({"IIDA_MODE": "load", "IIDA_CHECKPOINTS_STRICT": "1",
-                    "IIDA_CACHE": str(Path(tmp) / "cache"),
-                    "IIDA_RESULTS": str(Path(tmp) / "results")})
-        env.setdefault("MUJOCO_GL", "egl")
-        nb = nbformat.read(path, as_version=4)
-        client = NotebookClient(nb, timeout=timeout_s, kernel_name="python3",
-                                resources={"metadata": {"path": str(path.parent)}})
         before = os.getloadavg()[0]
         start = time.perf_counter()
         error = None
         try:
-            client.execute(env=env)
+            run_notebook(path, timeout_s, first_run_env(tmp))
         except CellExecutionError as err:
             error = str(err).splitlines()[-1][:300] if str(err) else "cell error"
         seconds = time.perf_counter() - start

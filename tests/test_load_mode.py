@@ -15,8 +15,6 @@ cache.
 
 from __future__ import annotations
 
-import os
-import time
 from pathlib import Path
 
 import pytest
@@ -31,26 +29,17 @@ LOAD_BUDGET_S = 300
 @pytest.fixture(scope="module")
 def load_env(tmp_path_factory):
     """The environment of a reader's first run: load mode, strict, fresh cache and results."""
-    root = tmp_path_factory.mktemp("load-mode")
-    env = {k: v for k, v in os.environ.items()
-           if k not in ("IIDA_SMOKE", "IIDA_MODE", "IIDA_CHECKPOINTS", "IIDA_CHECKPOINTS_BUILD")}
-    env.update({"IIDA_MODE": "load", "IIDA_CHECKPOINTS_STRICT": "1",
-                "IIDA_CACHE": str(root / "cache"), "IIDA_RESULTS": str(root / "results")})
-    return env
+    from iida_lite.course.checkpoints import first_run_env
+
+    return first_run_env(tmp_path_factory.mktemp("load-mode"))
 
 
 def run_in_load_mode(path: Path, env: dict[str, str]) -> float:
-    """Execute one chapter in ``env``; its wall seconds. A cell that raises fails the test
-    with its traceback (nbclient's ``CellExecutionError``)."""
-    import nbformat
-    from nbclient import NotebookClient
+    """Execute one chapter in ``env``; its wall seconds, within ``LOAD_BUDGET_S``. A cell that
+    raises fails the test with its traceback."""
+    from iida_lite.course.checkpoints import run_notebook
 
-    nb = nbformat.read(path, as_version=4)
-    client = NotebookClient(nb, timeout=LOAD_BUDGET_S, kernel_name="python3",
-                            resources={"metadata": {"path": str(path.parent)}})
-    start = time.perf_counter()
-    client.execute(env=env)
-    seconds = time.perf_counter() - start
+    seconds = run_notebook(path, LOAD_BUDGET_S, env)
     assert seconds <= LOAD_BUDGET_S, f"{path.name} took {seconds:.0f} s in load mode"
     return seconds
 

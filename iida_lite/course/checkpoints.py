@@ -36,13 +36,46 @@ from iida_lite.train.cached import (
 MAX_TOTAL_BYTES = 25 * 2**20
 
 
+def run_notebook(path: str | Path, timeout_s: int, env: dict[str, str] | None = None) -> float:
+    """Execute a notebook as a reader's Jupyter would (``nbclient``, kernel ``python3``, its
+    own folder as working directory), in ``env`` (default: this process's environment);
+    returns its wall seconds. A cell that raises raises nbclient's ``CellExecutionError``
+    with its traceback. The executed copy is thrown away."""
+    import nbformat  # only running notebooks needs the notebook stack
+    from nbclient import NotebookClient
+
+    path = Path(path).resolve()
+    nb = nbformat.read(path, as_version=4)
+    client = NotebookClient(nb, timeout=timeout_s, kernel_name="python3",
+                            resources={"metadata": {"path": str(path.parent)}})
+    start = time.perf_counter()
+    if env is None:
+        client.execute()
+    else:
+        client.execute(env=env)
+    return time.perf_counter() - start
+
+
+#: Variables of the caller's environment a reader's first run must not inherit.
+_NOT_A_READERS = ("IIDA_SMOKE", "IIDA_MODE", "IIDA_CHECKPOINTS", "IIDA_CHECKPOINTS_BUILD")
+
+
+def first_run_env(root: str | Path) -> dict[str, str]:
+    """The environment of a reader's first run: load mode, ``IIDA_CHECKPOINTS_STRICT=1`` (a
+    model that is not shipped is an error), the shipped checkpoints, and a fresh cache and
+    results folder under ``root`` (the CI test and ``benchmarks/bench_load_mode.py``)."""
+    root = Path(root)
+    env = {k: v for k, v in os.environ.items() if k not in _NOT_A_READERS}
+    env.setdefault("MUJOCO_GL", "egl")
+    env.update({"IIDA_MODE": "load", "IIDA_CHECKPOINTS_STRICT": "1",
+                "IIDA_CACHE": str(root / "cache"), "IIDA_RESULTS": str(root / "results")})
+    return env
+
+
 def build_checkpoints(notebooks: list[str | Path], timeout_s: int = 7200) -> dict[str, float]:
     """Execute ``notebooks`` in load mode, shipping every model they train; returns wall
     seconds per notebook. Raises ``FileNotFoundError`` for a missing notebook before running
     any."""
-    import nbformat  # only the build needs the notebook stack
-    from nbclient import NotebookClient
-
     paths = [Path(nb).resolve() for nb in notebooks]
     missing = [str(p) for p in paths if not p.is_file() or p.suffix != ".ipynb"]
     if missing:
@@ -50,12 +83,8 @@ def build_checkpoints(notebooks: list[str | Path], timeout_s: int = 7200) -> dic
     checkpoint_dir().mkdir(parents=True, exist_ok=True)
     times: dict[str, float] = {}
     for path in paths:
-        nb = nbformat.read(path, as_version=4)
-        start = time.perf_counter()
         with _BuildEnv(f"python -m iida_lite checkpoints build notebooks/{path.name}"):
-            NotebookClient(nb, timeout=timeout_s, kernel_name="python3",
-                           resources={"metadata": {"path": str(path.parent)}}).execute()
-        times[path.name] = time.perf_counter() - start
+            times[path.name] = run_notebook(path, timeout_s)
         print(f"{path.name}: {times[path.name]:.0f} s")
     return times
 

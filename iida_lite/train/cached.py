@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from iida_lite import __version__
-from iida_lite.data.context import ContextDataset
+from iida_lite.data.context import PER_TRANSITION_META, ContextDataset
 from iida_lite.io import file_header, library_versions, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
@@ -137,7 +137,7 @@ def key_fields(config: TrainConfig, device: str | None = None) -> dict[str, Any]
     for name in _NOT_IN_KEY:
         fields.pop(name)
     fields["device"] = device or str(resolve_device(config.device))
-    return json.loads(json.dumps(fields, default=str))
+    return _plain(fields)
 
 
 def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
@@ -263,7 +263,7 @@ def evaluation_set(val: ContextDataset) -> ContextDataset:
     keep = (val.env_ids < n_envs) & (rank < rows_per_env)
     meta = {k: val.meta[k] for k in ("family", "split", "seed", "state_names", "action_names")
             if k in val.meta}
-    for key in ("status", "duration_s"):
+    for key in PER_TRANSITION_META:  # per-transition lists follow their transitions
         if val.meta.get(key) is not None:
             meta[key] = np.asarray(val.meta[key])[keep].tolist()
     recipe = {"kind": "evaluation_set", "of": val.recipe, "n_envs": n_envs,
