@@ -35,7 +35,8 @@ PAPER_SIZES: dict[str, dict[str, tuple[int, int]]] = {
 #: Load-mode sizes (a reader's default, who sees shipped models and needs no paper-scale
 #: training set): the paper's, but Push Box's training split simulates 50 of the paper's 2000
 #: actions in each of its 100 environments (the same environments: their parameters come from
-#: their own generator), about 20 s on 2 cores instead of about 12 min.
+#: their own generator): 27 s measured on 2 cores (busy) instead of about 12 min (estimated
+#: from 3.6 ms per push, measured on 2 000 pushes).
 LOAD_SIZES: dict[str, dict[str, tuple[int, int]]] = {
     "slide_puck": PAPER_SIZES["slide_puck"],
     "push_box": {**PAPER_SIZES["push_box"], "train": (100, 50)},
