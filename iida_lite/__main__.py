@@ -243,6 +243,25 @@ def _table2(args: argparse.Namespace) -> int:
     return 0
 
 
+def _noise_facts(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.noise_facts import (
+        NoiseFactsConfig,
+        render_noise_facts,
+        run_noise_facts,
+    )
+    from iida_lite.paths import results_dir
+
+    cfg = NoiseFactsConfig(preset=args.preset, task_version=args.task_version, seed=args.seed,
+                           repeats=args.repeats, oracle_goals=args.oracle_goals)
+    out = (Path(args.out) if args.out else results_dir()
+           / f"noise-facts-v{args.task_version}-{args.preset}.json")
+    res = run_noise_facts(cfg, out, progress=not args.quiet,
+                          command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    print(render_noise_facts(res))
+    print(f"results: {out}")
+    return 0 if all(res["verdicts"].values()) else 1
+
+
 def _stops(args: argparse.Namespace) -> int:
     from iida_lite.experiments.stops_study import run_stops_study
     from iida_lite.paths import results_dir
@@ -517,6 +536,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="auto")
     p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
     p.set_defaults(func=_table2)
+
+    p = sub.add_parser("noise-facts", help="what a noise preset does on the simulated arm: "
+                                           "repeat spread and the oracle, against the paper's "
+                                           "facts (exit 1 if one fails)")
+    p.add_argument("--preset", choices=["clean", "realistic", "paper"], default="paper")
+    p.add_argument("--task-version", type=int, choices=[1, 2], default=2)
+    p.add_argument("--seed", type=int, default=0, help="the arm's seed")
+    p.add_argument("--repeats", type=int, default=30, help="repeats of each identical slide")
+    p.add_argument("--oracle-goals", type=int, default=100)
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", default=None,
+                   help="JSON (default: results/noise-facts-v<version>-<preset>.json)")
+    p.set_defaults(func=_noise_facts)
 
     p = sub.add_parser("robot-latent", help="self-consistency and t-SNE of the robot models' "
                                             "latents (reuses the table1 models)")

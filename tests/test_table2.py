@@ -44,9 +44,40 @@ def test_every_block_has_one_trial_per_goal_with_the_same_goals_for_every_row(ta
         g = [(t["object"], t["goal_index"], tuple(t["goal"])) for t in trials]
         goals = goals or g
         assert g == goals  # fixed goals for every row and seed
-        for t in trials:
+        for t in trials:  # judged on the detected end, as a real camera would; true kept
+            assert cfg.judge == "detected"
             assert t["success"] == (t["status"] == "ok" and t["miss_m"] <= 0.05)
-            assert np.isclose(t["miss_m"], np.linalg.norm(np.subtract(t["end_true"], t["goal"])))
+            assert t["success_true"] == (t["status"] == "ok" and t["miss_true_m"] <= 0.05)
+            assert np.isclose(t["miss_m"], np.linalg.norm(np.subtract(t["end_observed"],
+                                                                      t["goal"])))
+            assert np.isclose(t["miss_true_m"], np.linalg.norm(np.subtract(t["end_true"],
+                                                                           t["goal"])))
+    starts = {}  # fresh starts: one per goal, the same for every row and seed
+    for block in res["blocks"].values():
+        for t in block["trials"]:
+            key = (t["object"], t["goal_index"])
+            starts.setdefault(key, t["fresh_start"])
+            assert t["fresh_start"] == starts[key]
+    assert any(starts.values()), "no trial got a fresh start"
+
+
+def test_fresh_starts_are_not_the_goal_slides_own(table):
+    from iida_lite.experiments.table1 import task_datasets
+
+    cfg, path, res, _ = table
+    test = task_datasets("robot_slide", "smoke", 0, False)["test"]
+    names = list(test.meta["object_names"])
+    for t in res["blocks"]["dr/0/4"]["trials"]:
+        e = names.index(t["object"])
+        q = np.flatnonzero(test.env_ids == e)[t["goal_index"]]
+        own = test.states[q]
+        if t["fresh_start"]:  # drawn anew, not replayed (2 cm: beyond placement and detection)
+            assert np.linalg.norm(np.subtract(t["start"], own)) > 0.02
+    assert cfg.start == "fresh"
+    with pytest.raises(ValueError, match="start must be"):
+        TableIIConfig(start="anywhere")
+    with pytest.raises(ValueError, match="judge must be"):
+        TableIIConfig(judge="eyes")
 
 
 def test_resume_does_no_work_and_other_settings_are_refused(table, monkeypatch):

@@ -85,10 +85,11 @@ class SlideGame:
         self.context = test.points()[self.context_idx]
         log = read_log(ROBOT_LOG)
         bounds = log.bounds()[self.object_name]
-        self.robot = SimSliderRobot(seed=self.seed, preset="realistic",
+        arm = log.header.get("robot", {})
+        self.robot = SimSliderRobot(seed=self.seed, preset=arm.get("preset"),
                                     use_camera=self.use_camera,
-                                    catalogue_seed=log.header.get("robot", {}).get(
-                                        "catalogue_seed", 0))
+                                    catalogue_seed=arm.get("catalogue_seed", 0),
+                                    task_version=int(log.header.get("task_version", 1)))
         self.robot.connect()
         self.robot.set_object(self.robot.catalogue.get(self.object_name))
         self.robot.set_limits(limits_from_bounds(self.robot.base_limits, bounds))

@@ -82,11 +82,14 @@ class SimResult:
         status: ``(E, K)`` int8, one of ``STATUS_OK``, ``STATUS_NOT_STOPPED``,
             ``STATUS_OFF_TABLE``, ``STATUS_START_OVERLAP``.
         duration_s: ``(E, K)`` simulated seconds until the end state.
+        end_qpos: ``(E, K, nq)`` joint positions at the end state (the batched path; None from
+            ``simulate_loop``): what the observation leaves out, e.g. the object's orientation.
     """
 
     next_states: np.ndarray
     status: np.ndarray
     duration_s: np.ndarray
+    end_qpos: np.ndarray | None = None
 
     def summary(self) -> dict[str, int]:
         """Counts per status name plus ``"total"``, e.g. ``{"ok": 11980, ..., "total": 12000}``."""
@@ -424,9 +427,11 @@ class SingleStepTask(abc.ABC):
         status = np.full(n, STATUS_START_OVERLAP, dtype=np.int8)
         duration = np.zeros(n)
         pending = np.flatnonzero(~overlap)
+        qpos0 = self._initial_qpos(flat_s, flat_a)
+        end_qpos = qpos0.copy()
         if len(pending) == 0:
-            return self._result(next_states, status, duration, n_env, k)
-        x0 = self._initial_states(model0, self._initial_qpos(flat_s, flat_a))
+            return self._result(next_states, status, duration, n_env, k, end_qpos)
+        x0 = self._initial_states(model0, qpos0)
         nq = model0.nq
         qv = 1 + nq  # offset of qvel in the FULLPHYSICS state
 
@@ -463,6 +468,7 @@ class SingleStepTask(abc.ABC):
                     end_state = traj[fin, first[fin]]
                     r = rows[fin]
                     next_states[r] = self.observe_qpos(end_state[:, 1:1 + nq])
+                    end_qpos[r] = end_state[:, 1:1 + nq]
                     status[r] = stat[fin, first[fin]]
                     duration[r] = n_done[fin, first[fin]] * self.dt
                     bar.update(len(fin))
@@ -471,12 +477,13 @@ class SingleStepTask(abc.ABC):
         finally:
             runner.close()
             bar.close()
-        return self._result(next_states, status, duration, n_env, k)
+        return self._result(next_states, status, duration, n_env, k, end_qpos)
 
     def _result(self, next_states: np.ndarray, status: np.ndarray, duration: np.ndarray,
-                n_env: int, k: int) -> SimResult:
+                n_env: int, k: int, end_qpos: np.ndarray) -> SimResult:
         return SimResult(next_states.reshape(n_env, k, self.state_dim),
-                         status.reshape(n_env, k), duration.reshape(n_env, k))
+                         status.reshape(n_env, k), duration.reshape(n_env, k),
+                         end_qpos.reshape(n_env, k, -1))
 
     # ----------------------------------------------------------------- reference path
     def simulate_loop(self, params: Any, states: Any, actions: Any) -> SimResult:

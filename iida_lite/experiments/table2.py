@@ -55,7 +55,7 @@ from iida_lite.planning import (
     plan_with_model,
     plan_with_simulator,
 )
-from iida_lite.robot.catalogue import default_limits
+from iida_lite.robot.catalogue import NOISE_PRESETS, default_limits, task_spec
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
@@ -79,7 +79,15 @@ class TableIIConfig:
         sweep_methods, sweep_sizes: methods run again with other context sizes (first seed).
         goals_per_object: goals per test object (None: every collected slide, 20).
         objects: test objects (None: all ten).
-        preset, use_camera: the simulated arm's noise preset and camera.
+        preset, use_camera: the simulated arm's noise preset (None: the task's
+            ``default_preset``) and camera.
+        start: ``"fresh"``: every trial starts from a fresh start, drawn per (object, goal)
+            from the start region such that the goal is reachable from it in the nominal
+            simulator (``SimSliderRobot.fresh_start``; the same for every row and seed; the
+            goal slide's own start where none is); ``"goal_slide"``: from the goal slide's own
+            start (the first protocol).
+        judge: success judged on the ``"detected"`` end (as a real camera would) or the
+            ``"true"`` one; both misses are recorded.
         planner: CEM and retries of the model rows.
         oracle_planner: CEM and retries of the oracle (each candidate is one simulation).
         steps: training steps override (None: the scale's), as ``table1 --steps``.
@@ -94,8 +102,10 @@ class TableIIConfig:
     sweep_sizes: tuple[int, ...] = (0, 2, 8)
     goals_per_object: int | None = None
     objects: tuple[str, ...] | None = None
-    preset: str = "realistic"
+    preset: str | None = None
     use_camera: bool = True
+    start: str = "fresh"
+    judge: str = "detected"
     planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(
         CEMConfig(population=200, elites=20, iterations=5, alpha=0.1), retries=2))
     oracle_planner: PlannerConfig = field(default_factory=lambda: PlannerConfig(
@@ -120,8 +130,15 @@ class TableIIConfig:
                                                   1 <= self.goals_per_object <= 20):
             raise ValueError(f"goals_per_object must be None or an int in [1, 20]; got "
                              f"{self.goals_per_object!r}")
-        if self.preset not in ("realistic", "clean"):
-            raise ValueError(f"preset must be 'realistic' or 'clean'; got {self.preset!r}")
+        if self.preset is None:
+            object.__setattr__(self, "preset", task_spec().default_preset)
+        if self.preset not in NOISE_PRESETS:
+            raise ValueError(f"preset must be one of {sorted(NOISE_PRESETS)}; got "
+                             f"{self.preset!r}")
+        if self.start not in ("fresh", "goal_slide"):
+            raise ValueError(f"start must be 'fresh' or 'goal_slide'; got {self.start!r}")
+        if self.judge not in ("detected", "true"):
+            raise ValueError(f"judge must be 'detected' or 'true'; got {self.judge!r}")
 
     def experiment(self) -> ExperimentConfig:
         """The Table I configuration whose models this table uses."""
@@ -150,7 +167,9 @@ def _key(row: str, seed: int, n: int) -> str:
 class TestObjects:
     """The test objects of a Table II run: their slides (``test``), names, each object's
     feasible-action box, the CEM prior ``(mean, std)`` of the training actions in search
-    coordinates, the catalogue seed and the measured velocity bounds."""
+    coordinates, the catalogue seed, the measured velocity bounds, the log's task version and
+    the trials' fresh starts ``{(object index, goal index): (start, fresh)}`` (filled as they
+    are drawn)."""
 
     test: ContextDataset
     objects: list[str]
@@ -158,6 +177,8 @@ class TestObjects:
     prior: tuple[np.ndarray, np.ndarray]
     catalogue_seed: int
     bounds: dict[str, dict[str, Any]]
+    task_version: int = 1
+    starts: dict[tuple[int, int], tuple[np.ndarray, bool]] = field(default_factory=dict)
 
 
 def prepare_objects(config: TableIIConfig, data: dict[str, ContextDataset]) -> TestObjects:
@@ -177,7 +198,8 @@ def prepare_objects(config: TableIIConfig, data: dict[str, ContextDataset]) -> T
     prior = action_prior([train.actions[train.env_ids == e] for e in range(train.n_envs)],
                          [boxes[train_names[e]] for e in range(train.n_envs)])
     seed = log.header.get("robot", {}).get("catalogue_seed", 0)
-    return TestObjects(test, names, boxes, prior, int(seed), bounds)
+    return TestObjects(test, names, boxes, prior, int(seed), bounds,
+                       task_version=int(log.header.get("task_version", 1)))
 
 
 def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: int,
@@ -188,7 +210,8 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
     names = list(test.meta["object_names"])
     out = []
     robot = SimSliderRobot(seed=1000 + seed, preset=config.preset, use_camera=config.use_camera,
-                           catalogue_seed=task.catalogue_seed, nthread=1)
+                           catalogue_seed=task.catalogue_seed, nthread=1,
+                           task_version=task.task_version)
     total = len(task.objects) * (config.goals_per_object or 20)
     bar = tqdm(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
                leave=False)
@@ -206,8 +229,16 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                 others = others[others != q]
                 ctx = points[rng.choice(others, size=n, replace=False)]
                 goal = test.next_states[q].astype(np.float64)
+                own = test.states[q].astype(np.float64)
+                if config.start == "fresh" and (e, j) not in task.starts:
+                    try:  # one start per goal, for every row and seed
+                        task.starts[(e, j)] = (robot.fresh_start(
+                            goal, np.random.default_rng([e, j, 3])), True)
+                    except ValueError:
+                        task.starts[(e, j)] = (own, False)
+                start_at, fresh = task.starts.get((e, j), (own, False))
                 robot.reseed(e, j)  # every row meets this trial's noise, whatever came before
-                robot.reset_object(test.states[q].astype(np.float64))
+                robot.reset_object(start_at)
                 start = robot.observe_object()
                 cem_seed = int(np.random.SeedSequence([seed, e, j]).generate_state(1)[0])
                 predicted = np.full(2, np.nan)
@@ -230,15 +261,20 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                     act = robot.limits.clip(action)
                 res = robot.slide(act)
                 true_end = np.asarray(res.meta.get("true_end_xy", res.end_xy), float)
-                miss = float(np.linalg.norm(true_end - goal))
+                miss_true = float(np.linalg.norm(true_end - goal))
+                miss_seen = float(np.linalg.norm(np.asarray(res.end_xy, float) - goal))
+                miss = miss_seen if config.judge == "detected" else miss_true
+                ok = res.status == "ok"
                 out.append({"object": name, "goal_index": int(j), "start": start.tolist(),
-                            "goal": goal.tolist(), "action": [float(v) for v in action],
+                            "fresh_start": bool(fresh), "goal": goal.tolist(),
+                            "action": [float(v) for v in action],
                             "predicted_end": [float(v) for v in predicted],
                             "end_true": true_end.tolist(),
                             "end_observed": [float(v) for v in res.end_xy],
-                            "status": res.status, "miss_m": miss,
-                            "success": bool(res.status == "ok"
-                                            and miss <= paper.SUCCESS_RADIUS_M)})
+                            "status": res.status, "miss_m": miss, "miss_true_m": miss_true,
+                            "miss_detected_m": miss_seen,
+                            "success": bool(ok and miss <= paper.SUCCESS_RADIUS_M),
+                            "success_true": bool(ok and miss_true <= paper.SUCCESS_RADIUS_M)})
                 bar.update(1)
     bar.close()
     return out
@@ -277,7 +313,9 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     exp = config.experiment()
     data = task_datasets("robot_slide", config.scale, 0, progress)
     task = prepare_objects(config, data)
+    header["task_version"] = task.task_version
     models: dict[tuple[str, int], Any] = {}
+    val_mse: dict[tuple[str, int], float] = {}
     if only_seeds is not None and not set(only_seeds) <= set(config.seeds):
         raise ValueError(f"only_seeds {list(only_seeds)} must be among the seeds "
                          f"{list(config.seeds)}")
@@ -305,11 +343,15 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
         if row not in REFERENCE_ROWS:
             if (row, seed) not in models:
                 cfg = exp.train_config(row, seed).replace(progress=progress)
-                models[(row, seed)] = train_method(row, data["train"], data["val"], cfg, seed,
-                                                   exp.method_overrides(row), cache=cache).model
+                trained = train_method(row, data["train"], data["val"], cfg, seed,
+                                       exp.method_overrides(row), cache=cache)
+                models[(row, seed)] = trained.model
+                val_mse[(row, seed)] = float(trained.best_val_mse)
             model = models[(row, seed)]
         trials = _trials(config, task, row, seed, n, model, progress)
         block = {"trials": trials, "wall_time_s": round(time.perf_counter() - t0, 1)}
+        if (row, seed) in val_mse:
+            block["val_mse"] = val_mse[(row, seed)]
 
         def add(old: Any, key: str = key, block: dict = block) -> dict[str, Any]:
             cur = header if old is None else old
@@ -352,7 +394,9 @@ def _trial_matrix(res: dict[str, Any], row: str, n: int, seeds: list[int] | None
 def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 2000,
                      seed: int = 0) -> dict[str, dict[str, Any]]:
     """Per row at context size ``n`` (default: the table's): success rate (%) and mean miss
-    (cm), both as the mean over seeds with a 95% bootstrap interval over goals (each goal's
+    (cm), the success of the seed with the best validation MSE (``best_val_success``, the
+    paper's protocol; where the blocks recorded it), both as the mean over seeds with a 95%
+    bootstrap interval over goals (each goal's
     mean over seeds, resampled; the goals of one object are correlated, so read it as a lower
     bound on the uncertainty over objects), the per-seed values, and per-seed paired
     differences against DR on the seeds both rows have (``vs_dr_seeds``), with the number of
@@ -378,6 +422,11 @@ def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 20
                  "miss_ci": (100 * np.percentile(per_goal_m[boot].mean(1), [2.5, 97.5])).tolist(),
                  "miss_per_seed": (100 * miss.mean(axis=1)).tolist(),
                  "n_seeds": int(succ.shape[0]), "n_goals": len(goals)}
+        vals = {s: res["blocks"][_key(row, s, n)].get("val_mse") for s in seeds}
+        if seeds and all(v is not None for v in vals.values()):  # the paper's pick
+            best = min(seeds, key=lambda s: vals[s])
+            entry["best_val_seed"] = best
+            entry["best_val_success"] = entry["success_per_seed"][seeds.index(best)]
         both = [s for s in seeds if s in dr_seeds]  # paired: the same seeds, the same goals
         dr_succ, _, dr_goals, _ = _trial_matrix(res, "dr", n, both)
         mine, _, _, _ = _trial_matrix(res, row, n, both)
@@ -422,16 +471,26 @@ def context_sweep(res: dict[str, Any]) -> dict[str, dict[int, float]]:
     return out
 
 
+def best_val(entry: dict[str, Any]) -> str:
+    """The best-validation seed's success (%) of a ``summarize_table2`` row, or a dash."""
+    v = entry.get("best_val_success")
+    return "—" if v is None else f"{v:.1f} (s{entry['best_val_seed']})"
+
+
 def render_table2(res: dict[str, Any]) -> str:
     """Table II beside the paper's: success rate and mean miss per row, intervals, paired
     differences against DR, and the finding the paper reports."""
     s = summarize_table2(res)
     cfg = res["config"]
-    lines = [f"Table II (simulated arm, {cfg['preset']} noise, camera "
-             f"{'on' if cfg['use_camera'] else 'off'}; N = {cfg['n_context']}; success = within "
+    start = {"fresh": "fresh starts", "goal_slide": "goal slides' starts"}[cfg.get("start",
+                                                                                "goal_slide")]
+    lines = [f"Table II (simulated arm, task v{res.get('task_version', 1)}, {cfg['preset']} "
+             f"noise, camera {'on' if cfg['use_camera'] else 'off'}, {start}; N = "
+             f"{cfg['n_context']}; success = {cfg.get('judge', 'true')} end within "
              f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)",
              f"  {'row':<18}{'success %':>10}{'95% CI*':>16}{'miss cm':>9}{'95% CI*':>14}"
-             f"{'<2 cm %':>8}{'seeds':>6}{'paper %':>9}   vs DR per seed (points)"]
+             f"{'<2 cm %':>8}{'seeds':>6}{'best-val %':>12}{'paper %':>9}   vs DR per seed "
+             "(points)"]
     for row, e in s.items():
         ref = paper.TABLE_II_OVERALL.get(row)
         vs = ("" if "vs_dr_per_seed" not in e else
@@ -440,7 +499,7 @@ def render_table2(res: dict[str, Any]) -> str:
         lines.append(f"  {row:<18}{e['success']:>10.1f}  [{e['success_ci'][0]:5.1f}, "
                      f"{e['success_ci'][1]:5.1f}]{e['miss_cm']:>9.1f}  [{e['miss_ci'][0]:4.1f}, "
                      f"{e['miss_ci'][1]:4.1f}]{e['success_2cm']:>8.1f}{e['n_seeds']:>6}"
-                     f"{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
+                     f"{best_val(e):>12}{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
     iida = [m for m in paper.IIDA if m in s]
     if iida and "dr" in s:
         best = max(iida, key=lambda m: s[m]["success"])

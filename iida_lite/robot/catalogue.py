@@ -3,7 +3,11 @@
 Everything a model could be trained on is fixed here, *before* any model is trained on it: the
 ranges of the object catalogue and the noise levels are module constants, each with the source or
 the reasoning behind it. Changing one of them changes the task (and the shipped log in
-``data/robot/`` no longer matches): bump ``TASK_VERSION`` if you must.
+``data/robot/`` no longer matches): add a version to ``TASKS`` instead. Version 1 is the first
+task (``TASK_V1``, the module constants below, collected under the ``realistic`` preset);
+version 2 (``TASK_V2``) is the wider task of issue 27, collected under the ``paper`` preset,
+whose sizes were set against the paper's stated facts (``python -m iida_lite noise-facts``)
+before any model was trained on it.
 
 Frames and units: the table frame has its origin at the centre of the workspace rectangle, x to
 the right and y away from the robot (which stands at ``y < -0.45``), z up; metres, kilograms,
@@ -28,7 +32,8 @@ import numpy as np
 from iida_lite.robot.contract import ObjectInfo, SlideLimits
 
 TASK_VERSION = 1
-"""Version of the frozen task (recorded in every log header)."""
+"""Version of the task the course uses now (recorded in every log header; ``TASKS`` holds every
+version, ``task_spec(v)`` one of them)."""
 
 # ====================================================================================== geometry
 TABLE_BOUNDS = (-0.6, 0.6, -0.45, 0.45)
@@ -97,25 +102,77 @@ saturated green: the table, the markers and the objects' bodies are unsaturated)
 # ====================================================================================== noise
 @dataclass(frozen=True)
 class ExecNoise:
-    """Seeded execution and detection noise (standard deviations, all zero = clean).
+    """Seeded execution, detection and table noise (standard deviations, all zero = clean).
 
     Attributes:
-        angle_sd: executed push angle minus commanded, rad.
-        speed_sd: executed speed relative to commanded, fraction.
+        angle_sd: executed push angle minus commanded, rad (per slide).
+        speed_sd: executed speed relative to commanded, fraction (per slide).
         placement_sd: where a reset puts the object relative to where it was asked, m (per axis).
         detection_sd: added to every detected position, m (per axis).
+        friction_sd: log-normal spread of the pair friction from slide to slide: every slide's
+            ``mu`` is multiplied by ``exp(N(0, friction_sd))`` (dust, wear, humidity, the
+            object's own uneven base).
+        friction_field_sd, friction_field_length: a smooth friction field over the table, fixed
+            per arm (``seed``): ``mu`` is multiplied by ``exp(field(x, y))``, a random field of
+            standard deviation ``friction_field_sd`` and correlation length
+            ``friction_field_length`` m, read at the point ``FIELD_PROBE`` m along the push
+            from the object's start (one value per slide: the model has one friction).
+        placement_yaw_sd: yaw of an object put back by the operator, rad (boxes; a box that
+            rests in the start region keeps the yaw its last slide left when the task carries
+            yaw, ``TaskSpec.carry_yaw``).
+        contact_yaw_sd: a box squared up to the push (``TaskSpec.carry_yaw`` False) meets the
+            slider ``N(0, contact_yaw_sd)`` rad off square, per slide.
+        tip_dampratio_min: the tip-object contact's damping ratio (MuJoCo ``solref``) is drawn
+            per slide from ``U(tip_dampratio_min, 1)``; below 1 the contact is elastic and the
+            object leaves the tip faster (restitution); 1 (default) = critically damped, as in
+            the ``clean`` and ``realistic`` presets. The nominal physics (``probe``) uses the
+            middle of the interval.
+        calibration_offset_sd, calibration_yaw_sd: the tool-to-table calibration error, fixed
+            per arm: the push lands ``N(0, offset_sd)`` m per axis off where it was planned and
+            every push angle is off by ``N(0, yaw_sd)`` rad.
+        tilt_sd_deg: the table's tilt about x and about y, fixed per arm, degrees.
     """
 
     angle_sd: float = 0.0
     speed_sd: float = 0.0
     placement_sd: float = 0.0
     detection_sd: float = 0.0
+    friction_sd: float = 0.0
+    friction_field_sd: float = 0.0
+    friction_field_length: float = 0.3
+    placement_yaw_sd: float = 0.0
+    contact_yaw_sd: float = 0.0
+    tip_dampratio_min: float = 1.0
+    calibration_offset_sd: float = 0.0
+    calibration_yaw_sd: float = 0.0
+    tilt_sd_deg: float = 0.0
 
     def __post_init__(self) -> None:
         for k, v in self.__dict__.items():
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"ExecNoise.{k} must be finite and >= 0, got {v}")
+            if not (isinstance(v, (int, float)) and not isinstance(v, bool)
+                    and math.isfinite(v) and v >= 0):
+                raise ValueError(f"ExecNoise.{k} must be a finite number >= 0, got {v!r}")
+        if self.friction_field_length <= 0:
+            raise ValueError(f"ExecNoise.friction_field_length must be > 0 m, got "
+                             f"{self.friction_field_length}")
+        if not 0.05 <= self.tip_dampratio_min <= 1.0:
+            raise ValueError(f"ExecNoise.tip_dampratio_min must be in [0.05, 1] (1: no "
+                             f"restitution), got {self.tip_dampratio_min}")
 
+    def describe(self) -> dict[str, float]:
+        """The fields as a dict; a noise that uses none of the fields the first presets did not
+        have gives only the first four (so a log made before they existed describes the
+        same)."""
+        base = ("angle_sd", "speed_sd", "placement_sd", "detection_sd")
+        default = ExecNoise()
+        if all(v == getattr(default, k) for k, v in self.__dict__.items() if k not in base):
+            return {k: getattr(self, k) for k in base}
+        return dict(self.__dict__)
+
+
+FIELD_PROBE = 0.15
+"""Where along the push (m from the object's start) a slide reads the friction field: the middle
+of the task's slides, which travel 18-60 cm (``TASK_V2``)."""
 
 CLEAN = ExecNoise()
 """No noise at all: the simulator and the camera pipeline alone."""
@@ -135,17 +192,177 @@ REALISTIC = ExecNoise(
     # camera's centroid jitter of about 0.4 px at about 390 px/m (sensor noise, lighting).
     detection_sd=0.001,
 )
-"""The course's realistic preset."""
-NOISE_PRESETS: dict[str, ExecNoise] = {"clean": CLEAN, "realistic": REALISTIC}
+"""The course's first preset ("easy arm"): execution and detection noise only."""
+PAPER = ExecNoise(
+    # Angle: 1 degree, as REALISTIC. Speed: 2 %: a moveL accelerating at 10 m/s^2 to 1-1.5 m/s
+    # over 25 cm reaches its peak for only a few controller cycles (125-500 Hz), so the peak
+    # the object leaves with scatters more than REALISTIC's 1 % of a slow push (assumed).
+    angle_sd=math.radians(1.0),
+    speed_sd=0.02,
+    # Placement: 1 cm per axis. Assumed for an operator putting an object back by hand near a
+    # marked spot, without a jig (REALISTIC's 3 mm is a tape mark). Sized within that range by
+    # the repeat-spread fact: at 6 mm the spread at 25 cm was 1.87 cm, at 8 mm 1.99 cm, below
+    # the 2-3 cm the paper implies (noise-facts). A trial observes its start, so placement
+    # does not reach the oracle.
+    placement_sd=0.01,
+    # Detection: 2 mm per axis. Assumed: the paper detects blobs on video frames of a moving
+    # scene (motion blur, an object's own colour, lighting across the table); twice REALISTIC's
+    # still-frame jitter of 1 mm.
+    detection_sd=0.002,
+    # Friction from slide to slide: 7 % (log-normal). Sliding friction of one pair measured
+    # repeatedly scatters by 5-15 % (ASTM D1894 states about 10 % for the kinetic coefficient
+    # of plastic films). Sized within that range by the cloth_hand_cube fact, 100 oracle goals
+    # each: it is the source the oracle's miss grows with (without it: 97.5 % within 5 cm,
+    # 1.84 cm mean miss, 40 goals; at 15 %: 77.5 % and 3.87 cm; 10 %: 81.7 % and 3.0 cm; 8 %:
+    # 89 % and 2.66 cm; 7.5 %: 90 % and 2.54 cm; 7 %: 94 % and 2.48 cm), where the paper's
+    # models reached 90-95 % and 2.3-2.7 cm -- its table varied less than a film tester's.
+    friction_sd=0.07,
+    # Friction over the table: 8 % with a 0.3 m correlation length. Assumed: a laminate or
+    # cloth surface is wiped and worn unevenly; a field a few times weaker than it would take to
+    # see by eye, varying over about a slide's length.
+    friction_field_sd=0.08,
+    friction_field_length=0.3,
+    # Yaw: boxes are squared up to the slider, as in version 1 (TaskSpec.carry_yaw), but only
+    # to 2 degrees (a 2 mm gap across a 6 cm face). Measured and left out: boxes that keep the
+    # yaw they were put back with (5 degrees) or that their last slide left meet the point-like
+    # tip off square, turn and deflect by up to 25 degrees; cloth_hand_cube then repeated
+    # identical slides only to 3.6-7 cm and even the oracle reached 60 % of its goals, where
+    # the paper's models reached 90-95 % with a 2.3-2.7 cm mean miss -- so the paper's arm did
+    # square its boxes (a flat slider face does), and this preset does too.
+    contact_yaw_sd=math.radians(2.0),
+    # Tip-object restitution: none (damping ratio 1, as REALISTIC). Measured and left out: a
+    # per-slide damping ratio U(0.3, 1) -- a restitution of about 0 to 0.5, what drop tests of
+    # polymers give -- lengthened a 35 cm cloth_hand_cube slide by 2.5 cm on average against
+    # the nominal model at the interval's middle, and spread it by 2.2 cm on its own: MuJoCo's
+    # soft contact turns the ratio into launch speed far more than a coefficient of
+    # restitution would, so the source cannot be sized from its physical range.
+    # Tool-to-table calibration: 3 mm per axis and 0.5 degree, fixed per arm. Assumed for
+    # touching the marker centres with the tool (robot calibrate-table prints its RMS; 2-3 mm
+    # is typical of a hand-guided touch-off).
+    calibration_offset_sd=0.003,
+    calibration_yaw_sd=math.radians(0.5),
+    # Table tilt: 0.1 degree per axis, fixed per arm. Assumed: a table levelled by eye is off
+    # by 1-3 mm per metre (0.06-0.17 degrees).
+    tilt_sd_deg=0.1,
+)
+"""The paper-like preset: ``REALISTIC`` plus the table's own variation (see the comments, and
+``robot noise-facts`` for what it produces)."""
+NOISE_PRESETS: dict[str, ExecNoise] = {"clean": CLEAN, "realistic": REALISTIC, "paper": PAPER}
 
 
-def default_limits() -> SlideLimits:
-    """The task's limits before per-object velocity bounds are measured: ``[V_FLOOR, V_CEIL]``
-    at every angle."""
+# ====================================================================================== versions
+@dataclass(frozen=True)
+class TaskSpec:
+    """One frozen version of the sliding task: the push, where slides start, what is feasible.
+
+    Attributes:
+        version: the task version (recorded in every log, dataset recipe and results file).
+        v_ceil: highest commanded tool speed, m/s.
+        push_accel: tool acceleration of the push, m/s^2.
+        push_distance: slider travel of one push, m.
+        clearance, standoff: the slider tip starts ``clearance + standoff`` m behind the
+            detected object centre.
+        start_region: where slides start (x0, x1, y0, y1), m.
+        min_displacement: a velocity is feasible only if the object travels this far, m.
+        feasible_margin: feasible maximum velocities keep the object this far inside the
+            table, m.
+        carry_yaw: boxes keep the yaw their last slide left (True) or are squared up to every
+            push (False, version 1).
+        slide_counts: objects collected with fewer than ``n_slides`` slides, ``(name, n)``.
+        default_preset: the noise preset the task is collected and evaluated under.
+    """
+
+    version: int
+    v_ceil: float
+    push_accel: float
+    push_distance: float
+    clearance: float
+    standoff: float
+    start_region: tuple[float, float, float, float]
+    min_displacement: float
+    feasible_margin: float
+    carry_yaw: bool
+    slide_counts: tuple[tuple[str, int], ...] = ()
+    default_preset: str = "realistic"
+
+    @property
+    def start_back(self) -> float:
+        """Detected object centre to slider-tip centre at the start of a push, m."""
+        return self.clearance + self.standoff
+
+    def n_slides(self, name: str, n_slides: int) -> int:
+        """Slides to collect of object ``name`` when ``n_slides`` are asked."""
+        return min(int(n_slides), dict(self.slide_counts).get(name, int(n_slides)))
+
+    def reach(self) -> tuple[float, float, float, float]:
+        """The rectangle (x0, x1, y0, y1), m, that the slider tip can reach: the start region
+        grown by the farthest the tip gets past the object's start (``push_distance -
+        start_back``). A goal outside it is beyond the arm's reach, as in the paper."""
+        x0, x1, y0, y1 = self.start_region
+        r = self.push_distance - self.start_back
+        return (x0 - r, x1 + r, y0 - r, y1 + r)
+
+
+TASK_V1 = TaskSpec(version=1, v_ceil=V_CEIL, push_accel=PUSH_ACCEL, push_distance=PUSH_DISTANCE,
+                   clearance=CLEARANCE, standoff=STANDOFF, start_region=START_REGION,
+                   min_displacement=MIN_DISPLACEMENT, feasible_margin=FEASIBLE_MARGIN,
+                   carry_yaw=False, default_preset="realistic")
+"""The first task (the module constants above): slides of 16-25 cm, boxes squared up."""
+MAX_HALF_DIAGONAL = math.hypot(0.06, 0.05)
+"""Largest half-diagonal of a catalogue box, m (``SIZE_RANGE``): a box that kept its yaw can
+meet the slider with a corner this far from its centre."""
+TASK_V2 = TaskSpec(
+    version=2,
+    # 1.5 m/s: the UR10's shoulder and base joints turn at up to 120 deg/s, about 2.1 m/s at the
+    # ~1 m radius of the push; 1.5 m/s keeps a margin and stays half of ur_rtde's 3 m/s cap.
+    v_ceil=1.5,
+    # 10 m/s^2 over 0.25 m peaks at sqrt(a d) = 1.58 m/s >= v_ceil: every commanded speed is
+    # reached. 10 m/s^2 is a fifteenth of ur_rtde's 150 m/s^2 tool-acceleration cap.
+    push_accel=10.0,
+    # 0.25 m: the original code pushed 0.2 m; slides then travel 18-60 cm.
+    push_distance=0.25,
+    clearance=MAX_HALF_DIAGONAL + TIP_RADIUS + 0.005,
+    standoff=STANDOFF,
+    # the middle 30 x 30 cm of version 1's start region: from its corners a diagonal push
+    # toward the table's side has >= 0.57 m of table and a straight one 0.45 m, so the
+    # measured maximum speeds bind for slippery objects only, and more straight ahead than
+    # at the diagonals (the paper's angle-dependent limit)
+    start_region=(-0.15, 0.15, -0.35, -0.05),
+    # = push_distance, as in version 1: the object rides up to about 0.2 m on the slider, so a
+    # feasible speed must slide it on by itself.
+    min_displacement=0.25,
+    feasible_margin=FEASIBLE_MARGIN,
+    carry_yaw=False,
+    # the paper collected 13 slides of tupperware_8oz and reports its Table II rates in
+    # multiples of 1/14 (14 goals): 14 slides here.
+    slide_counts=(("tupperware_8oz", 14),),
+    default_preset="paper",
+)
+"""The wider task: slides of 18-60 cm whose per-object maximum velocity binds at some angles and
+goals beyond the arm's reach, under the ``paper`` noise preset."""
+TASKS: dict[int, TaskSpec] = {1: TASK_V1, 2: TASK_V2}
+"""Every task version; logs of each stay loadable."""
+
+
+def task_spec(version: int | TaskSpec | None = None) -> TaskSpec:
+    """The ``TaskSpec`` of ``version`` (default ``TASK_VERSION``; a ``TaskSpec`` is returned as
+    it is: a variant of a task for a study); a clear error otherwise."""
+    if isinstance(version, TaskSpec):
+        return version
+    v = TASK_VERSION if version is None else version
+    if isinstance(v, bool) or v not in TASKS:
+        raise ValueError(f"unknown task version {version!r}; the versions are {sorted(TASKS)}")
+    return TASKS[v]
+
+
+def default_limits(version: int | TaskSpec | None = None) -> SlideLimits:
+    """The task's limits before per-object velocity bounds are measured: ``[V_FLOOR, v_ceil]``
+    at every angle (``version`` default ``TASK_VERSION``)."""
+    t = task_spec(version)
     return SlideLimits(angle_min=ANGLE_MIN, angle_max=ANGLE_MAX, v_min=V_FLOOR,
-                       v_max_angles=(ANGLE_MIN,), v_max_values=(V_CEIL,),
-                       push_distance=PUSH_DISTANCE, accel=PUSH_ACCEL, clearance=CLEARANCE,
-                       standoff=STANDOFF, table_bounds=TABLE_BOUNDS,
+                       v_max_angles=(ANGLE_MIN,), v_max_values=(t.v_ceil,),
+                       push_distance=t.push_distance, accel=t.push_accel,
+                       clearance=t.clearance, standoff=t.standoff, table_bounds=TABLE_BOUNDS,
                        workspace_bounds=WORKSPACE_BOUNDS)
 
 

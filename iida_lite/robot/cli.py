@@ -57,8 +57,12 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
                         "correction of objects' heights)")
     p.add_argument("--out", default=None,
                    help="calibrate: where to write it (default: results/calibration-<robot>.json)")
-    p.add_argument("--preset", choices=["realistic", "clean"], default="realistic",
-                   help="sim: noise preset")
+    p.add_argument("--preset", choices=["clean", "realistic", "paper"], default=None,
+                   help="sim: noise preset (default: the task version's own, "
+                        "catalogue.TaskSpec.default_preset)")
+    p.add_argument("--task-version", type=int, default=None, choices=[1, 2],
+                   help="sim: the task version (catalogue.TASKS; default: the course's, "
+                        "catalogue.TASK_VERSION)")
     p.add_argument("--no-camera", action="store_true", help="sim: read positions from the "
                    "simulator instead of rendered frames")
     p.add_argument("--robot-seed", type=int, default=0, help="sim: noise seed")
@@ -103,7 +107,8 @@ def _make(args: argparse.Namespace, dry_run: bool) -> SliderRobot:
 
     if args.robot == "sim":
         return make_robot("sim", seed=args.robot_seed, preset=args.preset,
-                          use_camera=not args.no_camera, catalogue_seed=args.catalogue_seed,
+                          task_version=args.task_version, use_camera=not args.no_camera,
+                          catalogue_seed=args.catalogue_seed,
                           keep_frames=bool(getattr(args, "frames_dir", None)), dry_run=dry_run)
     # lazy: a robot command loads only the backend and vision code it needs
     from iida_lite.robot.ur import URConfig

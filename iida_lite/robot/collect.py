@@ -18,6 +18,7 @@ on (seed, object, k, attempt), so a resumed collection neither loses nor repeats
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import sys
@@ -50,8 +51,8 @@ class CollectConfig:
         n_slides: ``ok`` slides per object (the paper: 20).
         seed: seeds the actions (and nothing else: the arm has its own seed).
         n_velocities, n_angles: the grid of test slides of ``feasible_bounds``.
-        min_displacement, margin: see ``catalogue.MIN_DISPLACEMENT`` and ``FEASIBLE_MARGIN``.
-        start_region: where slides start (``catalogue.START_REGION``).
+        min_displacement, margin, start_region: see ``catalogue.TaskSpec`` (None: the arm's
+            task's, ``collect`` fills them in before it writes the log header).
         max_attempts: give up an object after this many slides per requested slide.
         independent_slides: make every slide a pure function of (robot seed, object, slide
             index, attempt): before each slide the arm's noise streams restart from that key
@@ -66,9 +67,9 @@ class CollectConfig:
     seed: int = 0
     n_velocities: int = 12
     n_angles: int = 3
-    min_displacement: float = cat.MIN_DISPLACEMENT
-    margin: float = cat.FEASIBLE_MARGIN
-    start_region: tuple[float, float, float, float] = cat.START_REGION
+    min_displacement: float | None = None
+    margin: float | None = None
+    start_region: tuple[float, float, float, float] | None = None
     max_attempts: int = 3
     independent_slides: bool = False
 
@@ -77,6 +78,19 @@ class CollectConfig:
             raise ValueError("need n_slides >= 1, n_velocities >= 2 and n_angles >= 1")
         if self.max_attempts < 1:
             raise ValueError("max_attempts must be >= 1")
+
+    def for_task(self, spec: cat.TaskSpec) -> CollectConfig:
+        """This configuration with the unset task settings taken from ``spec``."""
+        fill = {"min_displacement": spec.min_displacement, "margin": spec.feasible_margin,
+                "start_region": tuple(spec.start_region)}
+        return CollectConfig(**{**asdict(self), **{k: v for k, v in fill.items()
+                                                    if getattr(self, k) is None}})
+
+
+def robot_task(robot: SliderRobot) -> cat.TaskSpec:
+    """The task an arm runs: its ``spec`` (the simulated arm's version) or the course's."""
+    spec = getattr(robot, "spec", None)
+    return spec if isinstance(spec, cat.TaskSpec) else cat.task_spec()
 
 
 def _worst_start(region: Sequence[float], angle: float) -> np.ndarray:
@@ -93,6 +107,7 @@ def feasible_bounds(robot: SliderRobot, config: CollectConfig = CollectConfig()
     Returns ``{"v_min": float, "angles": [...], "v_max": [...]}`` (m/s, rad). Raises
     ``IIDARobotError`` if no speed is feasible at some angle.
     """
+    config = config.for_task(robot_task(robot))
     base = robot.base_limits
     top = max(base.v_max_values)
     speeds = np.linspace(base.v_min, top, config.n_velocities)
@@ -166,7 +181,9 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
     writing (``LogLockedError``).
     """
     cfg = config or CollectConfig()
-    cfg = CollectConfig(**{**asdict(cfg), "n_slides": int(n_slides), "seed": int(seed)})
+    spec = robot_task(robot)
+    cfg = CollectConfig(**{**asdict(cfg), "n_slides": int(n_slides), "seed": int(seed)}
+                        ).for_task(spec)
     names = [o.name for o in objects]
     if len(set(names)) != len(names):
         raise ValueError(f"object names must be unique, got {names}")
@@ -177,7 +194,7 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
         raise ValueError(f"independent_slides needs an arm whose noise can be reseeded per "
                          f"slide (the simulated one); {robot.name!r} cannot")
     header = {"robot": robot.describe(), "collect": asdict(cfg), "objects": names,
-              "task_version": cat.TASK_VERSION}
+              "task_version": spec.version}
     if frames_dir is not None:
         Path(frames_dir).mkdir(parents=True, exist_ok=True)
     def same_settings(old: dict[str, Any]) -> None:
@@ -197,9 +214,11 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
         attempts = log.contents.attempts()
         known = log.contents.bounds()
         for obj in objects:
-            if done.get(obj.name, 0) >= cfg.n_slides:
+            n_obj = spec.n_slides(obj.name, cfg.n_slides)  # fewer where the paper had fewer
+            if done.get(obj.name, 0) >= n_obj:
                 continue
-            _collect_object(robot, obj, cfg, log, done, attempts, known, frames_dir, progress)
+            _collect_object(robot, obj, dataclasses.replace(cfg, n_slides=n_obj), log, done,
+                            attempts, known, frames_dir, progress)
     return Path(log_path)
 
 
@@ -223,7 +242,9 @@ def resume_settings(header: Mapping[str, Any]) -> dict[str, Any]:
         elif k not in _VOLATILE_ROBOT:
             out[f"robot.{k}"] = v
     # a setting added after a log was made takes its default there (the log was made with it)
-    for k, v in {**asdict(CollectConfig()), **dict(header.get("collect") or {})}.items():
+    version = header.get("task_version")
+    base = CollectConfig().for_task(cat.task_spec(version if version in cat.TASKS else None))
+    for k, v in {**asdict(base), **dict(header.get("collect") or {})}.items():
         if k != "n_slides":
             out[f"collect.{k}"] = v
     return json.loads(json.dumps(out, default=str))

@@ -67,7 +67,8 @@ def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
         params = np.array([[info[n]["params"][p] for p in PARAM_NAMES] for n in names])
         param_names = PARAM_NAMES
     split = splits[0] if splits is not None and len(splits) == 1 else "all"
-    recipe = {"kind": "robot_log", "task_version": TASK_VERSION,
+    recipe = {"kind": "robot_log",
+              "task_version": int(contents.header.get("task_version", TASK_VERSION)),
               "log_sha256": sha256_file(Path(path)),
               "splits": None if splits is None else list(splits),
               "objects": None if objects is None else list(objects)}

@@ -17,6 +17,14 @@ test and batched ``mujoco.rollout`` path) with four changes, each a small overri
 * **Scenery.** A green sticker on the object's top face (the blob the camera detects), four
   DICT_4X4_50 ArUco markers just outside the workspace corners (textures from
   ``cv2.aruco.generateImageMarker``), and a camera ``"top"`` 1.6 m above the workspace centre.
+* **Versions.** ``RobotSlideTask(version)`` takes its push, start region and limits from
+  ``catalogue.TASKS`` (version 1: 16-26 cm slides; version 2: 18-60 cm slides).
+* **The table's noise** (``catalogue.ExecNoise``, preset ``paper``): every slide's pair friction
+  is scaled by a per-slide log-normal factor times a smooth field over the table, a box meets
+  the slider ``contact_yaw_sd`` off square, the push lands off by the arm's fixed calibration
+  error, and the table is tilted a little (``SlidePerturbation``, drawn per slide from the
+  table stream of ``reseed``). ``probe`` sees none of it: the oracle knows the object, not
+  the table.
 * **Bounds.** Actions within the task's limits (plus room for execution noise).
 * **Placement.** ``simulate_placed`` starts the slider where the arm's plan put it -- computed
   from the *detected* object position -- so detection errors move the push line off the
@@ -31,7 +39,8 @@ come from rendered frames through ``iida_lite.robot.vision`` -- the code a real 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -74,6 +83,39 @@ HOME_XY = (0.0, -0.75)
 """Where the slider rests between slides (out of the camera's view), m."""
 
 
+@dataclass(frozen=True)
+class SlidePerturbation:
+    """What one simulated slide changes of the object's nominal physics (``ExecNoise``).
+
+    Attributes:
+        mu_scale: factor on the pair friction (per-slide variation times the table's field).
+        tilt_deg: the table's tilt (about x, about y), degrees.
+        tip_dampratio: damping ratio of the tip-object contact (1: no restitution).
+        yaw: the object's yaw at the start, rad (None: squared up to the push, task v1).
+    """
+
+    mu_scale: float = 1.0
+    tilt_deg: tuple[float, float] = (0.0, 0.0)
+    tip_dampratio: float = 1.0
+    yaw: float | None = None
+
+
+def friction_field(seed: int, sd: float, length: float, n_waves: int = 32
+                   ) -> Callable[[np.ndarray], np.ndarray]:
+    """A smooth random log-friction field over the table: ``f(xy (..., 2) m) -> (...)`` with
+    standard deviation ``sd`` and a squared-exponential correlation of length ``length`` m
+    (``n_waves`` random Fourier features; the same ``seed``, the same field)."""
+    rng = np.random.default_rng([int(seed), 17])
+    k = rng.normal(0.0, 1.0 / length, size=(n_waves, 2))
+    phase = rng.uniform(0.0, 2 * np.pi, size=n_waves)
+    amp = sd * math.sqrt(2.0 / n_waves)
+
+    def field(xy: np.ndarray) -> np.ndarray:
+        return amp * np.cos(np.asarray(xy, float) @ k.T + phase).sum(axis=-1)
+
+    return field
+
+
 def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
     """``(n, 4)`` MuJoCo quaternions (w, x, y, z) of rotations by ``yaw (n,)`` about z."""
     return np.stack([np.cos(yaw / 2), np.zeros_like(yaw), np.zeros_like(yaw), np.sin(yaw / 2)],
@@ -81,16 +123,25 @@ def _yaw_quat(yaw: np.ndarray) -> np.ndarray:
 
 
 class RobotSlideTask(SlidePuck):
-    """Slide Puck with catalogue objects, the robot's push geometry and the camera scenery."""
+    """Slide Puck with catalogue objects, the robot's push geometry and the camera scenery, for
+    one task version (``catalogue.TASKS``; default ``catalogue.TASK_VERSION``)."""
 
     name = "robot_slide"
     space = ROBOT_SPACE
     action_low = np.array([cat.ANGLE_MIN - 0.2, 0.5 * cat.V_FLOOR])
-    action_high = np.array([cat.ANGLE_MAX + 0.2, 1.1 * cat.V_CEIL])
-    push_accel = cat.PUSH_ACCEL
-    push_distance = cat.PUSH_DISTANCE
     object_half_height = 0.002  # body origin (the object's bottom) starts 2 mm up and settles
-    start_back = cat.CLEARANCE + cat.STANDOFF
+
+    def __init__(self, version: int | cat.TaskSpec | None = None) -> None:
+        t = cat.task_spec(version)
+        self.task = t
+        self.version = t.version
+        self.action_high = np.array([cat.ANGLE_MAX + 0.2, 1.1 * t.v_ceil])
+        self.push_accel = t.push_accel
+        self.push_distance = t.push_distance
+        self.start_back = t.start_back
+        super().__init__()
+        self._start_offsets: np.ndarray | None = None
+        self._perturb: SlidePerturbation | None = None
 
     def _build_template(self) -> SpecTemplate:
         template = super()._build_template()
@@ -106,7 +157,8 @@ class RobotSlideTask(SlidePuck):
                                   quat=[1.0, 0.0, 0.0, 0.0], fovy=cat.CAMERA_FOVY)
         spec.visual.global_.offwidth = cat.IMAGE_SIZE[0]
         spec.visual.global_.offheight = cat.IMAGE_SIZE[1]
-        template.handles.update(sticker=sticker, pusher=spec.body("pusher"))
+        template.handles.update(sticker=sticker, pusher=spec.body("pusher"),
+                                tip_pair=spec.pair("puck_pusher"))
         return template
 
     @staticmethod
@@ -126,7 +178,12 @@ class RobotSlideTask(SlidePuck):
 
     def _apply_params(self, template: SpecTemplate, params: np.ndarray) -> None:
         mass, mu_s, mu_o, damping, shape, sx, sy, hh = (float(v) for v in params)
-        super()._apply_params(template, np.array([mass, mu_s, mu_o, 0, 0, 0, 0, damping]))
+        q = self._perturb or SlidePerturbation()
+        # the pair friction is mean(surface, object): scaling both scales the pair's mu
+        super()._apply_params(template, np.array([mass, q.mu_scale * mu_s, q.mu_scale * mu_o,
+                                                  0, 0, q.tilt_deg[0], q.tilt_deg[1],
+                                                  damping]))
+        template.handles["tip_pair"].solref = [0.02, q.tip_dampratio]
         h = template.handles
         geom = h["puck"]
         if shape >= 0.5:
@@ -140,14 +197,12 @@ class RobotSlideTask(SlidePuck):
         h["sticker"].pos = [0.0, 0.0, 2 * hh + 1e-4 - STICKER_HALF_THICKNESS]
         h["pusher"].pos = [0.0, 0.0, hh]
 
-    def __init__(self) -> None:
-        super().__init__()
-        self._start_offsets: np.ndarray | None = None
-
     def _initial_qpos(self, states: np.ndarray, actions: np.ndarray) -> np.ndarray:
         qpos = super()._initial_qpos(states, actions)
         angle = actions[:, 0]
-        qpos[:, 3:7] = _yaw_quat(angle)
+        yaw = angle if self._perturb is None or self._perturb.yaw is None else np.broadcast_to(
+            np.asarray(self._perturb.yaw, float), angle.shape)
+        qpos[:, 3:7] = _yaw_quat(yaw)
         qpos[:, 7] = states[:, 0] - self.start_back * np.cos(angle)
         qpos[:, 8] = states[:, 1] - self.start_back * np.sin(angle)
         if self._start_offsets is not None:
@@ -155,20 +210,24 @@ class RobotSlideTask(SlidePuck):
         return qpos
 
     def simulate_placed(self, params: np.ndarray, states: np.ndarray, actions: np.ndarray,
-                        slider_starts: np.ndarray, nthread: int | None = None) -> Any:
+                        slider_starts: np.ndarray, nthread: int | None = None,
+                        perturb: SlidePerturbation | None = None) -> Any:
         """``simulate`` with the slider tip starting at ``slider_starts (E, K, 2)`` (m) instead
         of exactly ``start_back`` behind the object: a real arm places the slider from the
         *detected* position, so a detection error shifts the push line off the object's
-        centre. Same arguments and result as ``simulate`` otherwise."""
+        centre. ``perturb``: this call's friction scale, tilt, tip restitution and object yaw
+        (one for the whole batch). Same arguments and result as ``simulate`` otherwise."""
         s = np.asarray(states, dtype=np.float64)
         a = np.asarray(actions, dtype=np.float64)
         d = np.stack([np.cos(a[..., 0]), np.sin(a[..., 0])], axis=-1)
         nominal = s - self.start_back * d
         self._start_offsets = (np.asarray(slider_starts, float) - nominal).reshape(-1, 2)
+        self._perturb = perturb
         try:
             return self.simulate(params, states, actions, nthread=nthread)
         finally:
             self._start_offsets = None
+            self._perturb = None
 
 
 def object_params(obj: ObjectInfo) -> np.ndarray:
@@ -181,15 +240,16 @@ def object_params(obj: ObjectInfo) -> np.ndarray:
     return ROBOT_SPACE.validate([float(obj.params[n]) for n in ROBOT_SPACE.names])
 
 
-_TASK: RobotSlideTask | None = None
+_TASKS: dict[cat.TaskSpec, RobotSlideTask] = {}
 
 
-def get_robot_task() -> RobotSlideTask:
-    """The shared ``RobotSlideTask`` instance (its spec template is built once)."""
-    global _TASK
-    if _TASK is None:
-        _TASK = RobotSlideTask()
-    return _TASK
+def get_robot_task(version: int | cat.TaskSpec | None = None) -> RobotSlideTask:
+    """The shared ``RobotSlideTask`` of a task version (default ``catalogue.TASK_VERSION``, or a
+    ``TaskSpec``; its spec template is built once)."""
+    spec = cat.task_spec(version)
+    if spec not in _TASKS:
+        _TASKS[spec] = RobotSlideTask(spec)
+    return _TASKS[spec]
 
 
 class SimCamera:
@@ -251,10 +311,11 @@ class SimSliderRobot(SliderRobot):
     """The simulated arm (see the module docstring).
 
     Args:
-        limits: slide limits (default ``catalogue.default_limits()``).
-        seed: seeds execution, placement and detection noise (same seed, same slides).
-        preset: ``"realistic"`` or ``"clean"`` noise (``catalogue.NOISE_PRESETS``), or give
-            ``noise``.
+        limits: slide limits (default ``catalogue.default_limits(task_version)``).
+        seed: seeds execution, placement, detection and table noise (same seed, same slides);
+            the arm's fixed errors (calibration, tilt, friction field) are drawn from it once.
+        preset: a noise preset (``catalogue.NOISE_PRESETS``: ``"clean"``, ``"realistic"``,
+            ``"paper"``; default: the task version's ``default_preset``), or give ``noise``.
         noise: an explicit ``catalogue.ExecNoise``.
         use_camera: locate the object in rendered frames (True) or read the simulator (False;
             detection noise still applies).
@@ -262,28 +323,41 @@ class SimSliderRobot(SliderRobot):
         catalogue_seed: seed of ``self.catalogue``.
         dry_run: plan and validate without simulating.
         nthread: rollout threads of ``probe`` (default all cores).
+        task_version: the task (``catalogue.TASKS``; default ``catalogue.TASK_VERSION``), or a
+            ``catalogue.TaskSpec`` (a variant for a study).
     """
 
     name = "sim"
 
     def __init__(self, limits: SlideLimits | None = None, seed: int = 0,
-                 preset: str = "realistic", noise: cat.ExecNoise | None = None,
+                 preset: str | None = None, noise: cat.ExecNoise | None = None,
                  use_camera: bool = True, keep_frames: bool = False, catalogue_seed: int = 0,
-                 dry_run: bool = False, nthread: int | None = None) -> None:
+                 dry_run: bool = False, nthread: int | None = None,
+                 task_version: int | cat.TaskSpec | None = None) -> None:
+        spec = cat.task_spec(task_version)
+        if preset is None:
+            preset = spec.default_preset
         if noise is None:
             if preset not in cat.NOISE_PRESETS:
                 raise ValueError(f"preset must be one of {sorted(cat.NOISE_PRESETS)}, got "
                                  f"{preset!r}")
             noise = cat.NOISE_PRESETS[preset]
-        super().__init__(limits or cat.default_limits(), dry_run=dry_run)
+        super().__init__(limits or cat.default_limits(spec), dry_run=dry_run)
         self.seed = int(seed)
         self.preset = preset if noise == cat.NOISE_PRESETS.get(preset) else "custom"
         self.noise = noise
         self.use_camera = bool(use_camera)
         self.keep_frames = bool(keep_frames)
         self.nthread = nthread
-        self.task = get_robot_task()
+        self.task = get_robot_task(spec)
+        self.spec = spec
         self.catalogue = cat.build_catalogue(catalogue_seed)
+        arm = np.random.default_rng([self.seed, 11])  # the arm's fixed errors, once
+        self.calibration_offset = arm.normal(0.0, 1.0, 2) * noise.calibration_offset_sd
+        self.calibration_yaw = float(arm.normal(0.0, 1.0)) * noise.calibration_yaw_sd
+        self.tilt_deg = tuple(float(v) for v in arm.normal(0.0, 1.0, 2) * noise.tilt_sd_deg)
+        self._field = friction_field(self.seed, noise.friction_field_sd,
+                                     noise.friction_field_length)
         self.reseed()
         self.camera: SimCamera | None = None
         self.calibration: vision.Calibration | None = None
@@ -294,12 +368,13 @@ class SimSliderRobot(SliderRobot):
         self.motion_log: list[str] = []
 
     def reseed(self, *key: int) -> None:
-        """Restart the execution, placement and detection noise streams from ``(seed, *key)``:
-        experiments that compare methods trial by trial call ``reseed(trial ids...)`` before
-        each trial, so every method meets the same noise whatever happened before."""
-        streams = np.random.SeedSequence([self.seed, 7, *map(int, key)]).spawn(3)
-        self._rng_exec, self._rng_place, self._rng_detect = (np.random.default_rng(s)
-                                                             for s in streams)
+        """Restart the execution, placement, detection and table noise streams from
+        ``(seed, *key)``: experiments that compare methods trial by trial call ``reseed(trial
+        ids...)`` before each trial, so every method meets the same noise whatever happened
+        before. (The arm's fixed errors do not change.)"""
+        streams = np.random.SeedSequence([self.seed, 7, *map(int, key)]).spawn(4)
+        self._rng_exec, self._rng_place, self._rng_detect, self._rng_table = (
+            np.random.default_rng(s) for s in streams)
 
     # ------------------------------------------------------------------ connection
     def _connect(self) -> None:
@@ -345,19 +420,25 @@ class SimSliderRobot(SliderRobot):
         rgb = obj.params.get("rgb")
         if rgb is not None:  # a purely visual runtime edit
             self._model.geom_rgba[self._model.geom("puck").id, :3] = rgb
-        x0, x1, y0, y1 = cat.START_REGION
+        x0, x1, y0, y1 = self.spec.start_region
         self._true_xy = None
         self._place(np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)]))
 
     def _place(self, xy: np.ndarray) -> None:
         sd = self.noise.placement_sd
         self._true_xy = np.asarray(xy, float) + (self._rng_place.normal(0, sd, 2) if sd else 0)
-        self._yaw = 0.0
+        # put back square to the robot (a straight push meets a face), give or take the
+        # operator's yaw; drawn after the position, so the position stream is the same as v1's
+        if self.spec.carry_yaw:
+            ysd = self.noise.placement_yaw_sd
+            self._yaw = 0.5 * math.pi + (float(self._rng_place.normal(0, ysd)) if ysd else 0.0)
+        else:
+            self._yaw = 0.0
 
     def _reset_object(self, xy: np.ndarray | None) -> None:
         self._require_object()
         if xy is None:
-            x0, x1, y0, y1 = cat.START_REGION
+            x0, x1, y0, y1 = self.spec.start_region
             xy = self._rng_place.uniform([x0, y0], [x1, y1])
         self._place(xy)
 
@@ -402,45 +483,131 @@ class SimSliderRobot(SliderRobot):
             angle += float(self._rng_exec.normal(0.0, n.angle_sd))
         if n.speed_sd:
             velocity *= 1.0 + float(self._rng_exec.normal(0.0, n.speed_sd))
-        return angle, velocity
+        return angle + self.calibration_yaw, velocity
+
+    def _yaw_at_start(self) -> float | None:
+        """The object's yaw a push meets: kept from its last slide or placement (boxes, when
+        the task carries yaw), else None (squared up to the push)."""
+        if self.spec.carry_yaw and self._params is not None and self._params[4] >= 0.5:
+            return self._yaw
+        return None
+
+    def _slide_yaw(self, angle: float) -> float | None:
+        """``_yaw_at_start``, or for a squared-up box with ``contact_yaw_sd`` the push angle
+        plus this slide's error (from the table stream)."""
+        yaw = self._yaw_at_start()
+        sd = self.noise.contact_yaw_sd
+        if yaw is None and sd and self._params is not None and self._params[4] >= 0.5:
+            return angle + float(self._rng_table.normal(0.0, sd))
+        return yaw
+
+    def perturbation(self, start_xy: np.ndarray, angle: float) -> SlidePerturbation:
+        """This slide's physics: friction (per slide times the table's field at ``FIELD_PROBE``
+        along the push from ``start_xy``), the arm's tilt, the tip's restitution, the yaw.
+        Draws from the table stream (call once per slide)."""
+        n = self.noise
+        d = np.array([math.cos(angle), math.sin(angle)])
+        log_mu = float(self._field(np.asarray(start_xy, float) + cat.FIELD_PROBE * d))
+        if n.friction_sd:
+            log_mu += float(self._rng_table.normal(0.0, n.friction_sd))
+        damp = (float(self._rng_table.uniform(n.tip_dampratio_min, 1.0))
+                if n.tip_dampratio_min < 1.0 else 1.0)
+        return SlidePerturbation(mu_scale=math.exp(log_mu), tilt_deg=self.tilt_deg,
+                                 tip_dampratio=damp, yaw=self._slide_yaw(angle))
 
     def _execute(self, plan: SlidePlan) -> dict[str, Any]:
         self._require_object()
         angle, vel = self._executed(plan.action.angle, plan.velocity)
         start = self._true_xy
+        q = self.perturbation(start, angle)
+        slider = np.asarray(plan.start_xy, float) + self.calibration_offset
         res = self.task.simulate_placed(self._params[None], start[None, None],
-                                        np.array([[[angle, vel]]]), plan.start_xy[None, None],
-                                        nthread=1)
+                                        np.array([[[angle, vel]]]), slider[None, None],
+                                        nthread=1, perturb=q)
         self.motion_log.append("push")
         status = STATUS_NAMES[int(res.status[0, 0])]
         self._true_xy = res.next_states[0, 0].copy()
-        self._yaw = angle
+        quat = res.end_qpos[0, 0, 3:7]
+        self._yaw = (float(2.0 * math.atan2(quat[3], quat[0])) if self.spec.carry_yaw
+                     else angle)
         peak = min(vel, math.sqrt(plan.accel * self.limits.push_distance))
         return {"achieved_speed": peak, "duration_s": float(res.duration_s[0, 0]),
                 "status": status,
                 "meta": {"true_start_xy": start.tolist(), "true_end_xy": self._true_xy.tolist(),
-                         "executed_angle": angle, "executed_velocity": vel}}
+                         "executed_angle": angle, "executed_velocity": vel,
+                         **({} if self.noise == cat.REALISTIC or self.noise == cat.CLEAN else
+                            {"mu_scale": q.mu_scale, "tip_dampratio": q.tip_dampratio,
+                             "start_yaw": q.yaw})}}
 
     def probe(self, start_xy: Sequence[float], actions: np.ndarray) -> np.ndarray:
         """End positions ``(n, 2)`` of ``actions (n, 2)`` all slid from ``start_xy`` (m), in one
-        batched simulation without noise or camera (independent slides); rows whose slide did
-        not end at rest inside the table are NaN. The object is not moved."""
+        batched simulation without noise or camera (independent slides; the object's present
+        yaw when the task carries it, the table's nominal friction, the middle of the tip's
+        restitution range, no tilt, no calibration error); rows whose slide did not end at rest
+        inside the table are NaN. The object is not moved."""
         self._require_connected("probe()")
         self._require_object()
         acts = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
         starts = np.broadcast_to(np.asarray(start_xy, float), acts.shape)
-        res = self.task.simulate(self._params[None], starts[None], acts[None],
-                                 nthread=self.nthread)
+        yaw = self._yaw_at_start()
+        damp = 0.5 * (self.noise.tip_dampratio_min + 1.0)
+        if yaw is None and damp == 1.0:
+            res = self.task.simulate(self._params[None], starts[None], acts[None],
+                                     nthread=self.nthread)
+        else:  # the object's present yaw, nominal physics, the slider where it is planned
+            d = np.stack([np.cos(acts[:, 0]), np.sin(acts[:, 0])], axis=-1)
+            res = self.task.simulate_placed(
+                self._params[None], starts[None], acts[None],
+                (starts - self.task.start_back * d)[None], nthread=self.nthread,
+                perturb=SlidePerturbation(yaw=yaw, tip_dampratio=damp))
         out = res.next_states[0].copy()
         ok = (res.status[0] == 0) & np.array([self.limits.in_table(p) for p in out])
         out[~ok] = np.nan
         return out
 
+    def fresh_start(self, goal: Sequence[float], rng: np.random.Generator, tol: float = 0.02,
+                    tries: int = 100) -> np.ndarray:
+        """A start ``(2,)`` m drawn uniformly from the task's start region from which ``goal``
+        is reachable: some feasible action at the bearing to the goal (or 3 degrees either
+        side) ends within ``tol`` m of it in the nominal simulator (``probe``, 3 x 16 slides
+        per candidate). Candidates whose bearing is outside the angle range, or whose distance
+        to the goal is outside the object's slide lengths (measured once, at the slowest and
+        fastest speed straight ahead, with 20 % to spare) are skipped without simulating.
+        Raises ``ValueError`` if none of ``tries`` candidates reaches it. Uses only ``rng``;
+        the object stays where it was."""
+        self._require_object()
+        goal = np.asarray(goal, dtype=np.float64).reshape(2)
+        x0, x1, y0, y1 = self.spec.start_region
+        lim = self.limits
+        centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
+        ahead = 0.5 * (lim.angle_min + lim.angle_max)
+        ends = self.probe(centre, np.array([[ahead, lim.v_min], [ahead, lim.v_max(ahead)]]))
+        lengths = np.linalg.norm(ends - centre, axis=1)
+        short = 0.8 * lengths[0] if np.isfinite(lengths[0]) else 0.0
+        long = 1.2 * lengths[1] if np.isfinite(lengths[1]) else np.inf
+        frac = np.linspace(0.0, 1.0, 16)
+        for _ in range(int(tries)):
+            start = rng.uniform([x0, y0], [x1, y1])
+            d = goal - start
+            bearing = math.atan2(d[1], d[0])
+            if not (lim.angle_min <= bearing <= lim.angle_max
+                    and short <= float(np.hypot(*d)) <= long):
+                continue
+            angles = np.clip(bearing + np.radians([-3.0, 0.0, 3.0]), lim.angle_min,
+                             lim.angle_max)
+            acts = np.array([[a, lim.v_min + f * (float(lim.v_max(a)) - lim.v_min)]
+                             for a in angles for f in frac])
+            miss = np.linalg.norm(self.probe(start, acts) - goal, axis=1)
+            if np.any(np.isfinite(miss)) and np.nanmin(miss) <= tol:
+                return start
+        raise ValueError(f"no start in {self.spec.start_region} reaches goal "
+                         f"{goal.round(3).tolist()} within {tol} m ({tries} tries)")
+
     def describe(self) -> dict[str, Any]:
         d = super().describe()
-        d.update({"seed": self.seed, "preset": self.preset, "noise": self.noise.__dict__,
+        d.update({"seed": self.seed, "preset": self.preset, "noise": self.noise.describe(),
                   "use_camera": self.use_camera, "catalogue_seed": self.catalogue.seed,
-                  "task_version": cat.TASK_VERSION})
+                  "task_version": self.spec.version})
         return d
 
 
@@ -468,4 +635,5 @@ def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str]
 
 
 __all__ = ["ROBOT_SPACE", "RobotSlideTask", "SimCamera", "SimSliderRobot", "SlideAction",
-           "get_robot_task", "measure_detection_error", "object_params"]
+           "SlidePerturbation", "friction_field", "get_robot_task", "measure_detection_error",
+           "object_params"]

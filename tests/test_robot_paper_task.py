@@ -1,0 +1,196 @@
+"""The harder robot task (version 2) and the ``paper`` noise preset (issue 27).
+
+The calibration facts are checked on the shipped measurement (``noise-facts``) and a slice of it
+is re-run here, bit for bit; every new noise source must change a slide; version 1 and its log
+stay as they were; the wider task's geometry does what its catalogue comments say.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+
+import numpy as np
+import pytest
+
+from iida_lite.experiments import noise_facts as nf
+from iida_lite.paths import DATA_DIR
+from iida_lite.robot import catalogue as cat
+from iida_lite.robot.collect import CollectConfig, collect, feasible_bounds, limits_from_bounds
+from iida_lite.robot.contract import SlideAction
+from iida_lite.robot.log import read_log
+from iida_lite.robot.sim import SimSliderRobot
+
+FACTS = DATA_DIR / "results" / "noise-facts-v2-paper.json"
+LOG_V1 = DATA_DIR / "robot" / "sim_slides.jsonl"
+LOG_V2 = DATA_DIR / "robot" / "sim_slides_v2.jsonl"
+
+
+@pytest.fixture(scope="module")
+def facts() -> dict:
+    return nf.load_noise_facts(FACTS)
+
+
+def test_shipped_noise_facts_meet_the_papers_facts(facts):
+    assert facts["config"] == nf.NoiseFactsConfig().to_json()
+    assert facts["noise"] == cat.PAPER.describe(), "the file was made with another preset"
+    v = facts["verdicts"]
+    assert v == nf.verdicts(facts["spread_line"], facts["oracle"])  # recomputed, not trusted
+    assert all(v.values()), v
+    lo, hi = nf.SPREAD_TARGET_M
+    assert lo <= facts["spread_line"]["at_25cm_m"] <= hi
+    assert facts["spread_line"]["slope"] > 0
+    assert facts["oracle"]["success"] >= 90.0 and facts["oracle"]["mean_miss_cm"] <= 2.7
+    assert len(facts["repeats"]) == 40 and all(r["n_ok"] >= 25 for r in facts["repeats"])
+
+
+def test_noise_facts_slice_reruns_bit_for_bit(facts):
+    cfg = nf.NoiseFactsConfig(objects=("sponge",))
+    rows = nf.repeat_spread(cfg, progress=False)
+    assert rows == [r for r in facts["repeats"] if r["object"] == "sponge"]
+    oracle = nf.oracle_study(dataclasses.replace(nf.NoiseFactsConfig(), oracle_goals=2),
+                             progress=False)
+    assert oracle["trials"] == facts["oracle"]["trials"][:2]
+
+
+def test_verdicts_fail_outside_the_targets(facts):
+    line = dict(facts["spread_line"], at_25cm_m=0.035)
+    assert not nf.verdicts(line, facts["oracle"])["spread_at_25cm_in_2_3cm"]
+    line = dict(facts["spread_line"], slope=-0.01)
+    assert not nf.verdicts(line, facts["oracle"])["spread_grows_with_length"]
+    bad = dict(facts["oracle"], success=85.0, mean_miss_cm=3.0)
+    v = nf.verdicts(facts["spread_line"], bad)
+    assert not v["oracle_success_ge_90"] and not v["oracle_mean_miss_le_2p7cm"]
+
+
+def _slide_end(noise: cat.ExecNoise, name: str = "first_aid", seed: int = 3,
+               task: int | cat.TaskSpec = 2, repeat: int = 0) -> np.ndarray:
+    robot = SimSliderRobot(seed=seed, noise=noise, use_camera=False, task_version=task,
+                           nthread=1)
+    with robot:
+        robot.set_object(robot.object_named(name))
+        robot.reseed(repeat)
+        robot.reset_object([0.0, -0.25])
+        if task == 2 or (isinstance(task, cat.TaskSpec) and task.carry_yaw):
+            # a slide first, so a box that keeps its yaw has one to keep
+            robot.slide(SlideAction(math.pi / 2, 0.5))
+            robot.reset_object([0.0, -0.25]) if not robot.spec.carry_yaw else None
+        res = robot.slide(SlideAction(1.4, 0.9))
+    return np.asarray(res.meta["true_end_xy"])
+
+
+@pytest.mark.parametrize("field", ["friction_sd", "friction_field_sd", "contact_yaw_sd",
+                                   "calibration_offset_sd", "calibration_yaw_sd",
+                                   "tilt_sd_deg", "tip_dampratio_min", "speed_sd", "angle_sd"])
+def test_every_paper_noise_source_changes_a_slide(field):
+    value = {"tip_dampratio_min": 0.3, "tilt_sd_deg": 1.0}.get(field)
+    value = getattr(cat.PAPER, field) or 0.1 if value is None else value
+    clean = _slide_end(cat.CLEAN)
+    noisy = _slide_end(cat.ExecNoise(**{field: value}))
+    assert np.linalg.norm(noisy - clean) > 1e-4, f"{field} did not change the slide"
+    assert np.array_equal(_slide_end(cat.ExecNoise(**{field: value})), noisy)  # seeded
+
+
+def test_a_box_that_keeps_its_yaw_slides_otherwise():
+    carry = dataclasses.replace(cat.TASK_V2, carry_yaw=True)
+    noise = cat.ExecNoise(placement_yaw_sd=math.radians(5.0))
+    squared = _slide_end(noise, task=2)
+    kept = _slide_end(noise, task=carry)
+    assert np.linalg.norm(kept - squared) > 1e-3
+
+
+def test_more_friction_noise_spreads_repeats_more():
+    def spread(sd: float) -> float:
+        ends = np.array([_slide_end(cat.ExecNoise(friction_sd=sd), name="green_cup", repeat=r)
+                         for r in range(8)])
+        return float(np.sqrt(np.mean(np.sum((ends - ends.mean(0)) ** 2, 1))))
+
+    assert spread(0.0) == 0.0
+    assert 0.0 < spread(0.05) < spread(0.15)
+
+
+def test_noise_refuses_bad_values():
+    with pytest.raises(ValueError, match="tip_dampratio_min"):
+        cat.ExecNoise(tip_dampratio_min=0.0)
+    with pytest.raises(ValueError, match="friction_sd"):
+        cat.ExecNoise(friction_sd=-0.1)
+    with pytest.raises(ValueError, match="friction_field_length"):
+        cat.ExecNoise(friction_field_length=0.0)
+    with pytest.raises(ValueError, match="unknown task version 3"):
+        cat.task_spec(3)
+    assert cat.REALISTIC.describe() == {"angle_sd": math.radians(1.0), "speed_sd": 0.01,
+                                        "placement_sd": 0.003, "detection_sd": 0.001}
+
+
+def test_version_1_slides_as_its_shipped_log(tmp_path):
+    """The first task and the realistic preset are untouched: its command's first slides come
+    out bit for bit."""
+    robot = SimSliderRobot(seed=0, preset="realistic", use_camera=True, task_version=1)
+    with robot:
+        obj = robot.catalogue.objects[0]
+        collect(robot, [obj], n_slides=2, log_path=tmp_path / "v1.jsonl", seed=0)
+    mine = [s["result"]["end_xy"] for s in read_log(tmp_path / "v1.jsonl").completed_slides()]
+    shipped = [s["result"]["end_xy"] for s in read_log(LOG_V1).completed_slides()][:2]
+    assert mine == shipped
+
+
+@pytest.fixture(scope="module")
+def log_v2():
+    return read_log(LOG_V2)
+
+
+def test_shipped_v2_log_is_the_wider_task(log_v2):
+    h = log_v2.header
+    assert h["task_version"] == 2 and h["robot"]["preset"] == "paper"
+    assert h["robot"]["noise"] == cat.PAPER.describe()
+    assert h["collect"]["independent_slides"] is True
+    counts = log_v2.ok_counts()
+    assert len(counts) == 42
+    assert counts["tupperware_8oz"] == 14
+    assert all(n == 20 for name, n in counts.items() if name != "tupperware_8oz")
+    slides = log_v2.completed_slides()
+    length = np.array([np.linalg.norm(np.subtract(s["result"]["end_xy"],
+                                                  s["result"]["start_xy"])) for s in slides])
+    v1 = read_log(LOG_V1).completed_slides()
+    length_v1 = np.array([np.linalg.norm(np.subtract(s["result"]["end_xy"],
+                                                     s["result"]["start_xy"])) for s in v1])
+    assert 0.15 <= length.min() and 0.55 <= length.max() <= 0.65, (length.min(), length.max())
+    assert np.median(length) >= 1.5 * np.median(length_v1)  # the wider task slides farther
+    bounds = log_v2.bounds()
+    binding = [o for o, b in bounds.items() if min(b["v_max"]) < cat.TASK_V2.v_ceil - 1e-9]
+    angle_dependent = [o for o in binding if max(bounds[o]["v_max"]) > min(bounds[o]["v_max"])]
+    assert binding and angle_dependent
+    assert len(binding) < len(bounds), "v_max binds for every object"
+    x0, x1, y0, y1 = cat.TASK_V2.reach()
+    ends = np.array([s["result"]["end_xy"] for s in slides])
+    beyond = ~((x0 <= ends[:, 0]) & (ends[:, 0] <= x1) & (y0 <= ends[:, 1]) & (ends[:, 1] <= y1))
+    assert beyond.mean() > 0.5
+
+
+def test_fresh_start_reaches_the_goal_or_says_so():
+    robot = SimSliderRobot(seed=0, preset="paper", use_camera=False, task_version=2, nthread=1)
+    with robot:
+        robot.set_object(robot.object_named("green_cup"))
+        robot.set_limits(limits_from_bounds(robot.base_limits,
+                                            feasible_bounds(robot, CollectConfig())))
+        goal = robot.probe([0.05, -0.3], np.array([[1.7, 0.8]]))[0]
+        start = robot.fresh_start(goal, np.random.default_rng(0))
+        x0, x1, y0, y1 = cat.TASK_V2.start_region
+        assert x0 <= start[0] <= x1 and y0 <= start[1] <= y1
+        lim = robot.limits
+        grid = np.array([[a, v] for a in np.linspace(lim.angle_min, lim.angle_max, 91)
+                         for v in np.linspace(lim.v_min, float(lim.v_max(a)), 16)])
+        assert np.nanmin(np.linalg.norm(robot.probe(start, grid) - goal, axis=1)) < 0.03
+        with pytest.raises(ValueError, match="reaches goal"):
+            robot.fresh_start([0.5, -0.4], np.random.default_rng(0), tries=20)
+
+
+def test_noise_facts_config_refuses_bad_values():
+    with pytest.raises(ValueError, match="preset"):
+        nf.NoiseFactsConfig(preset="noisy")
+    with pytest.raises(ValueError, match="repeats"):
+        nf.NoiseFactsConfig(repeats=1)
+    with pytest.raises(ValueError, match="unknown task version"):
+        nf.NoiseFactsConfig(task_version=7)
+    assert json.loads(json.dumps(nf.NoiseFactsConfig().to_json()))["objects"] is None
