@@ -194,3 +194,39 @@ def test_noise_facts_config_refuses_bad_values():
     with pytest.raises(ValueError, match="unknown task version"):
         nf.NoiseFactsConfig(task_version=7)
     assert json.loads(json.dumps(nf.NoiseFactsConfig().to_json()))["objects"] is None
+
+
+V2_RESULTS = DATA_DIR / "results" / "v2"
+
+
+def test_v2_table1_robot_row_is_of_the_v2_log():
+    """The Robot row of Table I trained on the version-2 log (waiting for the course's switch
+    in ``data/results/v2/``): every method and seed, on the v2 data, IIDA below DR."""
+    from iida_lite.experiments.results import load_results, paired, summarize
+    from iida_lite.io import sha256_file
+
+    res = load_results(V2_RESULTS / "table1-robot_slide-cpu.json")
+    assert res["config"]["task"] == "robot_slide" and res["config"]["scale"] == "cpu"
+    assert res["robot_log_sha256"] == sha256_file(LOG_V2), "the v2 log changed: rerun"
+    assert {(r["method"], r["seed"]) for r in res["runs"]} == {
+        (m, s) for m in ("dr", "imaml", "explicit", "iida-mean", "iida-lstm", "iida-transformer")
+        for s in (0, 1, 2)}
+    mse = summarize(res)
+    for m in ("iida-mean", "iida-lstm", "iida-transformer"):
+        assert mse[m].mean() < mse["dr"].mean()
+        assert paired(res, m, "dr")["n_lower"] == 3
+
+
+def test_v2_table2_meets_the_issues_bounds():
+    """Table II on the version-2 task: the oracle between 60 % and 95 %, random feasible
+    actions at most 10 %, no row at 100 %."""
+    from iida_lite.experiments.table2 import load_table2, summarize_table2
+
+    res = load_table2(V2_RESULTS / "table2-robot_slide-cpu.json")
+    assert res["task_version"] == 2 and res["config"]["preset"] == "paper"
+    assert res["config"]["start"] == "fresh" and res["config"]["judge"] == "detected"
+    s = summarize_table2(res)
+    assert 60.0 <= s["oracle"]["success"] <= 95.0
+    assert s["random"]["success"] <= 10.0
+    assert all(e["success"] < 100.0 for e in s.values())
+    assert all(e["n_goals"] == 194 for e in s.values())  # 9 x 20 + 14 of tupperware_8oz

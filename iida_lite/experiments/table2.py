@@ -1,27 +1,34 @@
 """Table II on the simulated arm: slide every unseen test object to goals with CEM.
 
-The paper's protocol, on the shipped simulated collection (``data/robot/sim_slides.jsonl``):
+The paper's protocol, on the shipped simulated collection of the course's task version
+(``experiments.table1.ROBOT_LOG``; ``data/robot/README.md``):
 
-* **Goals.** For every test object, the end positions of its collected slides (20), fixed for
-  every method.
-* **Trial** ``j`` of an object: the arm puts the object back at slide ``j``'s start position
-  (with the preset's placement noise) and the camera locates it; the model gets ``N = 4`` of
-  the object's *other* collected slides as context (drawn from a generator seeded by the
-  training seed, the object and ``j``: the same draws for every method); CEM picks the action
+* **Goals.** For every test object, the end positions of its collected slides (20; 14 of
+  tupperware_8oz in task version 2, as the paper's rates imply), fixed for every method.
+* **Trial** ``j`` of an object: the arm puts the object at a fresh start (``start="fresh"``,
+  the default: drawn per (object, goal) from the start region so that the goal is reachable
+  from it in the nominal simulator, ``SimSliderRobot.fresh_start``; the goal slide's own start
+  where no start is, or with ``start="goal_slide"``, the first protocol), with the preset's
+  placement noise, and the camera locates it; the model gets ``N = 4`` of the object's
+  *other* collected slides as context (drawn from a generator seeded by the training seed, the
+  object and ``j``: the same draws for every method); CEM picks the action
   (``iida_lite.planning``), searching inside the object's measured feasible velocities and
-  starting from the mean and std of the training actions; the arm executes it (realistic
+  starting from the mean and std of the training actions; the arm executes it (the preset's
   noise, camera on).
-* **Success**: the object stops within 5 cm of the goal. Distances use the simulator's true
-  end position (the camera's median error, about 0.3 mm, is negligible at 5 cm; the detected
-  end is recorded too).
+* **Success**: the object stops within 5 cm of the goal, judged on the *detected* end as a
+  real camera would (``judge="detected"``; ``"true"`` judges the simulator's end); both misses
+  are recorded.
 * **Rows.** Every Table I method (models of ``table1 --task robot_slide``: the same settings give
   the same cache entries), 3 training seeds; two reference rows: the **oracle**, CEM through
   the simulator with the object's true parameters from the detected start (the best a model
-  could do under the execution noise), and **random** feasible actions.
+  could do under the execution and table noise: the identification ceiling), and **random**
+  feasible actions.
 * **Context size.** The IIDA encoders (trained with 4 points) also run with ``N`` = 0, 2, 8 on
   the first seed.
 
-Before every trial the arm's noise streams restart from (training seed, object, trial), so
+The arm is the collection's cell (its calibration error, tilt and friction field, from the
+log's robot seed) with noise of its own. Before every trial the arm's noise streams restart
+from (training seed, object, trial), so
 every row meets the same placement, execution and detection noise trial by trial (paired
 comparisons), whatever happened in earlier trials; CEM's own draws are seeded the same way. The
 planner works from the camera's first look at the object; ``slide`` looks again and places the
@@ -77,7 +84,8 @@ class TableIIConfig:
         scale: the models' ``ExperimentConfig`` scale (``"cpu"``: the paper's 10 000 steps).
         n_context: context points of the table (the paper's robot models: 4).
         sweep_methods, sweep_sizes: methods run again with other context sizes (first seed).
-        goals_per_object: goals per test object (None: every collected slide, 20).
+        goals_per_object: goals per test object (None: every collected slide: 20, 14 of
+            tupperware_8oz in task version 2).
         objects: test objects (None: all ten).
         preset, use_camera: the simulated arm's noise preset (None: the task's
             ``default_preset``) and camera.
@@ -167,8 +175,9 @@ def _key(row: str, seed: int, n: int) -> str:
 class TestObjects:
     """The test objects of a Table II run: their slides (``test``), names, each object's
     feasible-action box, the CEM prior ``(mean, std)`` of the training actions in search
-    coordinates, the catalogue seed, the measured velocity bounds, the log's task version and
-    the trials' fresh starts ``{(object index, goal index): (start, fresh)}`` (filled as they
+    coordinates, the catalogue seed, the measured velocity bounds, the log's task version, the
+    collection arm's seed (its cell: calibration, tilt and friction field) and the trials'
+    fresh starts ``{(object index, goal index): (start, fresh)}`` (filled as they
     are drawn)."""
 
     test: ContextDataset
@@ -178,6 +187,7 @@ class TestObjects:
     catalogue_seed: int
     bounds: dict[str, dict[str, Any]]
     task_version: int = 1
+    cell_seed: int = 0
     starts: dict[tuple[int, int], tuple[np.ndarray, bool]] = field(default_factory=dict)
 
 
@@ -199,7 +209,8 @@ def prepare_objects(config: TableIIConfig, data: dict[str, ContextDataset]) -> T
                          [boxes[train_names[e]] for e in range(train.n_envs)])
     seed = log.header.get("robot", {}).get("catalogue_seed", 0)
     return TestObjects(test, names, boxes, prior, int(seed), bounds,
-                       task_version=int(log.header.get("task_version", 1)))
+                       task_version=int(log.header.get("task_version", 1)),
+                       cell_seed=int(log.header.get("robot", {}).get("seed", 0)))
 
 
 def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: int,
@@ -211,8 +222,9 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
     out = []
     robot = SimSliderRobot(seed=1000 + seed, preset=config.preset, use_camera=config.use_camera,
                            catalogue_seed=task.catalogue_seed, nthread=1,
-                           task_version=task.task_version)
-    total = len(task.objects) * (config.goals_per_object or 20)
+                           task_version=task.task_version, cell_seed=task.cell_seed)
+    total = sum(len(np.flatnonzero(test.env_ids == names.index(o))[:config.goals_per_object])
+                for o in task.objects)
     bar = tqdm(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
                leave=False)
     with robot:

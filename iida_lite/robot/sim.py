@@ -312,8 +312,10 @@ class SimSliderRobot(SliderRobot):
 
     Args:
         limits: slide limits (default ``catalogue.default_limits(task_version)``).
-        seed: seeds execution, placement, detection and table noise (same seed, same slides);
-            the arm's fixed errors (calibration, tilt, friction field) are drawn from it once.
+        seed: seeds execution, placement, detection and table noise (same seed, same slides).
+        cell_seed: seeds the cell's fixed errors (calibration, tilt, friction field), drawn
+            once: the same physical arm and table (default: ``seed``). An experiment on the
+            cell a log was collected on passes the log's robot seed here and its own ``seed``.
         preset: a noise preset (``catalogue.NOISE_PRESETS``: ``"clean"``, ``"realistic"``,
             ``"paper"``; default: the task version's ``default_preset``), or give ``noise``.
         noise: an explicit ``catalogue.ExecNoise``.
@@ -333,7 +335,8 @@ class SimSliderRobot(SliderRobot):
                  preset: str | None = None, noise: cat.ExecNoise | None = None,
                  use_camera: bool = True, keep_frames: bool = False, catalogue_seed: int = 0,
                  dry_run: bool = False, nthread: int | None = None,
-                 task_version: int | cat.TaskSpec | None = None) -> None:
+                 task_version: int | cat.TaskSpec | None = None,
+                 cell_seed: int | None = None) -> None:
         spec = cat.task_spec(task_version)
         if preset is None:
             preset = spec.default_preset
@@ -352,11 +355,12 @@ class SimSliderRobot(SliderRobot):
         self.task = get_robot_task(spec)
         self.spec = spec
         self.catalogue = cat.build_catalogue(catalogue_seed)
-        arm = np.random.default_rng([self.seed, 11])  # the arm's fixed errors, once
+        self.cell_seed = self.seed if cell_seed is None else int(cell_seed)
+        arm = np.random.default_rng([self.cell_seed, 11])  # the cell's fixed errors, once
         self.calibration_offset = arm.normal(0.0, 1.0, 2) * noise.calibration_offset_sd
         self.calibration_yaw = float(arm.normal(0.0, 1.0)) * noise.calibration_yaw_sd
         self.tilt_deg = tuple(float(v) for v in arm.normal(0.0, 1.0, 2) * noise.tilt_sd_deg)
-        self._field = friction_field(self.seed, noise.friction_field_sd,
+        self._field = friction_field(self.cell_seed, noise.friction_field_sd,
                                      noise.friction_field_length)
         self.reseed()
         self.camera: SimCamera | None = None
@@ -605,6 +609,8 @@ class SimSliderRobot(SliderRobot):
 
     def describe(self) -> dict[str, Any]:
         d = super().describe()
+        if self.cell_seed != self.seed:
+            d["cell_seed"] = self.cell_seed
         d.update({"seed": self.seed, "preset": self.preset, "noise": self.noise.describe(),
                   "use_camera": self.use_camera, "catalogue_seed": self.catalogue.seed,
                   "task_version": self.spec.version})
