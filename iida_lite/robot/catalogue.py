@@ -201,9 +201,9 @@ PAPER = ExecNoise(
     speed_sd=0.02,
     # Placement: 1 cm per axis. Assumed for an operator putting an object back by hand near a
     # marked spot, without a jig (REALISTIC's 3 mm is a tape mark). Sized within that range by
-    # the repeat-spread fact: at 6 mm the spread at 25 cm was 1.87 cm, at 8 mm 1.99 cm, below
-    # the 2-3 cm the paper implies (noise-facts). A trial observes its start, so placement
-    # does not reach the oracle.
+    # the repeat-spread fact: at 6 mm the spread at 25 cm was 1.87 cm, at 8 mm 1.99 cm (8 %
+    # friction noise), below the 2-3 cm the paper implies (noise-facts). A trial observes its
+    # start, so placement does not reach the oracle.
     placement_sd=0.01,
     # Detection: 2 mm per axis. Assumed: the paper detects blobs on video frames of a moving
     # scene (motion blur, an object's own colour, lighting across the table); twice REALISTIC's
@@ -211,11 +211,11 @@ PAPER = ExecNoise(
     detection_sd=0.002,
     # Friction from slide to slide: 7 % (log-normal). Sliding friction of one pair measured
     # repeatedly scatters by 5-15 % (ASTM D1894 states about 10 % for the kinetic coefficient
-    # of plastic films). Sized within that range by the cloth_hand_cube fact, 100 oracle goals
-    # each: it is the source the oracle's miss grows with (without it: 97.5 % within 5 cm,
-    # 1.84 cm mean miss, 40 goals; at 15 %: 77.5 % and 3.87 cm; 10 %: 81.7 % and 3.0 cm; 8 %:
-    # 89 % and 2.66 cm; 7.5 %: 90 % and 2.54 cm; 7 %: 94 % and 2.48 cm), where the paper's
-    # models reached 90-95 % and 2.3-2.7 cm -- its table varied less than a film tester's.
+    # of plastic films). Sized within that range by the cloth_hand_cube fact: it is the source
+    # the oracle's miss grows with (one source left out at a time, 40 goals: without it 97.5 %
+    # within 5 cm and a 1.84 cm mean miss, at 15 % 77.5 % and 3.87 cm; 60 goals: 10 %, 81.7 %
+    # and 3.0 cm; 100 goals: 8 %, 89 % and 2.66 cm; 7.5 %, 90 % and 2.54 cm; 7 %, 94 % and
+    # 2.48 cm), where the paper's models reached 90-95 % and 2.3-2.7 cm.
     friction_sd=0.07,
     # Friction over the table: 8 % with a 0.3 m correlation length. Assumed: a laminate or
     # cloth surface is wiped and worn unevenly; a field a few times weaker than it would take to
@@ -225,10 +225,11 @@ PAPER = ExecNoise(
     # Yaw: boxes are squared up to the slider, as in version 1 (TaskSpec.carry_yaw), but only
     # to 2 degrees (a 2 mm gap across a 6 cm face). Measured and left out: boxes that keep the
     # yaw they were put back with (5 degrees) or that their last slide left meet the point-like
-    # tip off square, turn and deflect by up to 25 degrees; cloth_hand_cube then repeated
-    # identical slides only to 3.6-7 cm and even the oracle reached 60 % of its goals, where
-    # the paper's models reached 90-95 % with a 2.3-2.7 cm mean miss -- so the paper's arm did
-    # square its boxes (a flat slider face does), and this preset does too.
+    # tip off square, turn and deflect by up to 25 degrees; with 10 % friction noise
+    # cloth_hand_cube then repeated identical slides only to 3.6-7.1 cm and the oracle reached
+    # 60 % of 20 goals (6.5 cm mean miss), where the paper's models reached 90-95 % with a
+    # 2.3-2.7 cm mean miss -- so the paper's arm did square its boxes (a flat slider face
+    # does), and this preset does too.
     contact_yaw_sd=math.radians(2.0),
     # Tip-object restitution: none (damping ratio 1, as REALISTIC). Measured and left out: a
     # per-slide damping ratio U(0.3, 1) -- a restitution of about 0 to 0.5, what drop tests of
