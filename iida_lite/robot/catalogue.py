@@ -113,8 +113,9 @@ class ExecNoise:
             ``mu`` is multiplied by ``exp(N(0, friction_sd))`` (dust, wear, humidity, the
             object's own uneven base).
         friction_field_sd, friction_field_length: a smooth friction field over the table, fixed
-            per arm (``seed``): ``mu`` is multiplied by ``exp(field(x, y))``, a random field of
-            standard deviation ``friction_field_sd`` and correlation length
+            per cell (``SimSliderRobot(cell_seed=...)``): ``mu`` is multiplied by
+            ``exp(field(x, y))``, a random field of standard deviation ``friction_field_sd``
+            and correlation length
             ``friction_field_length`` m, read at the point ``FIELD_PROBE`` m along the push
             from the object's start (one value per slide: the model has one friction).
         placement_yaw_sd: yaw of an object put back by the operator, rad (boxes; a box that
@@ -128,9 +129,9 @@ class ExecNoise:
             the ``clean`` and ``realistic`` presets. The nominal physics (``probe``) uses the
             middle of the interval.
         calibration_offset_sd, calibration_yaw_sd: the tool-to-table calibration error, fixed
-            per arm: the push lands ``N(0, offset_sd)`` m per axis off where it was planned and
+            per cell: the push lands ``N(0, offset_sd)`` m per axis off where it was planned and
             every push angle is off by ``N(0, yaw_sd)`` rad.
-        tilt_sd_deg: the table's tilt about x and about y, fixed per arm, degrees.
+        tilt_sd_deg: the table's tilt about x and about y, fixed per cell, degrees.
     """
 
     angle_sd: float = 0.0
@@ -159,15 +160,22 @@ class ExecNoise:
             raise ValueError(f"ExecNoise.tip_dampratio_min must be in [0.05, 1] (1: no "
                              f"restitution), got {self.tip_dampratio_min}")
 
+    @property
+    def table_noise(self) -> bool:
+        """Whether any field beyond the first presets' four (execution and detection) is set:
+        the table's own variation, which the simulated arm records per slide."""
+        base = ("angle_sd", "speed_sd", "placement_sd", "detection_sd")
+        default = ExecNoise()
+        return any(v != getattr(default, k) for k, v in self.__dict__.items() if k not in base)
+
     def describe(self) -> dict[str, float]:
         """The fields as a dict; a noise that uses none of the fields the first presets did not
         have gives only the first four (so a log made before they existed describes the
         same)."""
-        base = ("angle_sd", "speed_sd", "placement_sd", "detection_sd")
-        default = ExecNoise()
-        if all(v == getattr(default, k) for k, v in self.__dict__.items() if k not in base):
-            return {k: getattr(self, k) for k in base}
-        return dict(self.__dict__)
+        if self.table_noise:
+            return dict(self.__dict__)
+        return {k: getattr(self, k) for k in ("angle_sd", "speed_sd", "placement_sd",
+                                              "detection_sd")}
 
 
 FIELD_PROBE = 0.15
@@ -247,7 +255,7 @@ PAPER = ExecNoise(
     tilt_sd_deg=0.1,
 )
 """The paper-like preset: ``REALISTIC`` plus the table's own variation (see the comments, and
-``robot noise-facts`` for what it produces)."""
+``python -m iida_lite noise-facts`` for what it produces)."""
 NOISE_PRESETS: dict[str, ExecNoise] = {"clean": CLEAN, "realistic": REALISTIC, "paper": PAPER}
 
 

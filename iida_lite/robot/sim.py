@@ -133,7 +133,7 @@ class RobotSlideTask(SlidePuck):
 
     def __init__(self, version: int | cat.TaskSpec | None = None) -> None:
         t = cat.task_spec(version)
-        self.task = t
+        self.spec = t
         self.version = t.version
         self.action_high = np.array([cat.ANGLE_MAX + 0.2, 1.1 * t.v_ceil])
         self.push_accel = t.push_accel
@@ -210,18 +210,20 @@ class RobotSlideTask(SlidePuck):
         return qpos
 
     def simulate_placed(self, params: np.ndarray, states: np.ndarray, actions: np.ndarray,
-                        slider_starts: np.ndarray, nthread: int | None = None,
+                        slider_starts: np.ndarray | None, nthread: int | None = None,
                         perturb: SlidePerturbation | None = None) -> Any:
         """``simulate`` with the slider tip starting at ``slider_starts (E, K, 2)`` (m) instead
         of exactly ``start_back`` behind the object: a real arm places the slider from the
         *detected* position, so a detection error shifts the push line off the object's
-        centre. ``perturb``: this call's friction scale, tilt, tip restitution and object yaw
-        (one for the whole batch). Same arguments and result as ``simulate`` otherwise."""
-        s = np.asarray(states, dtype=np.float64)
-        a = np.asarray(actions, dtype=np.float64)
-        d = np.stack([np.cos(a[..., 0]), np.sin(a[..., 0])], axis=-1)
-        nominal = s - self.start_back * d
-        self._start_offsets = (np.asarray(slider_starts, float) - nominal).reshape(-1, 2)
+        centre (None: exactly there). ``perturb``: this call's friction scale, tilt, tip
+        restitution and object yaw (one for the whole batch). Same arguments and result as
+        ``simulate`` otherwise."""
+        if slider_starts is not None:
+            s = np.asarray(states, dtype=np.float64)
+            a = np.asarray(actions, dtype=np.float64)
+            d = np.stack([np.cos(a[..., 0]), np.sin(a[..., 0])], axis=-1)
+            nominal = s - self.start_back * d
+            self._start_offsets = (np.asarray(slider_starts, float) - nominal).reshape(-1, 2)
         self._perturb = perturb
         try:
             return self.simulate(params, states, actions, nthread=nthread)
@@ -489,19 +491,20 @@ class SimSliderRobot(SliderRobot):
             velocity *= 1.0 + float(self._rng_exec.normal(0.0, n.speed_sd))
         return angle + self.calibration_yaw, velocity
 
+    def _is_box(self) -> bool:
+        return self._params is not None and self._params[4] >= 0.5  # ROBOT_SPACE "shape"
+
     def _yaw_at_start(self) -> float | None:
         """The object's yaw a push meets: kept from its last slide or placement (boxes, when
         the task carries yaw), else None (squared up to the push)."""
-        if self.spec.carry_yaw and self._params is not None and self._params[4] >= 0.5:
-            return self._yaw
-        return None
+        return self._yaw if self.spec.carry_yaw and self._is_box() else None
 
     def _slide_yaw(self, angle: float) -> float | None:
         """``_yaw_at_start``, or for a squared-up box with ``contact_yaw_sd`` the push angle
         plus this slide's error (from the table stream)."""
         yaw = self._yaw_at_start()
         sd = self.noise.contact_yaw_sd
-        if yaw is None and sd and self._params is not None and self._params[4] >= 0.5:
+        if yaw is None and sd and self._is_box():
             return angle + float(self._rng_table.normal(0.0, sd))
         return yaw
 
@@ -539,9 +542,8 @@ class SimSliderRobot(SliderRobot):
                 "status": status,
                 "meta": {"true_start_xy": start.tolist(), "true_end_xy": self._true_xy.tolist(),
                          "executed_angle": angle, "executed_velocity": vel,
-                         **({} if self.noise == cat.REALISTIC or self.noise == cat.CLEAN else
-                            {"mu_scale": q.mu_scale, "tip_dampratio": q.tip_dampratio,
-                             "start_yaw": q.yaw})}}
+                         **({"mu_scale": q.mu_scale, "tip_dampratio": q.tip_dampratio,
+                             "start_yaw": q.yaw} if self.noise.table_noise else {})}}
 
     def probe(self, start_xy: Sequence[float], actions: np.ndarray) -> np.ndarray:
         """End positions ``(n, 2)`` of ``actions (n, 2)`` all slid from ``start_xy`` (m), in one
@@ -553,17 +555,10 @@ class SimSliderRobot(SliderRobot):
         self._require_object()
         acts = np.asarray(actions, dtype=np.float64).reshape(-1, 2)
         starts = np.broadcast_to(np.asarray(start_xy, float), acts.shape)
-        yaw = self._yaw_at_start()
-        damp = 0.5 * (self.noise.tip_dampratio_min + 1.0)
-        if yaw is None and damp == 1.0:
-            res = self.task.simulate(self._params[None], starts[None], acts[None],
-                                     nthread=self.nthread)
-        else:  # the object's present yaw, nominal physics, the slider where it is planned
-            d = np.stack([np.cos(acts[:, 0]), np.sin(acts[:, 0])], axis=-1)
-            res = self.task.simulate_placed(
-                self._params[None], starts[None], acts[None],
-                (starts - self.task.start_back * d)[None], nthread=self.nthread,
-                perturb=SlidePerturbation(yaw=yaw, tip_dampratio=damp))
+        nominal = SlidePerturbation(yaw=self._yaw_at_start(),
+                                    tip_dampratio=0.5 * (self.noise.tip_dampratio_min + 1.0))
+        res = self.task.simulate_placed(self._params[None], starts[None], acts[None], None,
+                                        nthread=self.nthread, perturb=nominal)
         out = res.next_states[0].copy()
         ok = (res.status[0] == 0) & np.array([self.limits.in_table(p) for p in out])
         out[~ok] = np.nan
