@@ -28,9 +28,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy import stats
 from tqdm.auto import tqdm
 
-from iida_lite.experiments import paper
+from iida_lite.experiments.table2 import slide_outcome, trial_start
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_simulator
 from iida_lite.robot import catalogue as cat
@@ -163,8 +164,7 @@ def spread_line(rows: list[dict[str, Any]]) -> dict[str, float]:
     length = np.array([r["length_m"] for r in ok])
     spread = np.array([r["spread_m"] for r in ok])
     slope, intercept = np.polyfit(length, spread, 1)
-    rank = lambda v: np.argsort(np.argsort(v))  # noqa: E731 -- ties are measure-zero here
-    rho = float(np.corrcoef(rank(length), rank(spread))[0, 1])
+    rho = float(stats.spearmanr(length, spread).statistic)
     return {"slope": float(slope), "intercept": float(intercept),
             "at_25cm_m": float(intercept + slope * SPREAD_AT_M), "spearman": rho,
             "length_range_m": [float(length.min()), float(length.max())]}
@@ -196,27 +196,19 @@ def oracle_study(config: NoiseFactsConfig, progress: bool = True) -> dict[str, A
         for g, goal in enumerate(tqdm(goals, desc="oracle", disable=not progress,
                                       leave=False)):
             robot.reseed(98, g)
-            try:
-                fresh = robot.fresh_start(goal, np.random.default_rng([config.seed, 98, g]))
-            except ValueError:  # a noisy goal the nominal slide cannot reach: its own start
-                fresh = goal_starts[g]
-            robot.reset_object(fresh)
+            at, fresh = trial_start(robot, goal, goal_starts[g],
+                                    np.random.default_rng([config.seed, 98, g]))
+            robot.reset_object(at)
             start = robot.observe_object()
             plan = plan_with_simulator(robot.probe, start[None], goal[None], box,
                                        config.oracle_planner, seed=g)
             res = robot.slide(robot.limits.clip(plan.actions[0]))
-            true_end = np.asarray(res.meta["true_end_xy"])
-            miss = float(np.linalg.norm(res.end_xy - goal))
-            miss_true = float(np.linalg.norm(true_end - goal))
+            out = slide_outcome(res, goal, "detected")
             trials.append({"goal": goal.tolist(), "start": start.tolist(),
-                           "fresh_start": fresh is not goal_starts[g],
-                           "action": plan.actions[0].tolist(), "status": res.status,
+                           "fresh_start": fresh, "action": plan.actions[0].tolist(),
                            "predicted_miss_m": float(plan.predicted_miss[0]),
-                           "miss_m": miss, "miss_true_m": miss_true,
-                           "success": bool(res.status == "ok"
-                                           and miss <= paper.SUCCESS_RADIUS_M),
-                           "success_true": bool(res.status == "ok"
-                                                and miss_true <= paper.SUCCESS_RADIUS_M)})
+                           **{k: out[k] for k in ("status", "miss_m", "miss_true_m", "success",
+                                                  "success_true")}})
     return {"trials": trials,
             "success": 100 * float(np.mean([t["success"] for t in trials])),
             "success_true": 100 * float(np.mean([t["success_true"] for t in trials])),

@@ -213,6 +213,33 @@ def prepare_objects(config: TableIIConfig, data: dict[str, ContextDataset]) -> T
                        cell_seed=int(log.header.get("robot", {}).get("seed", 0)))
 
 
+def trial_start(robot: SimSliderRobot, goal: np.ndarray, own: np.ndarray,
+                rng: np.random.Generator) -> tuple[np.ndarray, bool]:
+    """Where a trial toward ``goal`` starts: a fresh start from which the goal is reachable
+    (``SimSliderRobot.fresh_start``, drawn from ``rng``) and True, or the goal slide's own start
+    ``own`` and False where no start reaches it."""
+    try:
+        return robot.fresh_start(goal, rng), True
+    except ValueError:
+        return np.asarray(own, dtype=np.float64), False
+
+
+def slide_outcome(res: Any, goal: np.ndarray, judge: str = "detected") -> dict[str, Any]:
+    """How a slide ``res`` (a ``SlideResult``) ended against ``goal`` (m): its status, true and
+    detected ends, both misses (m), the judged miss ``miss_m`` (``judge``: ``"detected"`` or
+    ``"true"``) and success within ``paper.SUCCESS_RADIUS_M`` on the judged and the true end."""
+    true_end = np.asarray(res.meta.get("true_end_xy", res.end_xy), float)
+    miss_true = float(np.linalg.norm(true_end - goal))
+    miss_seen = float(np.linalg.norm(np.asarray(res.end_xy, float) - goal))
+    miss = miss_seen if judge == "detected" else miss_true
+    ok = res.status == "ok"
+    return {"end_true": true_end.tolist(), "end_observed": [float(v) for v in res.end_xy],
+            "status": res.status, "miss_m": miss, "miss_true_m": miss_true,
+            "miss_detected_m": miss_seen,
+            "success": bool(ok and miss <= paper.SUCCESS_RADIUS_M),
+            "success_true": bool(ok and miss_true <= paper.SUCCESS_RADIUS_M)}
+
+
 def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: int,
             model: Any, progress: bool) -> list[dict[str, Any]]:
     """Run one (row, seed, N) block of trials on a fresh simulated arm."""
@@ -243,11 +270,9 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                 goal = test.next_states[q].astype(np.float64)
                 own = test.states[q].astype(np.float64)
                 if config.start == "fresh" and (e, j) not in task.starts:
-                    try:  # one start per goal, for every row and seed
-                        task.starts[(e, j)] = (robot.fresh_start(
-                            goal, np.random.default_rng([e, j, 3])), True)
-                    except ValueError:
-                        task.starts[(e, j)] = (own, False)
+                    # one start per goal, for every row and seed
+                    task.starts[(e, j)] = trial_start(robot, goal, own,
+                                                      np.random.default_rng([e, j, 3]))
                 start_at, fresh = task.starts.get((e, j), (own, False))
                 robot.reseed(e, j)  # every row meets this trial's noise, whatever came before
                 robot.reset_object(start_at)
@@ -272,21 +297,11 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                     warnings.simplefilter("ignore")
                     act = robot.limits.clip(action)
                 res = robot.slide(act)
-                true_end = np.asarray(res.meta.get("true_end_xy", res.end_xy), float)
-                miss_true = float(np.linalg.norm(true_end - goal))
-                miss_seen = float(np.linalg.norm(np.asarray(res.end_xy, float) - goal))
-                miss = miss_seen if config.judge == "detected" else miss_true
-                ok = res.status == "ok"
                 out.append({"object": name, "goal_index": int(j), "start": start.tolist(),
                             "fresh_start": bool(fresh), "goal": goal.tolist(),
                             "action": [float(v) for v in action],
                             "predicted_end": [float(v) for v in predicted],
-                            "end_true": true_end.tolist(),
-                            "end_observed": [float(v) for v in res.end_xy],
-                            "status": res.status, "miss_m": miss, "miss_true_m": miss_true,
-                            "miss_detected_m": miss_seen,
-                            "success": bool(ok and miss <= paper.SUCCESS_RADIUS_M),
-                            "success_true": bool(ok and miss_true <= paper.SUCCESS_RADIUS_M)})
+                            **slide_outcome(res, goal, config.judge)})
                 bar.update(1)
     bar.close()
     return out
