@@ -2,6 +2,10 @@
 
     python benchmarks/bench_load_mode.py --out data/results/load-mode-times.json
     python benchmarks/bench_load_mode.py --chapters 02 08
+    python benchmarks/bench_load_mode.py --chapters 10 --out data/results/load-mode-times.json
+
+With ``--chapters`` and an existing ``--out``, the chapters run replace their entries and the
+others are kept; every entry records the command and time that measured it.
 
 Each chapter runs alone (one after the other, never two at once), executed as a reader's
 Jupyter would (``nbclient``, kernel ``python3``), in load mode with ``IIDA_CHECKPOINTS_STRICT=1``
@@ -66,14 +70,21 @@ def main(argv: list[str] | None = None) -> int:
     import mujoco
     import torch
 
+    command = "python benchmarks/bench_load_mode.py " + " ".join(argv or sys.argv[1:])
     chapters = {}
     for path in notebooks:
-        chapters[path.stem] = run_chapter(path, args.timeout)
+        chapters[path.stem] = {**run_chapter(path, args.timeout), "command": command,
+                               "measured": time.strftime("%Y-%m-%d %H:%M:%S")}
         r = chapters[path.stem]
         print(f"{path.stem:<24} {r['seconds']:7.1f} s  {'ok' if r['ok'] else r['error']}  "
               f"(load average {r['load_before']} -> {r['load_after']})", flush=True)
-    doc = {"format": FORMAT, "version": 1,
-           "command": "python benchmarks/bench_load_mode.py " + " ".join(argv or sys.argv[1:]),
+    if args.out is not None and args.out.is_file() and args.chapters:
+        # some chapters remeasured: the others keep their entries (each says when and how)
+        old = json.loads(args.out.read_text())
+        if old.get("format") != FORMAT:
+            raise SystemExit(f"{args.out} is not a {FORMAT} file")
+        chapters = {**old["chapters"], **chapters}
+    doc = {"format": FORMAT, "version": 1, "command": command,
            "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
                        "python": platform.python_version(), "torch": torch.__version__,
                        "mujoco": mujoco.__version__},

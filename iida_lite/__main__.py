@@ -366,9 +366,23 @@ def _readme(args: argparse.Namespace) -> int:
 
 
 def _show(args: argparse.Namespace) -> int:
-    from iida_lite.experiments.results import load_results, merge_results, render_table
+    import json
 
-    print(render_table(merge_results([load_results(p) for p in args.paths])))
+    from iida_lite.experiments.results import load_results, merge_results, render_table
+    from iida_lite.experiments.table2 import TABLE2_FORMAT, load_table2, render_table2
+
+    def fmt(path: str) -> object:
+        try:
+            return json.loads(Path(path).read_text()).get("format")
+        except (OSError, ValueError, AttributeError):
+            return None  # the loaders below say what is wrong with it
+
+    table2 = [p for p in args.paths if fmt(p) == TABLE2_FORMAT]
+    tables = [p for p in args.paths if p not in table2]
+    for p in table2:
+        print(render_table2(load_table2(p)))
+    if tables:
+        print(render_table(merge_results([load_results(p) for p in tables])))
     return 0
 
 
@@ -524,8 +538,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
     p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
     p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
-    p.add_argument("--sweep", nargs="*", default=list(paper.IIDA), metavar="METHOD",
-                   help="methods also run with other context sizes on the first seed")
+    p.add_argument("--sweep", nargs="+", default=list(paper.IIDA), metavar="METHOD",
+                   help="methods also run with other context sizes on the first seed "
+                        "(default: every IIDA encoder; --no-sweep for none); a file without "
+                        "a sweep, or with a smaller one, gains it")
+    p.add_argument("--no-sweep", dest="sweep", action="store_const", const=[],
+                   help="no context sweep")
     p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
                    help="the other context sizes of --sweep")
     p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
@@ -579,7 +597,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
     q.set_defaults(func=_course_grade)
 
-    p = sub.add_parser("show", help="print results files as a table beside the paper's "
+    p = sub.add_parser("show", help="print results files (Table I or Table II) beside the paper's "
                                     "(files of one task are joined)")
     p.add_argument("paths", nargs="+")
     p.set_defaults(func=_show)

@@ -185,16 +185,21 @@ def test_cli_dry_run_and_collect(tmp_path):
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
     cmd = [sys.executable, "-m", "iida_lite", "robot"]
     out = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
-                                "green_cup", "--angle", "1.5", "--velocity", "0.6"],
+                                "green_cup", "--angle", "1.5", "--velocity", "0.8"],
                          env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "status dry_run, motions 0" in out.stdout
     assert "green_cup's bounds measured now" in out.stdout
     slow = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
                                  "green_cup", "--velocity", "0.1", "--log",
-                                 str(ROOT / "data" / "robot" / "sim_slides.jsonl")],
+                                 str(ROOT / "data" / "robot" / "sim_slides_v2.jsonl")],
                           env=env, capture_output=True, text=True, timeout=120)
     assert slow.returncode == 2 and "outside the allowed interval" in slow.stderr  # measured
+    other = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
+                                  "green_cup", "--log",
+                                  str(ROOT / "data" / "robot" / "sim_slides.jsonl")],
+                           env=env, capture_output=True, text=True, timeout=120)
+    assert other.returncode == 2 and "holds slides of task version 1" in other.stderr
     unknown = subprocess.run(cmd + ["dry-run", "--robot", "sim", "--no-camera", "--object",
                                     "nosuch"], env=env, capture_output=True, text=True,
                              timeout=120)
@@ -217,13 +222,15 @@ def test_feasible_maximum_velocity_shrinks_where_the_table_ends():
 
     from iida_lite.robot.collect import CollectConfig, feasible_bounds
 
-    base = cat.default_limits()
+    # task v1, where no maximum binds on the full table (v2's binding speeds:
+    # tests/test_robot_paper_task.py)
+    base = cat.default_limits(1)
     short = dataclasses.replace(base, table_bounds=(-0.6, 0.6, -0.45, 0.2))  # a short table
-    robot = SimSliderRobot(limits=short, preset="clean", use_camera=False)
+    robot = SimSliderRobot(limits=short, preset="clean", use_camera=False, task_version=1)
     with robot:
         robot.set_object(robot.catalogue.get("tupperware_8oz"))  # the slickest test object
         b = feasible_bounds(robot, CollectConfig(n_angles=5))
-        full = SimSliderRobot(preset="clean", use_camera=False)
+        full = SimSliderRobot(preset="clean", use_camera=False, task_version=1)
         with full:
             full.set_object(full.catalogue.get("tupperware_8oz"))
             assert feasible_bounds(full, CollectConfig(n_angles=5))["v_max"] == [cat.V_CEIL] * 5
@@ -249,13 +256,17 @@ def test_intent_is_on_disk_before_anything_moves(tmp_path, monkeypatch):
 
 
 def test_the_shipped_collection_matches_the_frozen_task():
+    """Task v1's log (the easy arm; v2's: tests/test_robot_paper_task.py) still matches the
+    catalogue it was collected from."""
+    from iida_lite.experiments.table1 import ROBOT_LOGS
     from iida_lite.robot.dataset import log_to_dataset
 
     path = ROOT / "data" / "robot" / "sim_slides.jsonl"
+    assert ROBOT_LOGS[1] == path
     c = read_log(path)
     assert c.header["command"].startswith("python -m iida_lite robot collect --robot sim "
                                           "--preset realistic")
-    assert c.header["task_version"] == cat.TASK_VERSION
+    assert c.header["task_version"] == 1
     assert c.header["robot"]["use_camera"] is True
     catalogue = cat.build_catalogue(c.header["robot"]["catalogue_seed"])
     logged = c.objects()

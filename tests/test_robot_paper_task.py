@@ -196,16 +196,36 @@ def test_noise_facts_config_refuses_bad_values():
     assert json.loads(json.dumps(nf.NoiseFactsConfig().to_json()))["objects"] is None
 
 
-V2_RESULTS = DATA_DIR / "results" / "v2"
+RESULTS = DATA_DIR / "results"
+
+
+def test_the_course_runs_version_2_and_keeps_the_easy_arm():
+    """The course's task is version 2 (its log, its results in ``data/results/``); version 1's
+    Table II stays loadable as the labelled easy-arm block, and still saturates there."""
+    from iida_lite.experiments.table1 import ROBOT_LOG
+    from iida_lite.experiments.table2 import (
+        EASY_ARM_DIR,
+        load_table2,
+        shipped_table2,
+        summarize_table2,
+    )
+
+    assert cat.TASK_VERSION == 2 and ROBOT_LOG == LOG_V2
+    files = shipped_table2()
+    assert [what for _, what in files] == ["the course's task", "the easy arm"]
+    assert files[1][0].parent == EASY_ARM_DIR
+    easy = load_table2(files[1][0])
+    assert easy.get("task_version", 1) == 1 and easy["config"]["preset"] == "realistic"
+    assert summarize_table2(easy)["oracle"]["success"] == 100.0
 
 
 def test_v2_table1_robot_row_is_of_the_v2_log():
-    """The Robot row of Table I trained on the version-2 log (waiting for the course's switch
-    in ``data/results/v2/``): every method and seed, on the v2 data, IIDA below DR."""
+    """The Robot row of Table I trained on the version-2 log: every method and seed, on the v2
+    data, IIDA below DR."""
     from iida_lite.experiments.results import load_results, paired, summarize
     from iida_lite.io import sha256_file
 
-    res = load_results(V2_RESULTS / "table1-robot_slide-cpu.json")
+    res = load_results(RESULTS / "table1-robot_slide-cpu.json")
     assert res["config"]["task"] == "robot_slide" and res["config"]["scale"] == "cpu"
     assert res["robot_log_sha256"] == sha256_file(LOG_V2), "the v2 log changed: rerun"
     assert {(r["method"], r["seed"]) for r in res["runs"]} == {
@@ -222,7 +242,7 @@ def test_v2_table2_meets_the_issues_bounds():
     actions at most 10 %, no row at 100 %."""
     from iida_lite.experiments.table2 import load_table2, summarize_table2
 
-    res = load_table2(V2_RESULTS / "table2-robot_slide-cpu.json")
+    res = load_table2(RESULTS / "table2-robot_slide-cpu.json")
     assert res["task_version"] == 2 and res["config"]["preset"] == "paper"
     assert res["config"]["start"] == "fresh" and res["config"]["judge"] == "detected"
     s = summarize_table2(res)
@@ -230,3 +250,19 @@ def test_v2_table2_meets_the_issues_bounds():
     assert s["random"]["success"] <= 10.0
     assert all(e["success"] < 100.0 for e in s.values())
     assert all(e["n_goals"] == 194 for e in s.values())  # 9 x 20 + 14 of tupperware_8oz
+    # the issue's bar for the best IIDA encoder: >= 10 points above DR, above iMAML, paired
+    best = max(("iida-mean", "iida-lstm", "iida-transformer"), key=lambda m: s[m]["success"])
+    assert min(s[best]["vs_dr_per_seed"]) >= 10.0 and s[best]["vs_dr_seeds"] == [0, 1, 2]
+    assert min(s[best]["vs_imaml_per_seed"]) > 0.0 and s[best]["vs_imaml_seeds"] == [0, 1, 2]
+
+
+def test_the_robot_latent_study_asks_only_for_context_sizes_every_object_has():
+    """Self-consistency draws N slides per set from every test object: N must stay below the
+    task's fewest slides of one object (v2: 14 of tupperware_8oz), refused before any work."""
+    from iida_lite.experiments import RobotLatentConfig
+
+    fewest = min(n for _, n in cat.task_spec().slide_counts)
+    assert fewest == 14 and max(RobotLatentConfig().sizes) < fewest
+    RobotLatentConfig(sizes=(fewest - 1,))
+    with pytest.raises(ValueError, match="fewest slides of one object: 14"):
+        RobotLatentConfig(sizes=(1, fewest))

@@ -59,7 +59,12 @@ def test_same_seed_same_slides_and_noise_changes_them():
         robot = SimSliderRobot(seed=seed, preset=preset, use_camera=False)
         with robot:
             robot.set_object(robot.catalogue.get("sponge"))
-            return [robot.slide((1.2 + 0.1 * k, 0.8)).end_xy for k in range(3)]
+            ends = []
+            for k in range(3):  # from one start each time: every slide ends on the table
+                robot.place_exactly([0.0, -0.2])
+                ends.append(robot.slide((1.2 + 0.1 * k, 0.8)).end_xy)
+            assert np.isfinite(ends).all()
+            return ends
 
     a, b, c = run(0, "realistic"), run(0, "realistic"), run(1, "realistic")
     assert np.array_equal(a, b) and not np.allclose(a, c)

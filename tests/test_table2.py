@@ -132,3 +132,49 @@ def test_a_results_file_of_another_kind_is_refused(tmp_path):
     bad.write_text(json.dumps({"format": "iida-lite-results", "version": 2}))
     with pytest.raises(ValueError, match="Table II"):
         load_table2(bad)
+
+
+def test_a_file_gains_a_context_sweep_and_refuses_other_changes(table):
+    """A finished Table II may gain a sweep (new methods or sizes): only the new blocks run,
+    the old ones stay byte for byte, and the file records the extension; any other change of
+    configuration is refused before any work."""
+    import dataclasses
+
+    cfg, path, res, _ = table
+    before = load_table2(path)["blocks"]
+    wider = dataclasses.replace(cfg, sweep_sizes=(0, 2))
+    assert wider.extends(cfg.to_json()) and not cfg.extends(wider.to_json())
+    out = run_table2(wider, path, progress=False, command="wider")
+    assert set(out["blocks"]) - set(before) == {"iida-mean/0/2"}
+    assert all(out["blocks"][k] == v for k, v in before.items())
+    assert out["config"] == wider.to_json() and out["extended"][-1]["command"] == "wider"
+    for other in (dataclasses.replace(wider, preset="clean"),
+                  dataclasses.replace(wider, sweep_methods=(), sweep_sizes=(0,)),
+                  dataclasses.replace(wider, seeds=(0,))):
+        with pytest.raises(ValueError, match="another configuration"):
+            run_table2(other, path, progress=False)
+
+
+def test_rms_euclidean_error_is_the_root_of_the_mean_squared_distance(table):
+    """``rms_euclidean_m`` (sqrt(2 x test MSE)) equals the RMS of the predicted ends' distances
+    computed here from the model's predictions, and the mean distance is never above it."""
+    import torch
+
+    from iida_lite.experiments import ExperimentConfig, rms_euclidean_m, run_experiment
+    from iida_lite.experiments.table1 import task_datasets
+    from iida_lite.train import train_method
+    from iida_lite.train.loop import evaluation_seed
+
+    cfg, path, _, _ = table
+    exp = ExperimentConfig(task="robot_slide", methods=("dr",), seeds=(0,), scale="smoke",
+                           steps=150, device="cpu")
+    run = run_experiment(exp, path.parent / "t1.json", progress=False)["runs"][0]
+    data = task_datasets("robot_slide", "smoke", 0, False)
+    tc = exp.train_config("dr", 0).replace(progress=False)
+    model = train_method("dr", data["train"], data["val"], tc, 0).model  # from the cache
+    sq = [((model.predict(b).double() - b.s_next.double()) ** 2).sum(dim=1)
+          for b in data["test"].iter_batches(1024, tc.n_context, evaluation_seed(0), "cpu",
+                                             tc.sampling)]
+    direct = float(torch.cat(sq).mean().sqrt())
+    assert rms_euclidean_m(run) == pytest.approx(direct, rel=1e-5)
+    assert run["metrics"]["mean_euclidean_m"] <= rms_euclidean_m(run)

@@ -13,6 +13,7 @@ from iida_lite.experiments.latent_study import (
     study_verdicts,
     train_test_grid,
 )
+from iida_lite.experiments.noise_facts import load_noise_facts, render_noise_facts
 from iida_lite.experiments.open_loop_study import load_open_loop, run_open_loop_study
 from iida_lite.experiments.results import (
     best_reduction,
@@ -36,7 +37,13 @@ from iida_lite.experiments.robot_latent import (
     run_robot_latent,
 )
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
-from iida_lite.experiments.table1 import run_experiment, task_datasets
+from iida_lite.experiments.table1 import (
+    render_robot_errors,
+    rms_euclidean_m,
+    robot_errors,
+    run_experiment,
+    task_datasets,
+)
 from iida_lite.experiments.table2 import (
     TableIIConfig,
     context_sweep,
@@ -45,12 +52,15 @@ from iida_lite.experiments.table2 import (
     prepare_objects,
     render_table2,
     run_table2,
+    shipped_table2,
     summarize_table2,
 )
 from iida_lite.paths import results_dir
 
 __all__ = [
     "RobotLatentConfig",
+    "load_noise_facts",
+    "render_noise_facts",
     "TableIIConfig",
     "context_sweep",
     "load_robot_latent",
@@ -58,9 +68,13 @@ __all__ = [
     "per_object_table",
     "plot_robot_latent",
     "prepare_objects",
+    "render_robot_errors",
     "render_table2",
+    "rms_euclidean_m",
+    "robot_errors",
     "run_robot_latent",
     "run_table2",
+    "shipped_table2",
     "summarize_table2",
     "study_verdicts",
     "train_test_grid",

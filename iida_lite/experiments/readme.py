@@ -30,7 +30,14 @@ from iida_lite.experiments.results import (
     shipped_results,
     summarize,
 )
-from iida_lite.experiments.table2 import REFERENCE_ROWS, load_table2, summarize_table2
+from iida_lite.experiments.table1 import robot_errors
+from iida_lite.experiments.table2 import (
+    REFERENCE_ROWS,
+    best_val,
+    load_table2,
+    shipped_table2,
+    summarize_table2,
+)
 from iida_lite.io import read_json_file
 from iida_lite.paths import DATA_DIR
 
@@ -329,40 +336,48 @@ def floor_facts() -> list[str]:
 
 
 def robot_facts() -> list[str]:
-    """The robot rows' second measure (mean Euclidean error of the predicted end, cm)."""
+    """The robot rows' second measure: the Euclidean error of the predicted end, cm (RMS, as
+    the paper's, and mean; ``table1.robot_errors``)."""
     out = []
     for block in _blocks():
         if block["config"]["task"] != "robot_slide":
             continue
-        per: dict[str, list[float]] = {}
-        for r in block["runs"]:
-            if "mean_euclidean_m" in r.get("metrics", {}):
-                per.setdefault(r["method"], []).append(100 * r["metrics"]["mean_euclidean_m"])
+        per = robot_errors(block)
         if per:
             parts = []
-            for m, v in per.items():
+            for m, e in per.items():
                 ref = paper.ROBOT_EUCLIDEAN_CM.get(m)
-                parts.append(f"{METHOD_LABELS.get(m, m)} {np.mean(v):.2f} cm"
-                             + ("" if ref is None else f" (paper {ref:.1f} cm)"))
-            out.append("Robot (simulated arm), mean Euclidean error of the predicted end "
-                       f"position over {max(len(v) for v in per.values())} seeds: "
-                       + ", ".join(parts))
+                parts.append(f"{METHOD_LABELS.get(m, m)} {e['rms'].mean():.2f} cm"
+                             + ("" if ref is None else f" (paper {ref:.1f} cm)")
+                             + f", mean {e['mean'].mean():.2f} cm")
+            out.append("Robot (simulated arm), RMS Euclidean error of the predicted end "
+                       f"position over {max(len(e['rms']) for e in per.values())} seeds "
+                       "(the paper's stated errors equal the square root of its Robot MSE), "
+                       "with the mean Euclidean error: " + "; ".join(parts))
     return out
 
 
 def table2_lines() -> list[str]:
-    """Table II beside the paper's, from the shipped ``table2-*.json`` files."""
+    """Table II beside the paper's, from the shipped Table II files (``table2.shipped_table2``:
+    the course's task, then the easy arm), each with the verdicts its rows support."""
     lines = []
-    for path in shipped_files("table2-*.json"):
+    for path, what in shipped_table2():
         res = load_table2(path)
         s = summarize_table2(res)
-        lines += ["", f"Table II, {res['config']['preset']} noise, camera "
-                  f"{'on' if res['config']['use_camera'] else 'off'} (`{path.name}`): success "
-                  "within 5 cm [95% bootstrap interval over goals], mean miss, success within "
-                  "2 cm from the same trials, per-seed success minus DR.", "",
-                  "| row | success % | mean miss (cm) | within 2 cm % | seeds | vs DR per seed "
-                  "(points) | paper % |", "|---|---|---|---|---|---|---|"]
-        for row in (*res["config"]["methods"], *REFERENCE_ROWS):
+        cfg = res["config"]
+        start = ("fresh reachable starts" if cfg.get("start", "goal_slide") == "fresh"
+                 else "the goal slides' own starts")
+        rel = path.relative_to(path.parents[1]) if path.parent.name == "v1" else path.name
+        lines += ["", f"Table II, {what}: task v{res.get('task_version', 1)}, {cfg['preset']} "
+                  f"noise, camera {'on' if cfg['use_camera'] else 'off'}, {start}, success "
+                  f"judged on the {cfg.get('judge', 'true')} end (`{rel}`): success within 5 cm "
+                  "[95% bootstrap interval over goals], success judged on the true end, mean "
+                  "miss, success within 2 cm from the same trials, the best-validation seed's "
+                  "success, per-seed success minus DR.", "",
+                  "| row | success % | true end % | mean miss (cm) | within 2 cm % | seeds | "
+                  "best-val seed % | vs DR per seed (points) | paper % |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for row in (*cfg["methods"], *REFERENCE_ROWS):
             if row not in s:
                 continue
             e = s[row]
@@ -372,11 +387,34 @@ def table2_lines() -> list[str]:
             ref = paper.TABLE_II_OVERALL.get(row)
             name = {"oracle": "oracle (CEM through the true simulator)",
                     "random": "random feasible actions"}.get(row, METHOD_LABELS.get(row, row))
+            true_end = f"{e['success_true']:.1f}" if "success_true" in e else "—"
             lines.append(f"| {name} | {e['success']:.1f} [{e['success_ci'][0]:.1f}, "
-                         f"{e['success_ci'][1]:.1f}] | {e['miss_cm']:.2f} | "
-                         f"{e['success_2cm']:.1f} | {e['n_seeds']} | {vs} | "
+                         f"{e['success_ci'][1]:.1f}] | {true_end} | {e['miss_cm']:.2f} | "
+                         f"{e['success_2cm']:.1f} | {e['n_seeds']} | {best_val(e)} | {vs} | "
                          f"{'—' if ref is None else f'{ref:.1f}'} |")
+        lines += ["", table2_verdict(s)]
     return lines
+
+
+def table2_verdict(s: dict[str, dict[str, Any]]) -> str:
+    """One sentence on a ``summarize_table2``: the best IIDA row against DR and iMAML (paired
+    seeds), where the oracle and the random row stand, and whether any row saturates."""
+    iida = [m for m in paper.IIDA if m in s]
+    if not iida:
+        return "No IIDA row."
+    best = max(iida, key=lambda m: s[m]["success"])
+    parts = [f"Best IIDA row: {METHOD_LABELS[best]} {s[best]['success']:.1f}%"]
+    for base in ("dr", "imaml"):
+        if f"vs_{base}_per_seed" in s[best]:
+            d = s[best][f"vs_{base}_per_seed"]
+            parts.append(f"{float(np.mean(d)):+.1f} points against {METHOD_LABELS[base]} "
+                         f"({sum(x > 0 for x in d)}/{len(d)} seeds above)")
+    if "oracle" in s:
+        parts.append(f"the oracle {s['oracle']['success']:.1f}%")
+    if "random" in s:
+        parts.append(f"random feasible actions {s['random']['success']:.1f}%")
+    full = [METHOD_LABELS.get(r, r) for r, e in s.items() if e["success"] >= 100.0]
+    return ("; ".join(parts) + "; rows at 100%: " + (", ".join(full) if full else "none") + ".")
 
 
 def results_block() -> str:
@@ -446,19 +484,23 @@ def headline_block() -> str:
                  "context-free one: " + "; ".join(single) + ".")
     lines.append("- **Multi-step bodies** (cpu scale), the same comparison: "
                  + "; ".join(bodies) + ".")
-    for path in shipped_files("table2-*.json"):
+    for path in shipped_files("table2-*.json"):  # the course's task only, not the easy arm
         s = summarize_table2(load_table2(path))
         iida = [m for m in paper.IIDA if m in s]
         if not iida or "dr" not in s:
             continue
         best = max(iida, key=lambda m: s[m]["success"])
         ref = paper.TABLE_II_OVERALL
-        oracle = (f"; the oracle (CEM through the true simulator) {s['oracle']['success']:.1f}%"
-                  if "oracle" in s else "")
+        bases = [b for b in ("dr", "imaml") if b in s]
+        ours = " and ".join(f"{METHOD_LABELS[b]} {s[b]['success']:.1f}%" for b in bases)
+        theirs = " and ".join(f"{ref[b]:.1f}%" for b in bases)
+        refs = "; ".join(f"{name} {s[r]['success']:.1f}%" for r, name in (
+            ("oracle", "the oracle (CEM through the true simulator)"),
+            ("random", "random feasible actions")) if r in s)
         lines.append(f"- **Robot sliding** (simulated arm, Table II), goals reached within 5 cm: "
-                     f"{METHOD_LABELS[best]} {s[best]['success']:.1f}% against DR "
-                     f"{s['dr']['success']:.1f}% (paper {ref[best]:.1f}% against "
-                     f"{ref['dr']:.1f}% on its real arm){oracle}.")
+                     f"{METHOD_LABELS[best]} {s[best]['success']:.1f}% against {ours} (paper "
+                     f"{ref[best]:.1f}% against {theirs} on its real arm)"
+                     + (f"; {refs}" if refs else "") + ".")
         break
     lines += ["", HEADLINE_END]
     return "\n".join(lines)

@@ -27,6 +27,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.robot.catalogue import task_spec
 from iida_lite.style import method_color, method_label
 from iida_lite.train.cached import train_method
 
@@ -41,7 +42,7 @@ class RobotLatentConfig:
     encoders: tuple[str, ...] = paper.IIDA
     seeds: tuple[int, ...] = (0, 1, 2)
     scale: str = "cpu"
-    sizes: tuple[int, ...] = (1, 2, 4, 8, 16)
+    sizes: tuple[int, ...] = (1, 2, 4, 8, 12)
     n_sets: int = 20
     tsne_encoder: str = "iida-transformer"
     steps: int | None = None
@@ -54,9 +55,11 @@ class RobotLatentConfig:
         if self.tsne_encoder not in self.encoders:
             raise ValueError(f"tsne_encoder {self.tsne_encoder!r} is not among the encoders "
                              f"{list(self.encoders)}")
-        if any(n < 1 or n > 19 for n in self.sizes):
-            raise ValueError(f"sizes must lie in [1, 19] (20 slides per object); got "
-                             f"{list(self.sizes)}")
+        # the shipped log's 20 slides per object, fewer where the task says (tupperware_8oz)
+        fewest = min((n for _, n in task_spec().slide_counts), default=20)
+        if any(n < 1 or n >= fewest for n in self.sizes):
+            raise ValueError(f"sizes must lie in [1, {fewest - 1}] (the task's fewest slides of "
+                             f"one object: {fewest}); got {list(self.sizes)}")
 
     def experiment(self) -> ExperimentConfig:
         return ExperimentConfig(task="robot_slide", methods=self.encoders, seeds=self.seeds,

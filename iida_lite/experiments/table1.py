@@ -31,6 +31,7 @@ from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.data.ribbons import SPLITS
 from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs.registry import BODIES, ROBOT_TASKS
+from iida_lite.experiments import paper
 from iida_lite.experiments.results import (
     load_results,
     new_results,
@@ -126,6 +127,43 @@ def extra_metrics(config: ExperimentConfig, model: Any, test: Any, seed: int) ->
         return {}
     err = per_transition_mse(model, test, config.context_size, seed=evaluation_seed(seed))
     return {"mean_euclidean_m": float(np.sqrt(2.0 * err).mean())}  # err: mean over x and y
+
+
+def rms_euclidean_m(run: dict[str, Any]) -> float:
+    """RMS Euclidean error of a robot run's predicted end positions, m:
+    ``sqrt(mean ||s'_pred - s'||^2) = sqrt(2 * test MSE)``, since the test MSE averages the
+    squared error over x and y on the same transitions and contexts (``extra_metrics``'s mean
+    Euclidean error is the mean of the square roots instead, never larger). The paper's robot
+    "average Euclidean errors" equal the square root of its Robot row's MSE (7.9 cm and
+    sqrt(6.30e-3 m^2) for DR): an RMS, of the distance if its MSE sums x and y, per axis (ours
+    divided by sqrt(2)) if it averages them as ours does; the paper does not say which."""
+    return float(np.sqrt(2.0 * run["test_mse"]))
+
+
+def robot_errors(res: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
+    """The Euclidean errors of a robot results file's (or block's) runs, cm, seed by seed in
+    file order: ``{method: {"rms": (seeds,), "mean": (seeds,)}}`` (``rms_euclidean_m`` and the
+    recorded ``mean_euclidean_m``; runs without the latter are left out)."""
+    out: dict[str, dict[str, list[float]]] = {}
+    for r in res["runs"]:
+        if "mean_euclidean_m" in r.get("metrics", {}):
+            e = out.setdefault(r["method"], {"rms": [], "mean": []})
+            e["rms"].append(100 * rms_euclidean_m(r))
+            e["mean"].append(100 * r["metrics"]["mean_euclidean_m"])
+    return {m: {k: np.asarray(v) for k, v in e.items()} for m, e in out.items()}
+
+
+def render_robot_errors(res: dict[str, Any]) -> str:
+    """One line per method of ``robot_errors``: RMS and mean Euclidean error (mean ± std over
+    seeds, cm) beside the paper's stated error (an RMS; ``paper.ROBOT_EUCLIDEAN_CM``)."""
+    lines = []
+    for m, e in robot_errors(res).items():
+        ref = paper.ROBOT_EUCLIDEAN_CM.get(m)
+        lines.append(f"  {m:<18} RMS {e['rms'].mean():5.2f} ± {e['rms'].std():.2f} cm, mean "
+                     f"{e['mean'].mean():5.2f} ± {e['mean'].std():.2f} cm over {len(e['rms'])} "
+                     f"seed(s)   paper (RMS): "
+                     + ("n/a (no true parameters)" if ref is None else f"{ref:.1f} cm"))
+    return "\n".join(lines)
 
 
 def _experiment_of(config: dict[str, Any]) -> ExperimentConfig:

@@ -51,9 +51,11 @@ from tqdm.auto import tqdm
 from iida_lite.checks import is_int
 from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
+from iida_lite.experiments.results import shipped_files
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import ROBOT_LOG, task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, update_json
+from iida_lite.paths import DATA_DIR
 from iida_lite.planning import (
     CEMConfig,
     PlannerConfig,
@@ -72,6 +74,18 @@ TABLE2_FORMAT = "iida-lite-table2"
 TABLE2_VERSION = 1
 REFERENCE_ROWS: tuple[str, ...] = ("oracle", "random")
 """Rows that are not models: CEM through the true simulator, and random feasible actions."""
+EASY_ARM_DIR = DATA_DIR / "results" / "v1"
+"""The robot results of task version 1 under the ``realistic`` preset (the "easy arm", where
+every IIDA encoder and the oracle saturate), kept beside the course's task so that a reader sees
+what the ``paper`` preset's noise and the wider task do to every method
+(``data/results/v1/README.md``)."""
+
+
+def shipped_table2() -> list[tuple[Path, str]]:
+    """The shipped Table II files, each with what it is: the course's task (``data/results/``)
+    first, then the easy arm (``EASY_ARM_DIR``)."""
+    return ([(p, "the course's task") for p in shipped_files("table2-*.json")]
+            + [(p, "the easy arm") for p in sorted(EASY_ARM_DIR.glob("table2-*.json"))])
 
 
 @dataclass(frozen=True)
@@ -165,6 +179,20 @@ class TableIIConfig:
     def to_json(self) -> dict[str, Any]:
         d = asdict(self)
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
+
+    def extends(self, recorded: dict[str, Any]) -> bool:
+        """Whether a file of the ``recorded`` configuration (``to_json``) may hold this one's
+        blocks: equal, or equal but for a context sweep that adds methods or sizes (its old
+        blocks stay valid: the same rows, seeds, goals and noise)."""
+        mine = self.to_json()
+        if recorded == mine:
+            return True
+        rest = {k for k in mine if k not in ("sweep_methods", "sweep_sizes")}
+        if set(recorded) != set(mine) or any(recorded[k] != mine[k] for k in rest):
+            return False
+        old_methods = set(recorded["sweep_methods"])
+        return old_methods <= set(self.sweep_methods) and (  # no old sweep: any sizes
+            not old_methods or set(recorded["sweep_sizes"]) <= set(self.sweep_sizes))
 
 
 def _key(row: str, seed: int, n: int) -> str:
@@ -335,8 +363,9 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     header = {**file_header(TABLE2_FORMAT, TABLE2_VERSION, command, config.to_json()),
               "blocks": {}, "wall_time_s": 0.0}
     res = load_table2(path) if path.exists() else header
-    if res["config"] != config.to_json():
-        raise ValueError(f"{path} holds a Table II of another configuration; use another path")
+    if not config.extends(res["config"]):
+        raise ValueError(f"{path} holds a Table II of another configuration (only a context "
+                         "sweep may be added to a file); use another path")
     exp = config.experiment()
     data = task_datasets("robot_slide", config.scale, 0, progress)
     task = prepare_objects(config, data)
@@ -382,8 +411,14 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
 
         def add(old: Any, key: str = key, block: dict = block) -> dict[str, Any]:
             cur = header if old is None else old
-            if cur["config"] != config.to_json():
+            if not config.extends(cur["config"]):
                 raise ValueError(f"{path} holds a Table II of another configuration")
+            if cur["config"] != config.to_json():  # a sweep added: the file says so
+                cur.setdefault("extended", []).append(
+                    {"time": time.strftime("%Y-%m-%d %H:%M:%S"), "command": command,
+                     "sweep_methods": list(config.sweep_methods),
+                     "sweep_sizes": list(config.sweep_sizes)})
+                cur["config"] = config.to_json()
             if key not in cur["blocks"]:
                 cur["blocks"][key] = block
                 cur["wall_time_s"] = round(cur.get("wall_time_s", 0.0) + block["wall_time_s"],
@@ -421,7 +456,8 @@ def _trial_matrix(res: dict[str, Any], row: str, n: int, seeds: list[int] | None
 def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 2000,
                      seed: int = 0) -> dict[str, dict[str, Any]]:
     """Per row at context size ``n`` (default: the table's): success rate (%) and mean miss
-    (cm), the success of the seed with the best validation MSE (``best_val_success``, the
+    (cm), the success judged on the true end (``success_true``, where the trials recorded it),
+    the success of the seed with the best validation MSE (``best_val_success``, the
     paper's protocol; where the blocks recorded it), both as the mean over seeds with a 95%
     bootstrap interval over goals (each goal's
     mean over seeds, resampled; the goals of one object are correlated, so read it as a lower
@@ -432,7 +468,6 @@ def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 20
     rows = [*res["config"]["methods"], *REFERENCE_ROWS]
     rng = np.random.default_rng(seed)
     out: dict[str, dict[str, Any]] = {}
-    _, _, _, dr_seeds = _trial_matrix(res, "dr", n)
     for row in rows:
         succ, miss, goals, seeds = _trial_matrix(res, row, n)
         if not goals:
@@ -449,22 +484,37 @@ def summarize_table2(res: dict[str, Any], n: int | None = None, n_boot: int = 20
                  "miss_ci": (100 * np.percentile(per_goal_m[boot].mean(1), [2.5, 97.5])).tolist(),
                  "miss_per_seed": (100 * miss.mean(axis=1)).tolist(),
                  "n_seeds": int(succ.shape[0]), "n_goals": len(goals)}
+        trials = [t for s in seeds for t in res["blocks"][_key(row, s, n)]["trials"]]
+        if all("success_true" in t for t in trials):  # judged on the camera, the truth beside
+            entry["success_true"] = 100 * float(np.mean([t["success_true"] for t in trials]))
         vals = {s: res["blocks"][_key(row, s, n)].get("val_mse") for s in seeds}
         if seeds and all(v is not None for v in vals.values()):  # the paper's pick
             best = min(seeds, key=lambda s: vals[s])
             entry["best_val_seed"] = best
             entry["best_val_success"] = entry["success_per_seed"][seeds.index(best)]
-        both = [s for s in seeds if s in dr_seeds]  # paired: the same seeds, the same goals
-        dr_succ, _, dr_goals, _ = _trial_matrix(res, "dr", n, both)
-        mine, _, _, _ = _trial_matrix(res, row, n, both)
-        if row != "dr" and both and dr_goals == goals:
-            diff = 100 * (mine.mean(axis=1) - dr_succ.mean(axis=1))
-            sign = np.sign(diff.mean())
-            entry["vs_dr_seeds"] = both
-            entry["vs_dr_per_seed"] = diff.tolist()
-            entry["vs_dr_agree"] = int(np.sum(np.sign(diff) == sign)) if sign else 0
+        for base in ("dr", "imaml"):  # paired: the same seeds, the same goals
+            entry.update(_paired(res, row, base, n, goals, seeds))
         out[row] = entry
     return out
+
+
+def _paired(res: dict[str, Any], row: str, base: str, n: int, goals: list, seeds: list[int]
+            ) -> dict[str, Any]:
+    """``row``'s success minus ``base``'s, seed by seed on the seeds both have and the same
+    goals: ``{"vs_<base>_seeds", "vs_<base>_per_seed" (points), "vs_<base>_agree" (seeds whose
+    difference has the sign of the mean)}``; empty when ``row`` is ``base`` or nothing pairs."""
+    _, _, _, base_seeds = _trial_matrix(res, base, n)
+    both = [s for s in seeds if s in base_seeds]
+    if row == base or not both:
+        return {}
+    base_succ, _, base_goals, _ = _trial_matrix(res, base, n, both)
+    if base_goals != goals:
+        return {}
+    mine, _, _, _ = _trial_matrix(res, row, n, both)
+    diff = 100 * (mine.mean(axis=1) - base_succ.mean(axis=1))
+    sign = np.sign(diff.mean())
+    return {f"vs_{base}_seeds": both, f"vs_{base}_per_seed": diff.tolist(),
+            f"vs_{base}_agree": int(np.sum(np.sign(diff) == sign)) if sign else 0}
 
 
 def per_object_table(res: dict[str, Any], n: int | None = None) -> dict[str, dict[str, Any]]:
@@ -516,26 +566,32 @@ def render_table2(res: dict[str, Any]) -> str:
              f"{cfg['n_context']}; success = {cfg.get('judge', 'true')} end within "
              f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)",
              f"  {'row':<18}{'success %':>10}{'95% CI*':>16}{'miss cm':>9}{'95% CI*':>14}"
-             f"{'<2 cm %':>8}{'seeds':>6}{'best-val %':>12}{'paper %':>9}   vs DR per seed "
+             f"{'<2 cm %':>8}{'true %':>7}{'seeds':>6}{'best-val %':>12}{'paper %':>9}   vs DR "
+             "per seed "
              "(points)"]
     for row, e in s.items():
         ref = paper.TABLE_II_OVERALL.get(row)
+        true_end = f"{e['success_true']:.1f}" if "success_true" in e else "—"
         vs = ("" if "vs_dr_per_seed" not in e else
               " ".join(f"{d:+.1f}" for d in e["vs_dr_per_seed"]) +
               f"  ({e['vs_dr_agree']}/{len(e['vs_dr_seeds'])} agree)")
         lines.append(f"  {row:<18}{e['success']:>10.1f}  [{e['success_ci'][0]:5.1f}, "
                      f"{e['success_ci'][1]:5.1f}]{e['miss_cm']:>9.1f}  [{e['miss_ci'][0]:4.1f}, "
-                     f"{e['miss_ci'][1]:4.1f}]{e['success_2cm']:>8.1f}{e['n_seeds']:>6}"
+                     f"{e['miss_ci'][1]:4.1f}]{e['success_2cm']:>8.1f}"
+                     f"{true_end:>7}{e['n_seeds']:>6}"
                      f"{best_val(e):>12}{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
     iida = [m for m in paper.IIDA if m in s]
     if iida and "dr" in s:
         best = max(iida, key=lambda m: s[m]["success"])
-        gap = float(np.mean(s[best].get("vs_dr_per_seed", [np.nan])))  # paired seeds only
-        agree = s[best].get("vs_dr_agree", 0)
-        lines.append(f"  best IIDA ({best}) vs DR: {gap:+.1f} points ({agree}/"
-                     f"{len(s[best].get('vs_dr_seeds', []))} seeds agree; paper: "
-                     f"{paper.TABLE_II_OVERALL[best] - paper.TABLE_II_OVERALL['dr']:+.1f} for "
-                     f"{best})")
+        for base, label in (("dr", "DR"), ("imaml", "iMAML")):
+            if base not in s:
+                continue
+            gap = float(np.mean(s[best].get(f"vs_{base}_per_seed", [np.nan])))  # paired seeds
+            lines.append(f"  best IIDA ({best}) vs {label}: {gap:+.1f} points "
+                         f"({s[best].get(f'vs_{base}_agree', 0)}/"
+                         f"{len(s[best].get(f'vs_{base}_seeds', []))} seeds agree; paper: "
+                         f"{paper.TABLE_II_OVERALL[best] - paper.TABLE_II_OVERALL[base]:+.1f} "
+                         f"for {best})")
     if "oracle" in s:
         lo = s["oracle"]["success_ci"][0]
         above = [r for r, e in s.items() if r != "oracle" and e["success"] > s["oracle"][
@@ -543,5 +599,6 @@ def render_table2(res: dict[str, Any]) -> str:
         lines.append(f"  oracle interval lower bound {lo:.1f}%; rows above the oracle's "
                      f"interval: {above or 'none'}")
     lines.append("  * 95% bootstrap interval over goals (goals of one object are correlated); "
-                 "<2 cm: the same trials at a 2 cm radius")
+                 "<2 cm: the same trials at a 2 cm radius; true %: success judged on the "
+                 "simulator's true end")
     return "\n".join(lines)

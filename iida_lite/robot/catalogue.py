@@ -31,7 +31,7 @@ import numpy as np
 
 from iida_lite.robot.contract import ObjectInfo, SlideLimits
 
-TASK_VERSION = 1
+TASK_VERSION = 2
 """Version of the task the course uses now (recorded in every log header; ``TASKS`` holds every
 version, ``task_spec(v)`` one of them)."""
 

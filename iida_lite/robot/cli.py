@@ -3,8 +3,8 @@
     python -m iida_lite robot calibrate --robot sim      # writes results/calibration-sim.json
     python -m iida_lite robot calibrate-camera --robot ur --camera-index 0 --out intrinsics.json
     python -m iida_lite robot calibrate-table --robot ur --host 192.168.1.10 --out cell.json
-    python -m iida_lite robot dry-run --robot sim --object green_cup --angle 1.57 --velocity 0.5
-    python -m iida_lite robot collect --robot sim --log data/robot/sim_slides.jsonl
+    python -m iida_lite robot dry-run --robot sim --object green_cup --angle 1.57 --velocity 0.8
+    python -m iida_lite robot collect --robot sim --log my_slides.jsonl
     python -m iida_lite robot collect --robot ur --host 192.168.1.10 --objects green_cup \\
         --calibration calibration.json --log my_slides.jsonl
 
@@ -253,13 +253,19 @@ def _measured_limits(robot: SliderRobot, args: argparse.Namespace) -> str:
     from pathlib import Path
 
     # lazy: a robot command loads only the backend and vision code it needs
-    from iida_lite.robot.collect import feasible_bounds, limits_from_bounds
+    from iida_lite.robot.collect import feasible_bounds, limits_from_bounds, robot_task
     from iida_lite.robot.log import read_log
 
     name = robot.object.name
     log = Path(args.log) if args.log else None
     if log is not None and log.is_file():
-        known = read_log(log).bounds().get(name)
+        contents = read_log(log)
+        logged, mine = contents.header.get("task_version"), robot_task(robot).version
+        if logged is not None and logged != mine:
+            raise ValueError(f"{log} holds slides of task version {logged}, and this arm runs "
+                             f"version {mine}: its bounds are another task's; pass "
+                             f"--task-version {logged} or a log of version {mine}")
+        known = contents.bounds().get(name)
         if known is not None:
             robot.set_limits(limits_from_bounds(robot.base_limits, known))
             return f"{name}'s measured bounds in {log}"
