@@ -266,3 +266,20 @@ def test_the_robot_latent_study_asks_only_for_context_sizes_every_object_has():
     RobotLatentConfig(sizes=(fewest - 1,))
     with pytest.raises(ValueError, match="fewest slides of one object: 14"):
         RobotLatentConfig(sizes=(1, fewest))
+
+
+def test_a_slide_does_not_depend_on_what_the_process_simulated_first():
+    """The rest height every slide starts from is the nominal table's, even when the first slide
+    that asks for it is tilted and slippery (it was that slide's once, and later slides then
+    differed by ~1e-12 m with the order of the tests)."""
+    from iida_lite.robot.sim import RobotSlideTask, SlidePerturbation, object_params
+
+    params = object_params(cat.build_catalogue(0).get("green_cup"))[None]
+    s, a = np.array([[[0.0, -0.25]]]), np.array([[[1.4, 0.9]]])
+    first_tilted, first_plain = RobotSlideTask(2), RobotSlideTask(2)
+    q = SlidePerturbation(mu_scale=1.3, tilt_deg=(2.0, -2.0))
+    first_tilted.simulate_placed(params, s, a, None, nthread=1, perturb=q)
+    assert first_tilted.rest_height() == first_plain.rest_height()
+    ends = [t.simulate_placed(params, s, a, None, nthread=1).next_states
+            for t in (first_tilted, first_plain)]
+    assert np.array_equal(*ends)

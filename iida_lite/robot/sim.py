@@ -209,6 +209,17 @@ class RobotSlideTask(SlidePuck):
             qpos[:, 7:9] += self._start_offsets
         return qpos
 
+    def rest_height(self) -> float:
+        """``SlidePuck.rest_height`` on the nominal, unperturbed table, whatever slide asks first:
+        computed inside a perturbed ``simulate_placed`` it would settle under that slide's tilt
+        and friction, and every later slide of the process would start from that height
+        (slides would then differ by ~1e-12 m with what the process simulated first)."""
+        saved, self._perturb = self._perturb, None
+        try:
+            return super().rest_height()
+        finally:
+            self._perturb = saved
+
     def simulate_placed(self, params: np.ndarray, states: np.ndarray, actions: np.ndarray,
                         slider_starts: np.ndarray | None, nthread: int | None = None,
                         perturb: SlidePerturbation | None = None) -> Any:
