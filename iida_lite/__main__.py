@@ -16,16 +16,59 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import time
+from collections.abc import Collection
+from functools import cached_property
 from pathlib import Path
 
-# Each command imports the MuJoCo- and model-heavy rooms it needs inside its function, so
-# that `--help` and argument errors do not wait for them.
-from iida_lite.envs.registry import ALL_TASKS, BODIES, SINGLE_STEP_TASKS
-from iida_lite.experiments import paper
-from iida_lite.experiments.scales import SCALES
+# Each command imports the MuJoCo- and model-heavy rooms it needs inside its function, and the
+# parser builds only the arguments of the command being run (``build_parser``), so that `--help`
+# and argument errors do not wait for torch or MuJoCo.
 from iida_lite.modes import default_to_full
+
+
+class _Choices:
+    """The parser's choice lists, each imported from the room that defines it on first use."""
+
+    @cached_property
+    def _registry(self):
+        from iida_lite.envs import registry
+
+        return registry
+
+    @cached_property
+    def _paper(self):
+        from iida_lite.experiments import paper
+
+        return paper
+
+    @property
+    def tasks(self) -> list[str]:
+        return list(self._registry.ALL_TASKS)
+
+    @property
+    def single_step(self) -> list[str]:
+        return list(self._registry.SINGLE_STEP_TASKS)
+
+    @property
+    def bodies(self) -> list[str]:
+        return list(self._registry.BODIES)
+
+    @property
+    def methods(self) -> list[str]:
+        return list(self._paper.METHODS)
+
+    @property
+    def iida(self) -> list[str]:
+        return list(self._paper.IIDA)
+
+    @cached_property
+    def scales(self) -> list[str]:
+        from iida_lite.experiments.scales import SCALES
+
+        return list(SCALES)
 
 
 def _datasets(args: argparse.Namespace) -> int:
@@ -59,7 +102,7 @@ def _table1(args: argparse.Namespace) -> int:
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
-    command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    command = args.command_line
     settings = launch_settings(args)  # bad launcher flags fail here, before any work
     if args.reuse:
         from iida_lite.experiments.table1 import reuse_identical_runs
@@ -158,7 +201,7 @@ def _latent(args: argparse.Namespace) -> int:
                             steps=args.steps, variable_n=tuple(args.variable_n),
                             grid_method=args.grid, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"latent-{args.task}-{args.scale}.json"
-    command = "python -m iida_lite " + " ".join(sys.argv[1:])
+    command = args.command_line
     settings = launch_settings(args)
     if settings is None:
         res = run_study(cfg, out, resume=not args.restart, command=command)
@@ -196,7 +239,7 @@ def _openloop(args: argparse.Namespace) -> int:
     study = {"body": args.task, "scale": args.scale, "seeds": tuple(args.seeds),
              "methods": tuple(args.methods), "horizon": args.horizon,
              "n_starts": args.n_starts, "steps": args.steps, "device": args.device,
-             "command": "python -m iida_lite " + " ".join(sys.argv[1:]), "path": out}
+             "command": args.command_line, "path": out}
     settings = launch_settings(args)
     if settings is None:
         res = run_open_loop_study(**study)
@@ -235,7 +278,7 @@ def _table2(args: argparse.Namespace) -> int:
                         sweep_sizes=tuple(args.sweep_sizes),
                         use_camera=not args.no_camera, device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
-    res = run_table2(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]),
+    res = run_table2(cfg, out, command=args.command_line,
                      only_seeds=tuple(args.only_seeds) if args.only_seeds else None,
                      wait_for_models=60.0 * args.wait_for_models)
     print(render_table2(res))
@@ -256,7 +299,7 @@ def _noise_facts(args: argparse.Namespace) -> int:
     out = (Path(args.out) if args.out else results_dir()
            / f"noise-facts-v{args.task_version}-{args.preset}.json")
     res = run_noise_facts(cfg, out, progress=not args.quiet,
-                          command="python -m iida_lite " + " ".join(sys.argv[1:]))
+                          command=args.command_line)
     print(render_noise_facts(res))
     print(f"results: {out}")
     return 0 if all(res["verdicts"].values()) else 1
@@ -268,7 +311,7 @@ def _stops(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else results_dir() / "stops-slide_puck.json"
     res = run_stops_study(tuple(args.seeds), args.census_n,
-                          command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+                          command=args.command_line, path=out)
     print(f"census: {res['census']}\nresults: {out}")
     return 0
 
@@ -279,7 +322,7 @@ def _floors(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else results_dir() / f"floors-{args.scale}.json"
     run_floors_study(tuple(args.bodies), args.scale, tuple(args.seeds),
-                     command="python -m iida_lite " + " ".join(sys.argv[1:]), path=out)
+                     command=args.command_line, path=out)
     print(f"results: {out}")
     return 0
 
@@ -301,7 +344,7 @@ def _robot_latent(args: argparse.Namespace) -> int:
     cfg = RobotLatentConfig(seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
                             device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"robot-latent-{args.scale}.json"
-    res = run_robot_latent(cfg, out, command="python -m iida_lite " + " ".join(sys.argv[1:]))
+    res = run_robot_latent(cfg, out, command=args.command_line)
     apply_style()
     save_figure(plot_robot_latent(res)[0].figure, out.with_suffix(".png"))
     for enc, rows in res["sc"].items():
@@ -347,7 +390,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                 launch_args += [flag, str(value)]
     out = Path(args.out) if args.out else results_dir() / f"reproduce-{args.scale}"
     manifest = reproduce(args.scale, out, args.only, tuple(args.seeds), args.methods,
-                         args.steps, args.device, launch_args, run=main)
+                         args.steps, args.device, launch_args, run=main,
+                         command=args.command_line)
     print(render_manifest(manifest))
     tables = results_tables(out)
     if tables:
@@ -419,203 +463,225 @@ def _checkpoints(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
+    """The command line's parser. ``commands``: build the arguments of only these subcommands
+    (None: all of them); every subcommand is listed either way. ``main`` passes the one it runs,
+    so that ``--help`` imports neither torch nor MuJoCo and each command imports what it uses
+    (the choice lists below come from the rooms that define them, imported on first use)."""
+
+    def want(name: str) -> bool:
+        return commands is None or name in commands
 
     parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    tasks = list(ALL_TASKS)
-    scales = list(SCALES)
+    names = _Choices()
+
 
     p = sub.add_parser("datasets", help="simulate (and cache) a single-step task's datasets")
-    p.add_argument("--task", choices=list(SINGLE_STEP_TASKS), default="slide_puck")
-    p.add_argument("--scale", choices=scales, default="paper")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
-    p.set_defaults(func=_datasets)
+    if want("datasets"):
+        p.add_argument("--task", choices=names.single_step, default="slide_puck")
+        p.add_argument("--scale", choices=names.scales, default="paper")
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
+        p.set_defaults(func=_datasets)
 
     p = sub.add_parser("stops", help="Slide Puck: how slides end per seed and split, and why "
                                      "some never stop (wind off / tilt off re-simulation)")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--census-n", type=int, default=1000,
-                   help="parameter draws of the rest-force census")
-    p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
-    p.set_defaults(func=_stops)
+    if want("stops"):
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--census-n", type=int, default=1000,
+                       help="parameter draws of the rest-force census")
+        p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
+        p.set_defaults(func=_stops)
 
     p = sub.add_parser("reproduce", help="every table and figure we have (Table I, latent, "
                                          "open loop, Table II, robot latents), with a manifest")
-    p.add_argument("--scale", choices=scales, default="smoke")
-    p.add_argument("--only", nargs="+", default=None, metavar="PRODUCT",
-                   help="products (e.g. table1-hopper, or a prefix: table1, latent, openloop)")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--methods", nargs="+", default=None,
-                   help="Table I methods (default: all six)")
-    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None,
-                   help="folder of every output and manifest.json (default: "
-                        "results/reproduce-SCALE)")
-    add_launch_flags(p)
-    p.set_defaults(func=_reproduce)
+    if want("reproduce"):
+        p.add_argument("--scale", choices=names.scales, default="smoke")
+        p.add_argument("--only", nargs="+", default=None, metavar="PRODUCT",
+                       help="products (e.g. table1-hopper, or a prefix: table1, latent, openloop)")
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--methods", nargs="+", default=None,
+                       help="Table I methods (default: all six)")
+        p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None,
+                       help="folder of every output and manifest.json (default: "
+                            "results/reproduce-SCALE)")
+        add_launch_flags(p)
+        p.set_defaults(func=_reproduce)
 
     p = sub.add_parser("readme", help="rewrite the generated results (docs/results.md) and "
                                       "the README's headline from data/results/")
-    p.set_defaults(func=_readme)
+    if want("readme"):
+        p.set_defaults(func=_readme)
 
     p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
                                       "(test spread and train-mean bound)")
-    p.add_argument("--bodies", nargs="+", choices=list(BODIES), default=list(BODIES))
-    p.add_argument("--scale", choices=scales, default="cpu")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
-    p.set_defaults(func=_floors)
+    if want("floors"):
+        p.add_argument("--bodies", nargs="+", choices=names.bodies, default=names.bodies)
+        p.add_argument("--scale", choices=names.scales, default="cpu")
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
+        p.set_defaults(func=_floors)
 
     p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
-    p.add_argument("--task", choices=tasks, default="slide_puck")
-    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=scales, default="paper")
-    p.add_argument("--n-context", type=int, default=None,
-                   help="context points (default: 8 single-step, 128 multi-step)")
-    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="results JSON (default: results/...)")
-    p.add_argument("--restart", action="store_true", help="ignore an existing results file")
-    p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
-                   help="bodies: 'original' compiles Hopper/Swimmer environments with the "
-                        "original code's runtime edits (stale inertia), to measure their effect")
-    p.add_argument("--variant", default="",
-                   help="label of a control experiment (its own table block), e.g. "
-                        "dr-imaml-budget")
-    p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
-                   help="copy the runs of an older all-slides-selected file that the at-rest "
-                        "rule cannot change (every val and test slide at rest) instead of "
-                        "training them again")
-    p.add_argument("--select", choices=["all", "at_rest"], default=None,
-                   help="validation MSE that keeps a checkpoint (default: at_rest for "
-                        "single-step tasks, all for the bodies; 'all' is the old rule)")
-    p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
-                   help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
-    add_launch_flags(p)
-    p.set_defaults(func=_table1)
+    if want("table1"):
+        p.add_argument("--task", choices=names.tasks, default="slide_puck")
+        p.add_argument("--methods", nargs="+", default=names.methods)
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--scale", choices=names.scales, default="paper")
+        p.add_argument("--n-context", type=int, default=None,
+                       help="context points (default: 8 single-step, 128 multi-step)")
+        p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None, help="results JSON (default: results/...)")
+        p.add_argument("--restart", action="store_true", help="ignore an existing results file")
+        p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
+                       help="bodies: 'original' compiles Hopper/Swimmer environments with the "
+                            "original code's runtime edits (stale inertia), to measure their "
+                            "effect")
+        p.add_argument("--variant", default="",
+                       help="label of a control experiment (its own table block), e.g. "
+                            "dr-imaml-budget")
+        p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
+                       help="copy the runs of an older all-slides-selected file that the at-rest "
+                            "rule cannot change (every val and test slide at rest) instead of "
+                            "training them again")
+        p.add_argument("--select", choices=["all", "at_rest"], default=None,
+                       help="validation MSE that keeps a checkpoint (default: at_rest for "
+                            "single-step tasks, all for the bodies; 'all' is the old rule)")
+        p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
+                       help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
+        add_launch_flags(p)
+        p.set_defaults(func=_table1)
 
     p = sub.add_parser("latent", help="context-size sweep, self-consistency, probe, N grid "
                                       "(notebook 09 in full)")
-    p.add_argument("--task", choices=list(SINGLE_STEP_TASKS), default="slide_puck")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=scales, default="paper")
-    p.add_argument("--steps", type=int, default=None,
-                   help="training steps, as given to table1 (its models are reused)")
-    p.add_argument("--variable-n", nargs="*", default=list(paper.IIDA), metavar="ENCODER",
-                   help="encoders also trained with a variable context size")
-    p.add_argument("--grid", default="iida-mean", help="encoder of the train x test N grid "
-                   "('' to skip)")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="study JSON (default: results/...)")
-    p.add_argument("--restart", action="store_true", help="ignore an existing study file")
-    add_launch_flags(p)
-    p.set_defaults(func=_latent)
+    if want("latent"):
+        p.add_argument("--task", choices=names.single_step, default="slide_puck")
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--scale", choices=names.scales, default="paper")
+        p.add_argument("--steps", type=int, default=None,
+                       help="training steps, as given to table1 (its models are reused)")
+        p.add_argument("--variable-n", nargs="*", default=names.iida, metavar="ENCODER",
+                       help="encoders also trained with a variable context size")
+        p.add_argument("--grid", default="iida-mean", help="encoder of the train x test N grid "
+                       "('' to skip)")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None, help="study JSON (default: results/...)")
+        p.add_argument("--restart", action="store_true", help="ignore an existing study file")
+        add_launch_flags(p)
+        p.set_defaults(func=_latent)
 
     p = sub.add_parser("openloop", help="open-loop k-step error of every method on a body "
                                         "(reuses the table1 models)")
-    p.add_argument("--task", choices=list(BODIES), default="hopper")
-    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=scales, default="cpu")
-    p.add_argument("--horizon", type=int, default=20)
-    p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
-    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
-    add_launch_flags(p)
-    p.set_defaults(func=_openloop)
+    if want("openloop"):
+        p.add_argument("--task", choices=names.bodies, default="hopper")
+        p.add_argument("--methods", nargs="+", default=names.methods)
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--scale", choices=names.scales, default="cpu")
+        p.add_argument("--horizon", type=int, default=20)
+        p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
+        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
+        add_launch_flags(p)
+        p.set_defaults(func=_openloop)
 
     p = sub.add_parser("table2", help="Table II on the simulated arm: CEM slides to the goals "
                                       "of the unseen test objects (reuses the table1 models)")
-    p.add_argument("--methods", nargs="+", default=list(paper.METHODS))
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=scales, default="cpu")
-    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-    p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
-    p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
-    p.add_argument("--sweep", nargs="+", default=list(paper.IIDA), metavar="METHOD",
-                   help="methods also run with other context sizes on the first seed "
-                        "(default: every IIDA encoder; --no-sweep for none); a file without "
-                        "a sweep, or with a smaller one, gains it")
-    p.add_argument("--no-sweep", dest="sweep", action="store_const", const=[],
-                   help="no context sweep")
-    p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
-                   help="the other context sizes of --sweep")
-    p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
-    p.add_argument("--only-seeds", nargs="*", type=int, default=None,
-                   help="run only these seeds' blocks (several processes may share one file)")
-    p.add_argument("--wait-for-models", type=float, default=0.0, metavar="MINUTES",
-                   help="run blocks with cached models first; wait this long for the others")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
-    p.set_defaults(func=_table2)
+    if want("table2"):
+        p.add_argument("--methods", nargs="+", default=names.methods)
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--scale", choices=names.scales, default="cpu")
+        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+        p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
+        p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
+        p.add_argument("--sweep", nargs="+", default=names.iida, metavar="METHOD",
+                       help="methods also run with other context sizes on the first seed "
+                            "(default: every IIDA encoder; --no-sweep for none); a file without "
+                            "a sweep, or with a smaller one, gains it")
+        p.add_argument("--no-sweep", dest="sweep", action="store_const", const=[],
+                       help="no context sweep")
+        p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
+                       help="the other context sizes of --sweep")
+        p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
+        p.add_argument("--only-seeds", nargs="*", type=int, default=None,
+                       help="run only these seeds' blocks (several processes may share one file)")
+        p.add_argument("--wait-for-models", type=float, default=0.0, metavar="MINUTES",
+                       help="run blocks with cached models first; wait this long for the others")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
+        p.set_defaults(func=_table2)
 
     p = sub.add_parser("noise-facts", help="what a noise preset does on the simulated arm: "
                                            "repeat spread and the oracle, against the paper's "
                                            "facts (exit 1 if one fails)")
-    p.add_argument("--preset", choices=["clean", "realistic", "paper"], default="paper")
-    p.add_argument("--task-version", type=int, choices=[1, 2], default=2)
-    p.add_argument("--seed", type=int, default=0, help="the arm's seed")
-    p.add_argument("--repeats", type=int, default=30, help="repeats of each identical slide")
-    p.add_argument("--oracle-goals", type=int, default=100)
-    p.add_argument("--quiet", action="store_true")
-    p.add_argument("--out", default=None,
-                   help="JSON (default: results/noise-facts-v<version>-<preset>.json)")
-    p.set_defaults(func=_noise_facts)
+    if want("noise-facts"):
+        p.add_argument("--preset", choices=["clean", "realistic", "paper"], default="paper")
+        p.add_argument("--task-version", type=int, choices=[1, 2], default=2)
+        p.add_argument("--seed", type=int, default=0, help="the arm's seed")
+        p.add_argument("--repeats", type=int, default=30, help="repeats of each identical slide")
+        p.add_argument("--oracle-goals", type=int, default=100)
+        p.add_argument("--quiet", action="store_true")
+        p.add_argument("--out", default=None,
+                       help="JSON (default: results/noise-facts-v<version>-<preset>.json)")
+        p.set_defaults(func=_noise_facts)
 
     p = sub.add_parser("robot-latent", help="self-consistency and t-SNE of the robot models' "
                                             "latents (reuses the table1 models)")
-    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-    p.add_argument("--scale", choices=scales, default="cpu")
-    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-    p.add_argument("--device", default="auto")
-    p.add_argument("--out", default=None, help="JSON (default: results/robot-latent-...)")
-    p.set_defaults(func=_robot_latent)
+    if want("robot-latent"):
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--scale", choices=names.scales, default="cpu")
+        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+        p.add_argument("--device", default="auto")
+        p.add_argument("--out", default=None, help="JSON (default: results/robot-latent-...)")
+        p.set_defaults(func=_robot_latent)
 
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy (python -m iida_lite policy --help)")
 
     p = sub.add_parser("course", help="course assignments: export student and instructor "
                                       "versions, grade a class (see docs/teaching.md)")
-    course = p.add_subparsers(dest="course_command", required=True)
-    q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
-                                         "DIR/student for one chapter or all")
-    q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
-    q.add_argument("--out", required=True, help="folder to write")
-    q.set_defaults(func=_course_export)
-    q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
-                                        "write one CSV row per student and exercise")
-    q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
-    q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
-    q.add_argument("--time-limit", type=float, default=600.0,
-                   help="seconds per notebook (default: 600)")
-    q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
-    q.set_defaults(func=_course_grade)
+    if want("course"):
+        course = p.add_subparsers(dest="course_command", required=True)
+        q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
+                                             "DIR/student for one chapter or all")
+        q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
+        q.add_argument("--out", required=True, help="folder to write")
+        q.set_defaults(func=_course_export)
+        q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
+                                            "write one CSV row per student and exercise")
+        q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
+        q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
+        q.add_argument("--time-limit", type=float, default=600.0,
+                       help="seconds per notebook (default: 600)")
+        q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
+        q.set_defaults(func=_course_grade)
 
     p = sub.add_parser("show", help="print results files (Table I or Table II) beside the paper's "
                                     "(files of one task are joined)")
-    p.add_argument("paths", nargs="+")
-    p.set_defaults(func=_show)
+    if want("show"):
+        p.add_argument("paths", nargs="+")
+        p.set_defaults(func=_show)
 
     p = sub.add_parser("checkpoints", help="the shipped checkpoints of load mode: build (run "
                                            "notebooks in load mode, ship what they train), "
                                            "list, verify")
-    p.add_argument("action", choices=["build", "list", "verify"])
-    p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
-    p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
-    p.add_argument("--simulate", action="store_true",
-                   help="verify: also simulate every evaluation set again with the installed "
-                        "MuJoCo and check the checkpoints' error on it")
-    p.add_argument("--table1", choices=tasks, default=None,
-                   help="build: the seed-0 cpu-scale Table I models of this task")
-    p.add_argument("--methods", nargs="+", choices=list(paper.METHODS), default=None,
-                   help="build --table1: which methods (default: all six)")
-    p.set_defaults(func=_checkpoints)
+    if want("checkpoints"):
+        p.add_argument("action", choices=["build", "list", "verify"])
+        p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
+        p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+        p.add_argument("--simulate", action="store_true",
+                       help="verify: also simulate every evaluation set again with the installed "
+                            "MuJoCo and check the checkpoints' error on it")
+        p.add_argument("--table1", choices=names.tasks, default=None,
+                       help="build: the seed-0 cpu-scale Table I models of this task")
+        p.add_argument("--methods", nargs="+", choices=names.methods, default=None,
+                       help="build --table1: which methods (default: all six)")
+        p.set_defaults(func=_checkpoints)
 
     from iida_lite.robot.cli import add_parser as add_robot_parser
     add_robot_parser(sub)
@@ -628,7 +694,10 @@ def main(argv: list[str] | None = None) -> int:
         from iida_lite.data.policy_training import main as policy_main
 
         return policy_main(argv[1:])
-    args = build_parser().parse_args(argv)
+    # build the arguments of the command being run only (no command: none, for --help)
+    args = build_parser(commands=argv[:1]).parse_args(argv)
+    # what made a product: this command line, whoever called main (reproduce passes its own)
+    args.command_line = "python -m iida_lite " + shlex.join(argv)
     # the command line trains what it is asked at the scale it names; load mode (shipped
     # checkpoints instead of training) is the notebooks' default, not the experiments'
     default_to_full()

@@ -45,6 +45,11 @@ def test_reproduce_one_small_table(tmp_path, monkeypatch, capsys):
     assert (first["runs_before"], first["runs_after"]) == (None, 2)
     assert first["wall_s"] > 0
     assert (out / "table1-robot_slide-smoke.json").exists()
+    # provenance: the product's file records its own command (the one that remakes it alone),
+    # the manifest keeps it beside the reproduce command itself
+    made = json.loads((out / "table1-robot_slide-smoke.json").read_text())["command"]
+    assert made == first["command"] and made.startswith("python -m iida_lite table1 ")
+    assert manifest["command"] == "python -m iida_lite reproduce " + " ".join(argv[1:])
     assert {e["status"] for k, e in entries.items() if k != "table1-robot_slide"} == {
         "not selected"}
     # resumable: a second call finds everything done and trains nothing

@@ -125,10 +125,13 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
               seeds: Sequence[int] = (0, 1, 2), methods: Sequence[str] | None = None,
               steps: int | None = None, device: str = "auto",
               launch_args: Sequence[str] = (), *, run: Callable[[list[str]], int],
-              quiet: bool = False) -> dict[str, Any]:
+              quiet: bool = False,
+              command: str = "python -m iida_lite reproduce") -> dict[str, Any]:
     """Run the selected products at ``scale`` into the folder ``out``; returns the manifest
     (also written to ``out/manifest.json`` after every product). ``run(argv) -> exit code``
-    runs one command line (the CLI passes its own ``main``: this room sits below it)."""
+    runs one command line (the CLI passes its own ``main``: this room sits below it), so each
+    product's file records its own command, the one that remakes it alone; the manifest keeps
+    that command per product and ``command`` (this reproduce call's) in its header."""
     all_products = products(scale)
     chosen = select(all_products, only)
     out = Path(out)
@@ -137,8 +140,7 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
     old = read_json(path, "manifest") if path.exists() else None
     settings = {"scale": scale, "seeds": list(seeds), "methods": list(methods or []),
                 "steps": steps, "device": device}
-    manifest = {**file_header(MANIFEST_FORMAT, MANIFEST_VERSION,
-                              "python -m iida_lite reproduce", settings),
+    manifest = {**file_header(MANIFEST_FORMAT, MANIFEST_VERSION, command, settings),
                 "products": {}, "wall_time_s": 0.0}
     earlier = (old or {}).get("products", {})
     # every product is listed from the start (a run cut short still shows what it lacks)

@@ -281,7 +281,7 @@ def _collect(args: argparse.Namespace) -> int:
     from iida_lite.robot.log import read_log
 
     objs = _objects(args)
-    command = "python -m iida_lite " + " ".join(sys.argv[1:]) if sys.argv[1:] else ""
+    command = getattr(args, "command_line", "")  # set by iida_lite.__main__.main
     with _make(args, dry_run=False) as robot:
         path = collect(robot, objs, n_slides=args.n_slides, log_path=args.log, seed=args.seed,
                        command=command, frames_dir=args.frames_dir,

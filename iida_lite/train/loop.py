@@ -145,7 +145,9 @@ class TrainConfig:
         if not isinstance(self.device, str):
             raise ValueError(f"TrainConfig.device must be a string like 'auto', 'cpu' or "
                              f"'cuda'; got {self.device!r}")
-        resolve_device(self.device)  # fails early on a malformed device string
+        device_kind(self.device)  # a malformed device string fails here; availability is
+        # checked when training starts (``fit``), so a config (and a checkpoint) that says
+        # "cuda" is still readable on a machine without one
         if self.select_on not in SUBSETS:
             raise ValueError(f"TrainConfig.select_on must be one of {list(SUBSETS)}; got "
                              f"{self.select_on!r}")
@@ -183,23 +185,34 @@ class TrainConfig:
         return dataclasses.replace(self, **changes)
 
 
-def resolve_device(device: str | torch.device = "auto") -> torch.device:
-    """``"auto"`` -> cuda when available, else cpu; anything else as ``torch.device``."""
+def device_kind(device: str | torch.device = "auto") -> torch.device | None:
+    """The ``torch.device`` a device string names (None for ``"auto"``), without asking whether
+    this machine has it; ``ValueError`` for anything but ``"auto"``, ``"cpu"``, ``"cuda"`` or
+    ``"cuda:<index>"``."""
     if str(device) == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+        return None
     try:
         dev = torch.device(device)
     except (RuntimeError, TypeError) as err:
         raise ValueError(f"unknown device {device!r}; use 'auto', 'cpu', 'cuda' or "
                          "'cuda:<index>'") from err
+    if dev.type not in ("cpu", "cuda"):
+        raise ValueError(f"device {device!r} is not supported; use 'auto', 'cpu', 'cuda' or "
+                         "'cuda:<index>'")
+    return dev
+
+
+def resolve_device(device: str | torch.device = "auto") -> torch.device:
+    """``"auto"`` -> cuda when available, else cpu; anything else as ``torch.device``, refused
+    (``ValueError``) when this machine lacks it."""
+    dev = device_kind(device)
+    if dev is None:
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     if dev.type == "cuda":
         count = torch.cuda.device_count() if torch.cuda.is_available() else 0
         if count == 0 or (dev.index is not None and dev.index >= count):
             raise ValueError(f"device {device!r} was asked for but this machine has "
                              f"{count} usable CUDA device(s); use 'auto' or 'cpu'")
-    elif dev.type != "cpu":
-        raise ValueError(f"device {device!r} is not supported; use 'auto', 'cpu', 'cuda' or "
-                         "'cuda:<index>'")
     return dev
 
 
