@@ -174,3 +174,18 @@ def test_the_readme_load_times_are_the_shipped_measurements():
         assert run["ok"], f"{stem} failed in the shipped measurement: {run['error']}"
         assert seconds == f"{run['seconds']:.0f}", f"{stem}: README {seconds} s, file {run}"
         assert run["seconds"] <= 300
+
+
+def test_the_readme_cli_times_are_the_shipped_measurements():
+    """The README's command-line start times and ratios are those of
+    ``benchmarks/bench_cli_start.py``'s shipped file, and --help answers within a second."""
+    import json
+
+    doc = json.loads((REPO / "data" / "results" / "cli-start-times.json").read_text())
+    assert doc["format"] == "iida-lite-cli-start-times"
+    readme = (REPO / "README.md").read_text()
+    h, r = doc["commands"]["help"], doc["commands"]["robot dry-run"]
+    assert (f"`--help` answers in {h['now_s']} s ({h['ratio']}x faster than at {doc['base']})"
+            in readme.replace("\n  ", " "))
+    assert f"a robot dry run in {r['now_s']} s ({r['ratio']}x)" in readme.replace("\n  ", " ")
+    assert h["now_s"] < 1.0
