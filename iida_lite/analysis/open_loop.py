@@ -103,7 +103,7 @@ def open_loop_error(predict: Predictor, family, dataset: ContextDataset, horizon
         acts = np.stack([dataset.actions[r:r + horizon] for r in rows]).astype(np.float64)
         truth = true_rollouts(family, family.build_model(dataset.params[e]), s0, acts)
         ctx = torch.as_tensor(dataset.env_context(e, n_context, 1, rng)).expand(n_starts, -1, -1)
-        params = torch.as_tensor(dataset.params[e], dtype=torch.float32).expand(n_starts, -1)
+        params = torch.tensor(dataset.params[e], dtype=torch.float32).expand(n_starts, -1)
         s = torch.as_tensor(s0, dtype=torch.float32)
         preds = []
         with torch.no_grad():

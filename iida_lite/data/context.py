@@ -15,6 +15,10 @@ Shapes (``M`` transitions, ``E`` environments, ``ds`` state dim, ``da`` action d
   cap, 2 off the table, 3 start overlap); ``None`` for data without end statuses (the bodies).
 
 A context point is the concatenation ``[s, a, s']`` of width ``2 * ds + da``.
+
+A dataset's arrays are read-only views (a value written into one later would surface far from
+its cause); a cached file records its recipe and is loaded only for that recipe
+(``ContextDataset.load``, ``load_or_build``).
 """
 
 from __future__ import annotations
@@ -112,6 +116,53 @@ def _as_2d(name: str, arr: Any, dtype: Any) -> np.ndarray:
     return out
 
 
+def _check_widths(states: np.ndarray, actions: np.ndarray, next_states: np.ndarray) -> None:
+    """``states``, ``next_states`` ``(M, ds)`` and ``actions`` ``(M, da)`` with ``ds, da >= 1``;
+    ``ValueError`` naming the array otherwise."""
+    for name, arr in (("states", states), ("actions", actions), ("next_states", next_states)):
+        if arr.ndim != 2:
+            raise ValueError(f"{name} must have shape (M, d); got shape {arr.shape}")
+        if arr.shape[1] < 1:
+            raise ValueError(f"{name} must have at least one column (state_dim and action_dim "
+                             f"are >= 1); got shape {arr.shape}")
+    if next_states.shape[1] != states.shape[1]:
+        raise ValueError(f"next_states width {next_states.shape[1]} != states width "
+                         f"{states.shape[1]}")
+
+
+def _read_only(arr: np.ndarray) -> np.ndarray:
+    """A read-only view of ``arr`` (``arr`` itself when it is read-only already)."""
+    if not arr.flags.writeable:
+        return arr
+    view = arr.view()
+    view.flags.writeable = False
+    return view
+
+
+def check_status(raw: Any, n_transitions: int) -> np.ndarray:
+    """End statuses as ``(M,)`` int8, after checking that there is one per transition and that
+    each is a known code (``iida_lite.envs.task.STATUS_NAMES``); ``ValueError`` naming the
+    first bad entries and the allowed codes otherwise (a code outside them would vanish from
+    ``status_counts``)."""
+    from iida_lite.envs.task import STATUS_NAMES  # envs sits above data: no cycle
+
+    arr = np.asarray(raw)
+    if arr.ndim != 1 or arr.shape[0] != n_transitions:
+        raise ValueError(f"status (meta['status']) has shape {arr.shape} but the dataset has "
+                         f"{n_transitions} transitions; it must have one per transition")
+    if arr.size and not (np.issubdtype(arr.dtype, np.integer) or arr.dtype == bool):
+        raise ValueError(f"status (meta['status']) must hold integer codes "
+                         f"{dict(STATUS_NAMES)}; got dtype {arr.dtype}")
+    known = np.isin(arr, list(STATUS_NAMES))
+    if not np.all(known):
+        bad = np.flatnonzero(~known)
+        raise ValueError(f"status (meta['status']) holds unknown codes "
+                         f"{sorted({int(v) for v in arr[bad]})[:5]} in {bad.size} of "
+                         f"{n_transitions} transitions (first at {bad[:5].tolist()}); allowed: "
+                         f"{dict(STATUS_NAMES)}")
+    return _read_only(arr.astype(np.int8))
+
+
 @dataclass(frozen=True, eq=False)
 class ContextDataset:
     """Transitions of many environments; see the module docstring for shapes.
@@ -129,6 +180,37 @@ class ContextDataset:
     param_names: tuple[str, ...] | None = None
     meta: dict[str, Any] = field(default_factory=dict)
     _cache: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        """Check the shapes (also of a dataset built directly, without ``from_arrays``) and
+        keep read-only views of the arrays: a value written into a dataset later (a NaN, say)
+        would surface far from its cause, as a diverging training run. The caller's own arrays
+        stay writeable; nothing is copied."""
+        arrays = {"states": self.states, "actions": self.actions,
+                  "next_states": self.next_states, "env_ids": self.env_ids}
+        if self.params is not None:
+            arrays["params"] = self.params
+        for name, arr in arrays.items():
+            if not isinstance(arr, np.ndarray):
+                raise TypeError(f"ContextDataset.{name} must be a numpy array; got "
+                                f"{type(arr).__name__} (ContextDataset.from_arrays converts "
+                                "and checks lists)")
+        _check_widths(self.states, self.actions, self.next_states)
+        m = self.states.shape[0]
+        if self.env_ids.ndim != 1 or not np.issubdtype(self.env_ids.dtype, np.integer):
+            raise ValueError(f"env_ids must be a 1-D integer array; got dtype "
+                             f"{self.env_ids.dtype}, shape {self.env_ids.shape}")
+        for name in ("actions", "next_states", "env_ids"):
+            if arrays[name].shape[0] != m:
+                raise ValueError(f"{name} has {arrays[name].shape[0]} rows but states has {m}; "
+                                 "every array needs one row per transition")
+        if m == 0:
+            raise ValueError("a ContextDataset needs at least one transition; got 0 rows")
+        if self.env_ids.min() < 0:
+            raise ValueError(f"env_ids must be >= 0 (dense labels 0..E-1; from_arrays "
+                             f"relabels any labels); got {int(self.env_ids.min())}")
+        for name, arr in arrays.items():
+            object.__setattr__(self, name, _read_only(arr))
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -166,10 +248,11 @@ class ContextDataset:
             if arr.shape[0] != m:
                 raise ValueError(f"{name} has {arr.shape[0]} rows but states has {m}; every "
                                  "array needs one row per transition")
-        if s2.shape[1] != s.shape[1]:
-            raise ValueError(f"next_states width {s2.shape[1]} != states width {s.shape[1]}")
         if m == 0:
-            raise ValueError("a ContextDataset needs at least one transition")
+            raise ValueError("a ContextDataset needs at least one transition; got 0 rows")
+        _check_widths(s, a, s2)
+        if meta.get("status") is not None:
+            check_status(meta["status"], m)
         labels, dense = np.unique(ids, return_inverse=True)
         p = None
         names = None
@@ -263,12 +346,7 @@ class ContextDataset:
         if raw is None:
             return None
         if "status" not in self._cache:
-            arr = np.asarray(raw, dtype=np.int8).reshape(-1)
-            if arr.shape[0] != self.n_transitions:
-                raise ValueError(f"meta['status'] has {arr.shape[0]} entries but the dataset "
-                                 f"has {self.n_transitions} transitions; it must have one per "
-                                 "transition")
-            self._cache["status"] = arr
+            self._cache["status"] = check_status(raw, self.n_transitions)
         return self._cache["status"]
 
     def at_rest(self) -> np.ndarray:
@@ -332,17 +410,23 @@ class ContextDataset:
         return self._cache["index"][:3]
 
     def _tensors(self, device: str | torch.device) -> dict[str, torch.Tensor]:
+        """The arrays as tensors on ``device``, made once. On the CPU they share the (read-only)
+        arrays' memory; nothing writes into them (every batch indexes them into new tensors),
+        so torch's warning about non-writable arrays is silenced here, and only here."""
         key = f"tensors:{device}"
         if key not in self._cache:
-            t = {
-                "s": torch.as_tensor(self.states, device=device),
-                "a": torch.as_tensor(self.actions, device=device),
-                "s_next": torch.as_tensor(self.next_states, device=device),
-                "points": torch.as_tensor(self.points(), device=device),
-                "env_ids": torch.as_tensor(self.env_ids, device=device),
-            }
-            if self.params is not None:
-                t["params"] = torch.as_tensor(self.params, dtype=torch.float32, device=device)
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="The given NumPy array is not writable")
+                t = {
+                    "s": torch.as_tensor(self.states, device=device),
+                    "a": torch.as_tensor(self.actions, device=device),
+                    "s_next": torch.as_tensor(self.next_states, device=device),
+                    "points": torch.as_tensor(self.points(), device=device),
+                    "env_ids": torch.as_tensor(self.env_ids, device=device),
+                }
+                if self.params is not None:
+                    t["params"] = torch.as_tensor(self.params, dtype=torch.float32,
+                                                  device=device)
             self._cache[key] = t
         return self._cache[key]
 
@@ -377,6 +461,8 @@ class ContextDataset:
         """
         query = self._check_query(query)
         n_context = self._check_n_context(n_context)
+        _check_rng(rng)
+        _check_sampling(sampling)
         exclude_query, replace = sampling.exclude_query, sampling.replace
         order, offsets, counts = self._index()
         pos_in_env = self._cache["index"][3]
@@ -484,6 +570,8 @@ class ContextDataset:
         in ``make_batch``.
         """
         batch_size = positive_int("batch_size", batch_size)
+        _check_rng(rng)
+        _check_sampling(sampling)
         n = draw_n_context(n_context, rng)
         query = rng.integers(0, self.n_transitions, size=batch_size)
         return self.make_batch(query, n, rng, device, sampling, gather_context)
@@ -519,6 +607,7 @@ class ContextDataset:
         ``context_indices``). Evaluation's fast path gathers precomputed per-point features
         with them instead of the raw points."""
         batch_size = positive_int("batch_size", batch_size)
+        _check_sampling(sampling)
         rng = np.random.default_rng(seed)
         for start in range(0, self.n_transitions, batch_size):
             query = np.arange(start, min(start + batch_size, self.n_transitions))
@@ -561,8 +650,18 @@ class ContextDataset:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> ContextDataset:
-        """Read a file written by ``save``; refuses other versions and damaged files."""
+    def load(cls, path: str | Path, recipe: dict[str, Any] | None = None,
+             identity: dict[str, Any] | None = None) -> ContextDataset:
+        """Read a file written by ``save``; refuses other versions and damaged files.
+
+        ``recipe`` (what the caller asked for: ``DatasetConfig.recipe(split)``...): the file
+        must record this recipe (``meta["recipe"]``), else ``DatasetMismatchError`` names
+        what the file holds and what was asked -- a file of another split, seed or task saved
+        under the requested name is never taken for it. A file written before datasets
+        recorded their recipe is checked on the ``meta`` entries of ``identity`` instead
+        (``family``, ``split``, ``seed``, ``config``: recorded by every builder) and returned
+        with ``recipe`` recorded.
+        """
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no dataset file at {path}")
@@ -592,9 +691,76 @@ class ContextDataset:
         if stored != digest(text, *(arrays[k] for k in sorted(arrays))):
             raise ValueError(f"{path} does not match its content digest: the file was changed "
                              f"or damaged after it was written. {rebuild}")
-        return cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
+        meta = header["meta"]
+        if recipe is not None:
+            _check_identity(path, meta, recipe, identity)
+        data = cls.from_arrays(arrays["states"], arrays["actions"], arrays["next_states"],
                                arrays["env_ids"], arrays.get("params"), header["param_names"],
-                               **header["meta"])
+                               **meta)
+        return data if recipe is None else data.with_recipe(recipe)
+
+
+class DatasetMismatchError(ValueError):
+    """A dataset file that is readable but not the dataset that was asked for (another split,
+    seed, task or recipe saved under the requested name)."""
+
+
+def _as_stored(obj: Any) -> Any:
+    """``obj`` as a dataset file's header stores it (``save``: JSON through ``json_default``;
+    tuples as lists, numpy scalars as numbers): how a recipe compares with the one a file
+    recorded."""
+    return json.loads(json.dumps(obj, default=json_default))
+
+
+def _describe_meta(meta: dict[str, Any]) -> str:
+    """A dataset's family, split and seed in a few words, for messages."""
+    recipe = meta.get("recipe") if isinstance(meta.get("recipe"), dict) else {}
+    fam = meta.get("family", recipe.get("task", recipe.get("body", "?")))
+    return (f"{fam}/{meta.get('split', recipe.get('split', '?'))} (seed "
+            f"{meta.get('seed', recipe.get('seed', '?'))})")
+
+
+def _check_identity(path: Path, meta: dict[str, Any], recipe: dict[str, Any],
+                    identity: dict[str, Any] | None) -> None:
+    """``DatasetMismatchError`` unless the file's ``meta`` is the dataset of ``recipe``: its
+    recorded recipe equals it, or (a file without one) its ``identity`` entries equal those
+    asked for; a file with neither is refused too (it cannot show what it is)."""
+    want = _as_stored(recipe)
+    stored = meta.get("recipe")
+    if stored is not None:
+        if stored == want:
+            return
+        diff = sorted(k for k in set(want) | set(stored if isinstance(stored, dict) else {})
+                      if not isinstance(stored, dict) or stored.get(k) != want.get(k))
+        got = {k: stored.get(k) for k in diff} if isinstance(stored, dict) else stored
+        raise DatasetMismatchError(
+            f"{path} holds {_describe_meta(meta)}, not the dataset asked for "
+            f"({_describe_meta({'recipe': want})}): its recipe differs in {diff} (file: {got}; "
+            f"asked: { {k: want.get(k) for k in diff} })")
+    if not identity:
+        raise DatasetMismatchError(f"{path} records no recipe, so it cannot show that it is "
+                                   f"the dataset asked for ({_describe_meta({'recipe': want})})")
+    want_id = _as_stored(identity)
+    diff = sorted(k for k in want_id if meta.get(k) != want_id[k])
+    if diff:
+        raise DatasetMismatchError(
+            f"{path} holds {_describe_meta(meta)}, not the dataset asked for "
+            f"({_describe_meta({**want_id, 'recipe': want})}): its {diff} differ (file: "
+            f"{ {k: meta.get(k) for k in diff} }; asked: { {k: want_id[k] for k in diff} })")
+
+
+def _check_rng(rng: Any) -> None:
+    """``TypeError`` naming ``rng`` unless it is a ``numpy.random.Generator``."""
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(f"rng must be a numpy.random.Generator (np.random.default_rng(seed)); "
+                        f"got {rng!r}")
+
+
+def _check_sampling(sampling: Any) -> None:
+    """``TypeError`` naming ``sampling`` unless it is a ``ContextSampling``."""
+    if not isinstance(sampling, ContextSampling):
+        raise TypeError(f"sampling must be a ContextSampling (e.g. ContextSampling() or "
+                        f"ContextSampling.original()); got {sampling!r}")
 
 
 def gather_rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
@@ -607,22 +773,29 @@ def gather_rows(table: torch.Tensor, index: torch.Tensor) -> torch.Tensor:
 
 
 def load_or_build(path: Path, build: Callable[[], ContextDataset], cache: bool = True,
-                  what: str = "dataset") -> ContextDataset:
+                  what: str = "dataset", recipe: dict[str, Any] | None = None,
+                  identity: dict[str, Any] | None = None) -> ContextDataset:
     """The dataset cached at ``path``, or ``build()`` saved there.
 
-    A damaged or old cache file is rebuilt (with a warning). The cache folder is checked for
-    writing *before* building, so an unwritable cache fails at once with nothing computed; a
-    write that still fails afterwards (a full disk, say) warns and returns the built dataset.
+    ``recipe`` (``DatasetConfig.recipe(split)``, ``MultiStepConfig.recipe(split)``): what the
+    dataset is; the built dataset records it (``with_recipe``) in its file, and a cached file
+    is used only when it is that dataset (``ContextDataset.load``'s ``recipe`` and
+    ``identity`` check). A damaged, old or mismatched cache file (a validation split copied
+    over the training split's name, say) is rebuilt with a warning. The cache folder is checked
+    for writing *before* building, so an unwritable cache fails at once with nothing computed;
+    a write that still fails afterwards (a full disk, say) warns and returns the built dataset.
     """
     path = Path(path)
     if cache and path.exists():
         try:
-            return ContextDataset.load(path)
+            return ContextDataset.load(path, recipe, identity)
         except ValueError as err:
             warnings.warn(f"rebuilding {what}: {err}", stacklevel=3)
     if cache:
         check_writable(path.parent, "dataset cache (IIDA_CACHE)")
     data = build()
+    if recipe is not None:
+        data = data.with_recipe(recipe)
     if cache:
         try:
             data.save(path)

@@ -292,7 +292,9 @@ def build_multistep(config: MultiStepConfig, progress: bool = True, cache: bool 
                       "path)")
             return build_split(config, split, progress, nthread)
 
+        identity = {"family": config.body, "split": split, "seed": config.seed,
+                    "config": config.identity()}
         out[split] = load_or_build(cache_path(config, split), build, cache,
-                                   f"{config.body} {split} split").with_recipe(
-                                       config.recipe(split))
+                                   f"{config.body} {split} split", config.recipe(split),
+                                   identity)
     return out

@@ -178,6 +178,8 @@ def build_datasets(config: DatasetConfig, progress: bool = True, cache: bool = T
                       f"{n_actions} actions")
             return simulate_split(config, split, n_envs, n_actions, progress, nthread)
 
-        out[split] = load_or_build(path, build, cache, f"{config.task} {split} split"
-                                   ).with_recipe(config.recipe(split))
+        identity = {"family": config.task, "split": split, "seed": config.seed,
+                    "config": asdict(config)}
+        out[split] = load_or_build(path, build, cache, f"{config.task} {split} split",
+                                   config.recipe(split), identity)
     return out
