@@ -153,6 +153,63 @@ def _key(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: i
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def cache_record(method: str, overrides: Mapping[str, Any], config: TrainConfig, seed: int,
+                 train: ContextDataset, val: ContextDataset) -> dict[str, Any]:
+    """What a model in the cache is, as plain values: the fields of its key (``_key``: method,
+    overrides, training settings ``key_fields``, seed, the content hashes of its training and
+    validation data, the package version). ``train_method`` stores it in the checkpoint
+    (``extra["cache"]``) and compares it on every cache hit, so a file of another model saved
+    under this model's name is never taken for it."""
+    return _plain({"method": method, "overrides": dict(overrides),
+                   "config": key_fields(config), "seed": seed,
+                   "data": [train.content_hash(), val.content_hash()], "version": __version__})
+
+
+class CachedModelMismatch(ValueError):
+    """A readable cached checkpoint that is not the model asked for (another method, config,
+    seed, overrides or data saved under its cache name)."""
+
+
+def check_cached(model: DynamicsModel, want: Mapping[str, Any], path: Path) -> None:
+    """``CachedModelMismatch`` naming the fields that differ unless the checkpoint ``model``
+    (read from ``path``) is the model of ``want`` (``cache_record``). A checkpoint written
+    before checkpoints stored their record is compared on what it does store: the method and
+    overrides (``model.spec``), the seed, the training settings (``model.train_config``) and
+    the data's widths."""
+    stored = (model.checkpoint_extra or {}).get("cache") if isinstance(
+        model.checkpoint_extra, dict) else None
+    spec = model.spec or {}
+    if stored is None:  # older file: what its spec and training config say
+        config = getattr(model, "train_config", None)
+        fields = None
+        if isinstance(config, TrainConfig):  # "auto" resolved here, as the asked config's
+            fields = key_fields(config, None if config.device == "auto" else str(config.device))
+        stored = {"method": spec.get("name"), "overrides": _plain(spec.get("overrides", {})),
+                  "config": fields, "seed": spec.get("seed")}
+    diff = [k for k in want if k in stored and stored[k] != want[k]]
+    diff += [k for k in ("method", "config", "seed") if stored.get(k) is None]
+    if diff:
+        detail = "; ".join(_difference(k, stored.get(k), want.get(k))
+                           for k in dict.fromkeys(diff))
+        raise CachedModelMismatch(f"cached model {path.name} is not the model asked for "
+                                  f"({detail})")
+
+
+def _difference(key: str, got: Any, want: Any) -> str:
+    """``"key: file X, asked Y"``; for two long dicts (training settings) only their entries
+    that differ."""
+    if isinstance(got, dict) and isinstance(want, dict) and len(repr(want)) > 80:
+        keys = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
+        got, want = {k: got.get(k) for k in keys}, {k: want.get(k) for k in keys}
+    return f"{key}: file {_short(got)}, asked {_short(want)}"
+
+
+def _short(value: Any, limit: int = 160) -> str:
+    """``repr(value)`` cut to ``limit`` characters, for messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def cached_model_path(method: str, train: ContextDataset, val: ContextDataset,
                       config: TrainConfig, seed: int = 0,
                       overrides: Mapping[str, Any] | None = None) -> Path:
@@ -426,9 +483,13 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                     f"(seed {seed}, {config.steps} steps, overrides {overrides}) for the data "
                     f"{_describe(train.recipe)} in {shipped.parent}; ship it with `python -m "
                     "iida_lite checkpoints build <notebook>`")
+    record = cache_record(method, overrides, config, seed, train, val)
     if cache and path.exists():
         try:
             trained = _load_trained(path, method, seed, config.device)
+            check_cached(trained.model, record, path)
+        except CachedModelMismatch as err:
+            warnings.warn(f"{err}; training again", stacklevel=2)
         except (ValueError, KeyError, TypeError) as err:
             warnings.warn(f"cached model {path.name} is unreadable ({err}); training again",
                           stacklevel=2)
@@ -448,7 +509,7 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
                       result.wall_time_s, threads)
     if cache:
         try:
-            save_model(result.model, path, extra=trained.extra())
+            save_model(result.model, path, extra={**trained.extra(), "cache": record})
         except OSError as err:
             warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
                           "is returned but will be trained again next time", stacklevel=2)
