@@ -13,7 +13,10 @@ A results file (format ``iida-lite-results``, version 2) is one JSON object:
 * ``data`` -- ``{seed: {...}}`` facts about each seed's datasets (status counts per split).
 
 Version 1 files (no ``metrics``, no ``data``) load through ``migrate``; a file with two runs of
-one (method, seed), or without ``config`` or ``runs``, is refused with the reason. Paired
+one (method, seed), or without ``config`` or ``runs``, is refused with the reason, and so is
+one whose fields have the wrong types (``check_config``, ``check_run``: a string seed, a NaN,
+negative or null test MSE, ``metrics`` that is not an object), naming the file, the run and the
+field. Paired
 per-seed comparisons are computed when a table is rendered, never stored.
 """
 
@@ -27,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.checks import is_int, is_num
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import file_header, read_json, update_json
@@ -39,6 +43,110 @@ RESULTS_VERSION = 2
 
 #: Config fields that may differ between a results file and a run that extends it.
 EXTENSIBLE: tuple[str, ...] = ("methods", "seeds")
+
+
+class ResultsFileError(ValueError):
+    """A results file (or results dict) that does not follow the format: the message names the
+    file, the run (index, method and seed) and the field, what it holds and what is allowed."""
+
+
+#: ``config`` fields every results file has: ``{field: (check, what is allowed)}``.
+_CONFIG_REQUIRED: dict[str, tuple[Any, str]] = {
+    "task": (lambda v: isinstance(v, str) and bool(v), "a task name (str)"),
+    "scale": (lambda v: isinstance(v, str) and bool(v), "a scale name (str)"),
+    "methods": (lambda v: isinstance(v, list) and all(isinstance(m, str) and m for m in v),
+                "a list of method names (str)"),
+    "seeds": (lambda v: isinstance(v, list) and all(is_int(k) and k >= 0 for k in v),
+              "a list of seeds (ints >= 0)"),
+}
+#: ``config`` fields a file may have (older files lack some).
+_CONFIG_OPTIONAL: dict[str, tuple[Any, str]] = {
+    "n_context": (lambda v: v is None or (is_int(v) and v >= 0), "an int >= 0 or null"),
+    "steps": (lambda v: v is None or (is_int(v) and v >= 1), "an int >= 1 or null"),
+    "device": (lambda v: isinstance(v, str), "a device name (str)"),
+    "overrides": (lambda v: isinstance(v, list), "a list of [method, [[field, value], ...]]"),
+    "edits": (lambda v: isinstance(v, str), "an edits name (str)"),
+    "select_on": (lambda v: v is None or isinstance(v, str), "a subset name (str) or null"),
+    "variant": (lambda v: isinstance(v, str), "a label (str)"),
+}
+
+
+def _mse(v: Any) -> bool:
+    return is_num(v) and v >= 0
+
+
+#: Run fields beyond ``method``, ``seed``, ``test_mse`` and ``metrics`` that a run may have.
+_RUN_OPTIONAL: dict[str, tuple[Any, str]] = {
+    "best_val_mse": (lambda v: v is None or _mse(v), "a finite number >= 0 or null"),
+    "best_step": (lambda v: is_int(v) and v >= 0, "an int >= 0"),
+    "steps_done": (lambda v: is_int(v) and v >= 0, "an int >= 0"),
+    "wall_time_s": (lambda v: is_num(v) and v >= 0, "a finite number of seconds >= 0"),
+    "torch_threads": (lambda v: v is None or (is_int(v) and v >= 1), "an int >= 1 or null"),
+}
+#: ``metrics`` entries that tables read (``_measure``), checked like ``test_mse``.
+_METRIC_MSES = ("test_mse_at_rest", "best_val_mse_all", "best_val_mse_at_rest")
+
+
+def check_config(config: Any, where: str) -> None:
+    """``ResultsFileError`` unless a results file's ``config`` has ``task``, ``scale``,
+    ``methods`` and ``seeds`` of the right types and its other known fields are well typed
+    (unknown fields are allowed: later versions add some)."""
+    if not isinstance(config, dict):
+        raise ResultsFileError(f"{where}: config is {type(config).__name__}, not an object")
+    for k in _CONFIG_REQUIRED:
+        if k not in config:
+            raise ResultsFileError(f"{where}: its config lacks {k!r}")
+    for k, (ok, allowed) in {**_CONFIG_REQUIRED, **_CONFIG_OPTIONAL}.items():
+        if k in config and not ok(config[k]):
+            raise ResultsFileError(f"{where}: config field {k!r} is {config[k]!r}; allowed: "
+                                   f"{allowed}")
+
+
+def check_run(run: Any, index: int, where: str) -> None:
+    """``ResultsFileError`` unless ``run`` (entry ``index`` of a file's runs) has a ``method``
+    (non-empty str), a ``seed`` (int >= 0, not a string: ``"0"`` would never match seed 0, so a
+    resumed experiment would run it again), a ``test_mse`` (finite number >= 0) and, if present,
+    ``metrics`` (an object whose MSE entries are finite numbers >= 0 or null) and well-typed
+    ``best_val_mse``, ``best_step``, ``steps_done``, ``wall_time_s``, ``torch_threads``."""
+    if not isinstance(run, dict) or not {"method", "seed", "test_mse"} <= set(run):
+        raise ResultsFileError(f"{where}: run {index} lacks method, seed or test_mse")
+    method, seed = run["method"], run["seed"]
+    name = f"run {index} ({method!r}, seed {seed!r})"
+    if not isinstance(method, str) or not method:
+        raise ResultsFileError(f"{where}: {name}: field 'method' is {method!r}; allowed: a "
+                               "method name (str)")
+    if not is_int(seed) or seed < 0:
+        raise ResultsFileError(f"{where}: {name}: field 'seed' is {seed!r} "
+                               f"({type(seed).__name__}); allowed: an int >= 0")
+    if not _mse(run["test_mse"]):
+        raise ResultsFileError(f"{where}: {name}: field 'test_mse' is {run['test_mse']!r}; "
+                               "allowed: a finite number >= 0")
+    for k, (ok, allowed) in _RUN_OPTIONAL.items():
+        if k in run and not ok(run[k]):
+            raise ResultsFileError(f"{where}: {name}: field {k!r} is {run[k]!r}; allowed: "
+                                   f"{allowed}")
+    metrics = run.get("metrics", {})
+    if not isinstance(metrics, dict):
+        raise ResultsFileError(f"{where}: {name}: field 'metrics' is {metrics!r}; allowed: an "
+                               "object of further measures ({name: value})")
+    for k in _METRIC_MSES:
+        if metrics.get(k) is not None and not _mse(metrics[k]):
+            raise ResultsFileError(f"{where}: {name}: field 'metrics.{k}' is {metrics[k]!r}; "
+                                   "allowed: a finite number >= 0 or null")
+
+
+def check_runs(runs: Any, where: str) -> None:
+    """``check_run`` on every entry of ``runs`` (a list), and each (method, seed) once."""
+    if not isinstance(runs, list):
+        raise ResultsFileError(f"{where}: runs is {type(runs).__name__}, not a list")
+    seen = set()
+    for i, r in enumerate(runs):
+        check_run(r, i, where)
+        key = (r["method"], r["seed"])
+        if key in seen:
+            raise ResultsFileError(f"{where}: run {key} is recorded twice; a results file "
+                                   "holds each (method, seed) once")
+        seen.add(key)
 
 
 def migrate(res: Any, where: str = "results") -> dict[str, Any]:
@@ -56,21 +164,13 @@ def migrate(res: Any, where: str = "results") -> dict[str, Any]:
                                                                             dict):
         raise ValueError(f"{where} lacks {missing or 'a valid config and runs list'}: it is "
                          "not a complete results file")
-    for k in ("task", "scale", "methods", "seeds"):
-        if k not in res["config"]:
-            raise ValueError(f"{where}: its config lacks {k!r}")
+    check_config(res["config"], where)
+    check_runs(res["runs"], where)
+    if not isinstance(res.get("data", {}), dict):
+        raise ResultsFileError(f"{where}: field 'data' is {res['data']!r}; allowed: an object "
+                               "{seed: facts}")
     out = {**res, "version": RESULTS_VERSION, "data": dict(res.get("data", {}))}
-    runs, seen = [], set()
-    for i, r in enumerate(res["runs"]):
-        if not isinstance(r, dict) or not {"method", "seed", "test_mse"} <= set(r):
-            raise ValueError(f"{where}: run {i} lacks method, seed or test_mse")
-        key = (r["method"], r["seed"])
-        if key in seen:
-            raise ValueError(f"{where}: run {key} is recorded twice; a results file holds each "
-                             "(method, seed) once")
-        seen.add(key)
-        runs.append({**r, "metrics": dict(r.get("metrics", {}))})
-    out["runs"] = runs
+    out["runs"] = [{**r, "metrics": dict(r.get("metrics", {}))} for r in res["runs"]]
     return out
 
 
@@ -95,6 +195,8 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
     copy wins), merge ``data`` (``{seed: facts}``), and write it back atomically.
     Returns the file's new content.
     """
+    check_run(run, 0, f"{path} (the run to record)")  # before the file is touched
+
     def change(old: Any) -> dict[str, Any]:
         res = new_results(config, command) if old is None else migrate(old, str(path))
         if not same_settings(res["config"], config):
@@ -311,6 +413,7 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     lines = []
     for res in results:
         task = res["config"]["task"]
+        check_runs(res["runs"], f"results of {task}")  # a NaN would print "nan% more error"
         scale = paper.TABLE_I_SCALE[task]
         mse = in_method_order(summarize(res))
         rest = in_method_order(summarize(res, "at_rest"))
