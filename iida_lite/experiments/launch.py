@@ -172,7 +172,7 @@ class LaunchReport:
 
 # ---------------------------------------------------------------------- building job lists
 def _single(config: ExperimentConfig, method: str, seed: int) -> ExperimentConfig:
-    return dataclasses.replace(config, methods=(method,), seeds=(seed,))
+    return config.single(method, seed)  # keeps the other methods' overrides (see single)
 
 
 def table1_jobs(config: ExperimentConfig, results: str | Path, command: str = "") -> list[Job]:

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-from iida_lite.checks import is_int
+from iida_lite.checks import ArgumentError, choice, count, is_int, is_num, names, seeds, widths
 from iida_lite.data.multi_step import EDITS
 from iida_lite.envs.registry import ALL_TASKS, BODIES
 from iida_lite.experiments import paper
@@ -119,17 +120,11 @@ class ExperimentConfig:
     variant: str = ""
 
     def __post_init__(self) -> None:
-        if self.scale not in SCALES:
-            raise ValueError(f"unknown scale {self.scale!r}; allowed: {list(SCALES)}")
-        if self.task not in ALL_TASKS:
-            raise KeyError(f"unknown task {self.task!r}; allowed: {list(ALL_TASKS)}")
-        unknown = [m for m in self.methods if m not in MODEL_REGISTRY]
-        if unknown:
-            raise KeyError(f"unknown method(s) {unknown}; allowed: {sorted(MODEL_REGISTRY)}")
-        if not self.methods or not self.seeds:
-            raise ValueError("need at least one method and one seed")
-        if self.edits not in EDITS:
-            raise ValueError(f"unknown edits {self.edits!r}; allowed: {list(EDITS)}")
+        choice("scale", self.scale, SCALES)
+        choice("task", self.task, ALL_TASKS)
+        names("methods", self.methods, sorted(MODEL_REGISTRY))
+        seeds("seeds", self.seeds)
+        choice("edits", self.edits, EDITS)
         if self.edits != "mjspec" and self.task not in BODIES:
             raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
                              f"{self.task!r}")
@@ -143,14 +138,9 @@ class ExperimentConfig:
         if self.select_on == "at_rest" and self.task in BODIES:
             raise ValueError(f"select_on='at_rest' needs end statuses; {self.task!r} is a "
                              "multi-step body whose transitions have none: use 'all'")
-        if self.steps is not None and self.steps < 1:
-            raise ValueError(f"steps must be a positive int or None, got {self.steps}")
+        count("steps", self.steps, optional=True)
         if self.n_context is not None and (not is_int(self.n_context) or self.n_context < 0):
             raise ValueError(f"n_context must be an int >= 0 or None, got {self.n_context!r}")
-        if self.steps is not None and not is_int(self.steps):
-            raise ValueError(f"steps must be a positive int or None, got {self.steps!r}")
-        if not all(is_int(s) for s in self.seeds):
-            raise ValueError(f"seeds must be ints; got {list(self.seeds)}")
         resolve_device(self.device)  # a CUDA device on a CPU-only machine fails here, at once
         for name in ("methods", "seeds"):
             values = tuple(getattr(self, name))
@@ -160,15 +150,24 @@ class ExperimentConfig:
                               f"each runs once: {list(unique)}", stacklevel=3)
             object.__setattr__(self, name, unique)
         object.__setattr__(self, "seeds", tuple(int(s) for s in self.seeds))
-        for method, fields in self.overrides:
-            if method not in MODEL_REGISTRY:
-                raise KeyError(f"override for unknown method {method!r}; allowed: "
-                               f"{sorted(MODEL_REGISTRY)}")
-            known = model_fields(method)
-            bad = [f for f, _ in fields if f not in known]
-            if bad:
-                raise ValueError(f"{method} has no field(s) {bad}; its fields are "
-                                 f"{sorted(known)}")
+        if self.steps is not None:
+            object.__setattr__(self, "steps", int(self.steps))
+        _check_overrides(self.overrides, self.methods)
+
+    def single(self, method: str, seed: int) -> ExperimentConfig:
+        """The one run ``(method, seed)`` of this experiment, as a configuration of its own
+        that keeps every setting, ``overrides`` of the other methods included: a launcher's
+        job records the whole experiment's settings in the results file it shares with its
+        sibling jobs (their configurations may differ only in methods and seeds). The only
+        configuration whose ``overrides`` may name a method it does not run."""
+        choice("method", method, self.methods)
+        if seed not in self.seeds:
+            raise ArgumentError(f"seed must be one of this experiment's seeds {list(self.seeds)};"
+                                f" got {seed!r}")
+        out = copy.copy(self)  # no __post_init__: the other methods' overrides stay
+        object.__setattr__(out, "methods", (method,))
+        object.__setattr__(out, "seeds", (int(seed),))
+        return out
 
     @property
     def selection(self) -> str:
@@ -238,6 +237,64 @@ class ExperimentConfig:
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+def _check_overrides(overrides: Any, methods: tuple[str, ...]) -> None:
+    """Check ``ExperimentConfig.overrides``, ``((method, ((field, value), ...)), ...)``: every
+    method is registered and run by the experiment (an override of a method that does not run
+    would be silently ignored), every field is one of the method's model fields, and every value
+    is of its default's kind (``_check_override_value``). Raises ``KeyError`` for an unknown
+    method, ``ValueError`` (``ArgumentError``) for everything else."""
+    def pairs(what: str, value: Any) -> tuple:
+        if isinstance(value, str | bytes) or not isinstance(value, tuple | list):
+            raise ArgumentError(f"{what} must be a tuple of (name, value) pairs; got {value!r}")
+        if not all(isinstance(p, tuple | list) and len(p) == 2 and isinstance(p[0], str)
+                   for p in value):
+            raise ArgumentError(f"{what} must be a tuple of (name, value) pairs; got {value!r}")
+        return tuple(value)
+
+    for method, fields in pairs("overrides", overrides):
+        if method not in MODEL_REGISTRY:
+            raise KeyError(f"override for unknown method {method!r}; allowed: "
+                           f"{sorted(MODEL_REGISTRY)}")
+        if method not in methods:
+            raise ArgumentError(f"overrides name method {method!r}, which this experiment does "
+                                f"not run (methods: {list(methods)}); add it to methods or drop "
+                                "its override (it would be silently ignored)")
+        known = model_fields(method)
+        fields = pairs(f"overrides of {method!r}", fields)
+        bad = [f for f, _ in fields if f not in known]
+        if bad:
+            raise ValueError(f"{method} has no field(s) {bad}; its fields are "
+                             f"{sorted(known)}")
+        for f, value in fields:
+            _check_override_value(f"{method}.{f}", value, known[f])
+
+
+def _check_override_value(name: str, value: Any, default: Any) -> None:
+    """Refuse a model-field override ``value`` that is not of its ``default``'s kind: a bool for
+    a bool field, an int for an int field, a finite number for a float field, a sequence of
+    positive ints for a widths field (e.g. ``hidden``), a string for a string field; a field
+    whose default is None (or that has none) takes None, a bool, a finite number, a string or a
+    sequence of numbers. ``--override imaml.hidden=abc`` arrives as the string ``'abc'``."""
+    if isinstance(default, bool):
+        ok, kind = isinstance(value, bool), "a bool"
+    elif is_int(default):
+        ok, kind = is_int(value), "an int"
+    elif is_num(default):
+        ok, kind = is_num(value), "a finite number"
+    elif isinstance(default, str):
+        ok, kind = isinstance(value, str), "a string"
+    elif isinstance(default, tuple | list):
+        widths(f"override {name} (default {default!r})", value)
+        return
+    else:
+        ok = (value is None or isinstance(value, bool | str) or is_num(value)
+              or (isinstance(value, tuple | list) and all(is_num(v) for v in value)))
+        kind = "None, a bool, a finite number, a string or a sequence of numbers"
+    if not ok:
+        raise ArgumentError(f"override {name} must be {kind}, like its default {default!r}; "
+                            f"got {value!r}")
 
 
 def scale_label(config: dict[str, Any]) -> str:
