@@ -48,7 +48,8 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
-from iida_lite.checks import is_int
+from iida_lite.checks import ArgumentError, file, is_int, number
+from iida_lite.checks import seeds as check_seeds
 from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import shipped_files
@@ -348,17 +349,23 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
 
     ``only_seeds`` runs only the blocks of those seeds (several processes may fill one file:
     every block is added under the file's lock, and a block another process finished is
-    skipped). ``wait_for_models`` (s): run first the blocks whose models are already in the
-    cache, and wait up to that long for the others (trained by another process, e.g. a
-    ``table1`` run) before training them here.
+    skipped). ``wait_for_models`` (s, a finite number >= 0): run first the blocks whose models
+    are already in the cache, and wait up to that long for the others (trained by another
+    process, e.g. a ``table1`` run) before training them here.
 
     Returns ``{"format", "version", "config", "command", "versions", "created", "blocks":
     {"row/seed/N": {"trials": [...], "wall_time_s"}}, "wall_time_s"}``; every trial records the
     object, goal, observed start, action, predicted and true end, status, miss (m) and success.
+    Bad arguments (``path`` a folder, a negative ``wait_for_models``, ``only_seeds`` not among
+    the seeds) raise ``ArgumentError`` (a ``ValueError``) before anything is built or written.
     """
-    path = Path(path)
-    if path.is_dir():
-        raise IsADirectoryError(f"{path} is a folder; the results file needs a file name")
+    path = file("path", path)  # a folder is refused: the results file needs a file name
+    number("wait_for_models", wait_for_models, low=0.0)
+    if only_seeds is not None:
+        only_seeds = check_seeds("only_seeds", only_seeds)
+        if not set(only_seeds) <= set(config.seeds):
+            raise ArgumentError(f"only_seeds {list(only_seeds)} must be among the seeds "
+                                f"{list(config.seeds)}")
     check_writable(path.parent, "results")
     header = {**file_header(TABLE2_FORMAT, TABLE2_VERSION, command, config.to_json()),
               "blocks": {}, "wall_time_s": 0.0}
@@ -372,9 +379,6 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     header["task_version"] = task.task_version
     models: dict[tuple[str, int], Any] = {}
     val_mse: dict[tuple[str, int], float] = {}
-    if only_seeds is not None and not set(only_seeds) <= set(config.seeds):
-        raise ValueError(f"only_seeds {list(only_seeds)} must be among the seeds "
-                         f"{list(config.seeds)}")
     queue = [b for b in config.blocks() if only_seeds is None or b[1] in only_seeds]
     waited = 0.0
     while queue:
