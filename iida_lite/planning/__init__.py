@@ -4,7 +4,7 @@ feasible actions (``VelocityBox``)."""
 
 from __future__ import annotations
 
-from iida_lite.planning.cem import CEMConfig, cem
+from iida_lite.planning.cem import CEMConfig, NoFiniteCostError, cem
 from iida_lite.planning.slides import (
     PlannerConfig,
     Plans,
@@ -15,5 +15,5 @@ from iida_lite.planning.slides import (
     predict_ends,
 )
 
-__all__ = ["CEMConfig", "PlannerConfig", "Plans", "VelocityBox", "action_prior", "cem",
-           "plan_with_model", "plan_with_simulator", "predict_ends"]
+__all__ = ["CEMConfig", "NoFiniteCostError", "PlannerConfig", "Plans", "VelocityBox",
+           "action_prior", "cem", "plan_with_model", "plan_with_simulator", "predict_ends"]
