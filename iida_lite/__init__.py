@@ -31,8 +31,9 @@ __version__ = "0.1.0"
 
 # MuJoCo picks its OpenGL backend when first imported, and some room imports it at the top
 # (the exercise checks, through ``iida_lite.course``, before ``notebook_setup`` runs): choose
-# offscreen EGL here, before any of them, when no display is attached.
-configure_rendering()
+# offscreen EGL here, before any of them, when no display is attached. A MUJOCO_GL that MuJoCo
+# would refuse is refused where MuJoCo is needed (iida_lite.envs, iida_lite.robot), not here.
+configure_rendering(check=False)
 
 _LAZY: dict[str, str] = {
     "notebook_setup": "iida_lite.course.setup",

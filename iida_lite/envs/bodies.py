@@ -63,6 +63,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from iida_lite.checks import choice, float_array
 from iida_lite.envs.family import Parameter, ParameterSpace
 
 BODIES: tuple[str, ...] = ("hopper", "swimmer", "humanoid")
@@ -244,7 +245,7 @@ class BodyFamily(abc.ABC):
     # ----------------------------------------------------------------- states
     def validate_states(self, states: Any) -> np.ndarray:
         """Check raw states ``(..., state_dim)``: shape and finiteness; return float64."""
-        return self._finite_rows(np.asarray(states, dtype=np.float64), self.state_dim,
+        return self._finite_rows(float_array(f"{self.name}: states", states), self.state_dim,
                                  "states", f"qpos {self.nq} + qvel {self.nv}")
 
     def _finite_rows(self, arr: np.ndarray, width: int, what: str, layout: str) -> np.ndarray:
@@ -262,7 +263,7 @@ class BodyFamily(abc.ABC):
         Values up to 1e-6 of the range outside it (float32 rounding) are clipped; anything further
         raises ``ValueError`` naming the actuator and its range.
         """
-        arr = self._finite_rows(np.array(actions, dtype=np.float64), self.action_dim,
+        arr = self._finite_rows(float_array(f"{self.name}: actions", actions), self.action_dim,
                                 "actions", str(list(self.action_names)))
         flat = arr.reshape(-1, self.action_dim)
         tol = 1e-6 * (self.action_high - self.action_low)
@@ -578,8 +579,7 @@ _INSTANCES: dict[str, BodyFamily] = {}
 
 def get_body(name: str) -> BodyFamily:
     """The family called ``name`` (one shared instance); ``KeyError`` lists the allowed names."""
-    if name not in _CLASSES:
-        raise KeyError(f"unknown body {name!r}; allowed: {list(BODIES)}")
+    choice("body", name, BODIES)  # a list or other non-name: ArgumentError, not unhashable
     if name not in _INSTANCES:
         _INSTANCES[name] = _CLASSES[name]()
     return _INSTANCES[name]

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from iida_lite.checks import float_array
+
 
 @dataclass(frozen=True)
 class Parameter:
@@ -104,7 +106,7 @@ class ParameterSpace:
 
         Raises ``ValueError`` naming the offending parameter and its allowed range.
         """
-        arr = np.asarray(values, dtype=np.float64)
+        arr = float_array("parameter vectors", values)
         if arr.ndim not in (1, 2) or arr.shape[-1] != self.dim:
             raise ValueError(f"parameter vectors must have shape (dim,) or (n, dim) with dim="
                              f"{self.dim} ({list(self.names)}); got shape {arr.shape}")

@@ -11,6 +11,8 @@
 
 from __future__ import annotations
 
+from iida_lite.checks import choice
+
 SINGLE_STEP_TASKS: tuple[str, ...] = ("slide_puck", "push_box")
 """Names of the single-step tasks."""
 
@@ -30,8 +32,6 @@ ALL_TASKS: tuple[str, ...] = SINGLE_STEP_TASKS + BODIES + ROBOT_TASKS
 
 
 def task_kind(name: str) -> str:
-    """``"single_step"``, ``"body"`` or ``"robot"``; ``KeyError`` (listing the names) for an
-    unknown task."""
-    if name not in TASK_KINDS:
-        raise KeyError(f"unknown task {name!r}; allowed: {list(ALL_TASKS)}")
-    return TASK_KINDS[name]
+    """``"single_step"``, ``"body"`` or ``"robot"``; ``KeyError`` (``UnknownNameError``,
+    listing the names) for an unknown task, ``ArgumentError`` for a non-string (a list...)."""
+    return TASK_KINDS[choice("task", name, ALL_TASKS)]

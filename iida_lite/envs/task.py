@@ -52,6 +52,7 @@ import mujoco
 import numpy as np
 from mujoco import rollout as mj_rollout
 
+from iida_lite.checks import count, float_array
 from iida_lite.envs.family import ParameterSpace
 from iida_lite.envs.render import render_frame
 from iida_lite.envs.scene import SpecTemplate, push_duration, trapezoid_speed
@@ -234,7 +235,7 @@ class SingleStepTask(abc.ABC):
         Raises ``ValueError`` for a wrong shape, NaN/inf, or a value outside its range (naming
         the parameter and its range).
         """
-        arr = np.asarray(params, dtype=np.float64)
+        arr = float_array(f"{self.name}: params", params)
         if arr.ndim != 2:
             raise ValueError(f"{self.name}: params must have shape (E, {self.space.dim}) with "
                              f"columns {list(self.space.names)}; got shape {arr.shape}")
@@ -246,7 +247,7 @@ class SingleStepTask(abc.ABC):
         Raises ``ValueError`` for a wrong last dimension, NaN/inf, or a value outside
         ``[state_low, state_high]`` (naming the coordinate and its bounds).
         """
-        arr = np.asarray(states, dtype=np.float64)
+        arr = float_array(f"{self.name}: states", states)
         if arr.ndim < 1 or arr.shape[-1] != self.state_dim:
             raise ValueError(f"{self.name}: states must have shape (..., {self.state_dim}) with "
                              f"coordinates {list(self.state_names)}; got shape {arr.shape}")
@@ -262,7 +263,7 @@ class SingleStepTask(abc.ABC):
         Gymnasium ``Box``) are clipped; anything further out raises ``ValueError`` naming the
         action coordinate and its bounds, as do a wrong last dimension and NaN/inf.
         """
-        arr = np.array(actions, dtype=np.float64)
+        arr = float_array(f"{self.name}: actions", actions).copy()  # clipped in place below
         if arr.ndim < 1 or arr.shape[-1] != self.action_dim:
             raise ValueError(f"{self.name}: actions must have shape (..., {self.action_dim}) with "
                              f"coordinates {list(self.action_names)}; got shape {arr.shape}")
@@ -407,14 +408,10 @@ class SingleStepTask(abc.ABC):
             ``SimResult`` with ``next_states (E, K, ds)``, ``status`` and ``duration_s (E, K)``.
             Everything is validated before anything is simulated.
         """
+        nthread = count("nthread", nthread, optional=True) or os.cpu_count() or 1
         p, s, a = self._validate_batch(params, states, actions)
         n_env, k = s.shape[:2]
         n = n_env * k
-        if nthread is None:
-            nthread = os.cpu_count() or 1
-        if int(nthread) < 1:
-            raise ValueError(f"nthread must be >= 1, got {nthread}")
-        nthread = int(nthread)
         flat_s = s.reshape(n, self.state_dim)
         flat_a = a.reshape(n, self.action_dim)
         plan = self.plan(flat_s, flat_a)
@@ -570,8 +567,7 @@ class SingleStepTask(abc.ABC):
         Returns:
             ``(T, ds)``: the start, every ``stride``-th step, and the end state (``s'``).
         """
-        if int(stride) < 1:
-            raise ValueError(f"stride must be >= 1, got {stride}")
+        stride = count("stride", stride)
         p, s, a = self._one(params, state, action)
         if self._start_overlap(s, a)[0]:
             return s.copy()
