@@ -31,6 +31,8 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.checks import ArgumentError, count, file, folder
+from iida_lite.checks import seed as check_seed
 from iida_lite.robot import catalogue as cat
 from iida_lite.robot.contract import (
     DetectionError,
@@ -74,10 +76,12 @@ class CollectConfig:
     independent_slides: bool = False
 
     def __post_init__(self) -> None:
-        if self.n_slides < 1 or self.n_velocities < 2 or self.n_angles < 1:
-            raise ValueError("need n_slides >= 1, n_velocities >= 2 and n_angles >= 1")
-        if self.max_attempts < 1:
-            raise ValueError("max_attempts must be >= 1")
+        for name in ("n_slides", "n_angles", "max_attempts"):
+            count(f"CollectConfig.{name}", getattr(self, name))
+        if count("CollectConfig.n_velocities", self.n_velocities) < 2:
+            raise ArgumentError(f"CollectConfig.n_velocities must be an int >= 2 (a lowest and a "
+                                f"highest test speed); got {self.n_velocities!r}")
+        check_seed("CollectConfig.seed", self.seed)
 
     def for_task(self, spec: cat.TaskSpec) -> CollectConfig:
         """This configuration with the unset task settings taken from ``spec``."""
@@ -180,10 +184,17 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
     with ``LogError`` naming them, before anything is written; so is a log another process is
     writing (``LogLockedError``).
     """
+    # every argument is checked before anything is written or moved
+    n_slides = count("n_slides", n_slides)  # 1.9 is refused, not truncated to 1 slide
+    seed = check_seed("seed", seed)
+    log_path = file("log_path", log_path)
+    if frames_dir is not None:
+        frames_dir = folder("frames_dir", frames_dir)  # an existing file is refused
+    if config is not None and not isinstance(config, CollectConfig):
+        raise ArgumentError(f"config must be a CollectConfig or None; got {config!r}")
     cfg = config or CollectConfig()
     spec = robot_task(robot)
-    cfg = CollectConfig(**{**asdict(cfg), "n_slides": int(n_slides), "seed": int(seed)}
-                        ).for_task(spec)
+    cfg = CollectConfig(**{**asdict(cfg), "n_slides": n_slides, "seed": seed}).for_task(spec)
     names = [o.name for o in objects]
     if len(set(names)) != len(names):
         raise ValueError(f"object names must be unique, got {names}")
@@ -196,7 +207,8 @@ def collect(robot: SliderRobot, objects: Sequence[ObjectInfo], n_slides: int = 2
     header = {"robot": robot.describe(), "collect": asdict(cfg), "objects": names,
               "task_version": spec.version}
     if frames_dir is not None:
-        Path(frames_dir).mkdir(parents=True, exist_ok=True)
+        frames_dir.mkdir(parents=True, exist_ok=True)
+
     def same_settings(old: dict[str, Any]) -> None:
         if old.get("objects") not in (None, names):
             raise LogError(f"{log_path} was started for objects {old['objects']}; this run "

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from iida_lite.checks import ArgumentError
 from iida_lite.robot.contract import SliderRobot
 
 ENTRY_POINT_GROUP = "iida_lite.robots"
@@ -20,8 +21,15 @@ def make_robot(kind: str = "sim", **config: Any) -> SliderRobot:
     Args:
         kind: ``"sim"`` (``SimSliderRobot``), ``"ur"`` (``URSliderRobot``) or the name of an
             arm registered in the ``iida_lite.robots`` entry-point group.
-        **config: keyword arguments of the backend's constructor.
+        **config: keyword arguments of the backend's constructor (each checks its own: a
+            ``seed=2.7`` is refused, not truncated to 2).
+
+    Raises ``ArgumentError`` for a ``kind`` that is not a string, ``ValueError`` for an unknown
+    one (both name it).
     """
+    if not isinstance(kind, str):
+        raise ArgumentError(f"kind must be a robot name (a str: 'sim', 'ur' or a registered "
+                            f"arm); got {kind!r}")
     if kind == "sim":
         # lazy: backends load only when asked for (ur_rtde, MuJoCo and OpenCV are heavy)
         from iida_lite.robot.sim import SimSliderRobot

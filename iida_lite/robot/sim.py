@@ -46,6 +46,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from iida_lite.checks import ArgumentError
+from iida_lite.checks import count as check_count
+from iida_lite.checks import seed as check_seed
 from iida_lite.envs.family import Parameter, ParameterSpace
 from iida_lite.envs.scene import SpecTemplate
 from iida_lite.envs.slide_puck import SlidePuck
@@ -350,6 +353,15 @@ class SimSliderRobot(SliderRobot):
                  dry_run: bool = False, nthread: int | None = None,
                  task_version: int | cat.TaskSpec | None = None,
                  cell_seed: int | None = None) -> None:
+        # every argument is checked before anything is built (a float seed is not truncated)
+        seed = check_seed("seed", seed)
+        catalogue_seed = check_seed("catalogue_seed", catalogue_seed)
+        cell_seed = None if cell_seed is None else check_seed("cell_seed", cell_seed)
+        nthread = check_count("nthread", nthread, optional=True)
+        if limits is not None and not isinstance(limits, SlideLimits):
+            raise ArgumentError(f"limits must be a SlideLimits or None; got {limits!r}")
+        if noise is not None and not isinstance(noise, cat.ExecNoise):
+            raise ArgumentError(f"noise must be a catalogue.ExecNoise or None; got {noise!r}")
         spec = cat.task_spec(task_version)
         if preset is None:
             preset = spec.default_preset
@@ -359,7 +371,7 @@ class SimSliderRobot(SliderRobot):
                                  f"{preset!r}")
             noise = cat.NOISE_PRESETS[preset]
         super().__init__(limits or cat.default_limits(spec), dry_run=dry_run)
-        self.seed = int(seed)
+        self.seed = seed
         self.preset = preset if noise == cat.NOISE_PRESETS.get(preset) else "custom"
         self.noise = noise
         self.use_camera = bool(use_camera)
@@ -368,7 +380,7 @@ class SimSliderRobot(SliderRobot):
         self.task = get_robot_task(spec)
         self.spec = spec
         self.catalogue = cat.build_catalogue(catalogue_seed)
-        self.cell_seed = self.seed if cell_seed is None else int(cell_seed)
+        self.cell_seed = self.seed if cell_seed is None else cell_seed
         arm = np.random.default_rng([self.cell_seed, 11])  # the cell's fixed errors, once
         self.calibration_offset = arm.normal(0.0, 1.0, 2) * noise.calibration_offset_sd
         self.calibration_yaw = float(arm.normal(0.0, 1.0)) * noise.calibration_yaw_sd
