@@ -703,11 +703,13 @@ def main(argv: list[str] | None = None) -> int:
     default_to_full()
     try:
         return args.func(args)
-    except (KeyError, ValueError, OSError) as err:  # bad input: a message, not a traceback
+    # bad input: a message, not a traceback. The package's own errors are ValueErrors (an
+    # unknown name is checks.UnknownNameError, a KeyError too); a bare KeyError is a bug and
+    # keeps its traceback, as every other exception does
+    except (ValueError, OSError) as err:
         if os.environ.get("IIDA_DEBUG"):  # IIDA_DEBUG=1 shows where an error came from
             raise
-        message = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"error: {message}", file=sys.stderr)
+        print(f"error: {err}", file=sys.stderr)
         return 2
 
 

@@ -12,6 +12,8 @@ from typing import Any
 
 import matplotlib as mpl
 
+from iida_lite.checks import UnknownNameError
+
 #: Fixed colour of every method in every figure (colour-blind safe Okabe-Ito palette).
 METHOD_COLORS: dict[str, str] = {
     "iida-mean": "#0072B2",  # blue
@@ -43,7 +45,7 @@ def method_color(name: str) -> str:
     try:
         return METHOD_COLORS[name]
     except KeyError:
-        raise KeyError(f"unknown method {name!r}; known: {sorted(METHOD_COLORS)}") from None
+        raise UnknownNameError(f"unknown method {name!r}; known: {sorted(METHOD_COLORS)}") from None
 
 
 def method_label(name: str) -> str:

@@ -267,9 +267,6 @@ def test_cem_mean_std_and_seed_are_checked(kw, match):
 
 
 # ---------------------------------------------------------------------- tasks
-@pytest.mark.xfail(strict=True, reason="get_task lives in iida_lite/envs/"
-                   "__init__.py (another engineer's file): it needs `choice('task', name, "
-                   "SINGLE_STEP_TASKS)` before its dict lookup; until then a list is unhashable")
 def test_get_task_refuses_a_list():
     from iida_lite.envs import get_task
 

@@ -99,3 +99,27 @@ def test_a_results_file_records_the_command_main_was_given(tmp_path, monkeypatch
     assert main(argv) == 0
     assert json.loads(out.read_text())["command"] == "python -m iida_lite " + " ".join(argv)
 
+
+
+def test_a_bug_is_not_printed_as_an_input_error(monkeypatch, capsys):
+    """``main`` turns the package's input errors into one line and exit status 2 (an unknown
+    name, a ``KeyError`` and a ``ValueError``, prints without quotes), but a bare ``KeyError``
+    from a bug propagates with its traceback."""
+    import iida_lite.__main__ as cli
+    from iida_lite.checks import UnknownNameError
+
+    def unknown(args):
+        raise UnknownNameError("unknown task 'nosuch'; allowed: ['slide_puck']")
+
+    def bug(args):
+        return {}["missing"]
+
+    for func, raises in ((unknown, False), (bug, True)):
+        monkeypatch.setattr(cli, "_readme", func)
+        if raises:
+            with pytest.raises(KeyError, match="missing"):
+                cli.main(["readme"])
+        else:
+            assert cli.main(["readme"]) == 2
+            assert capsys.readouterr().err == (
+                "error: unknown task 'nosuch'; allowed: ['slide_puck']\n")

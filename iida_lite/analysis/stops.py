@@ -22,6 +22,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import ContextDataset
 from iida_lite.envs import get_task
 from iida_lite.envs.task import STATUS_NAMES, STATUS_OK
@@ -83,7 +84,7 @@ def resimulate(params: Any, states: Any, actions: Any, changes: dict[str, float]
     p = np.array(params, dtype=float, ndmin=2)
     for name, value in (changes or {}).items():
         if name not in names:
-            raise KeyError(f"Slide Puck has no parameter {name!r}; its parameters: {names}")
+            raise UnknownNameError(f"Slide Puck has no parameter {name!r}; its parameters: {names}")
         p[:, names.index(name)] = value
     s = np.asarray(states, dtype=float).reshape(len(p), 1, -1)
     a = np.asarray(actions, dtype=float).reshape(len(p), 1, -1)

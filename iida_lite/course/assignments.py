@@ -18,6 +18,7 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.paths import REPO_DIR
 
 PARTS = ("public", "hidden")
@@ -90,8 +91,8 @@ def max_points(exercise: str, part: str) -> int:
     if part not in PARTS:
         raise ValueError(f"part is one of {PARTS}; got {part!r}")
     if exercise not in EXERCISES:
-        raise KeyError(f"exercise {exercise!r} has no points: add it to EXERCISES in "
-                       f"iida_lite/course/assignments.py (known: {sorted(EXERCISES)})")
+        raise UnknownNameError(f"exercise {exercise!r} has no points: add it to EXERCISES in "
+                               f"iida_lite/course/assignments.py (known: {sorted(EXERCISES)})")
     return getattr(EXERCISES[exercise], part)
 
 

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from iida_lite.checks import UnknownNameError
+
 # the check modules register themselves on import
 from iida_lite.course import exercises_analysis, exercises_data, exercises_models
 from iida_lite.course.exercise_kit import _CHECKS, register
@@ -36,7 +38,7 @@ def check(name: str, answer: Any) -> bool:
     grading mode, for one not attempted).
     """
     if name not in _CHECKS:
-        raise KeyError(f"unknown exercise {name!r}; known: {sorted(_CHECKS)}")
+        raise UnknownNameError(f"unknown exercise {name!r}; known: {sorted(_CHECKS)}")
     return evaluate(name, "public", _CHECKS[name], answer,
                     on_none=lambda: _reference_passes(name))
 

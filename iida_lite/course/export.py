@@ -41,6 +41,7 @@ from pathlib import Path
 
 import nbformat
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.course.assignments import (
     EXERCISES,
     HIDDEN_TESTS_DIR,
@@ -135,7 +136,7 @@ def reference_source(name: str) -> str:
 
     attr = name.replace("-", "_")
     if not hasattr(solutions, attr):
-        raise KeyError(f"exercise {name!r} has no reference {attr!r} in {SOLUTIONS_FILE}")
+        raise UnknownNameError(f"exercise {name!r} has no reference {attr!r} in {SOLUTIONS_FILE}")
     obj = getattr(solutions, attr)
     try:
         return inspect.getsource(obj)

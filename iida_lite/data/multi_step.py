@@ -32,6 +32,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from iida_lite import __version__
+from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import FORMAT_VERSION, ContextDataset, load_or_build
 from iida_lite.data.policies import (
     ACTION_NOISE,
@@ -174,7 +175,7 @@ class MultiStepConfig:
             if s == split:
                 return n
         have = [s for s, _ in self.paths]
-        raise KeyError(f"split {split!r} is not in this configuration ({have})")
+        raise UnknownNameError(f"split {split!r} is not in this configuration ({have})")
 
     def recipe(self, split: str) -> dict:
         """What makes one split, as plain values: the body, its simulation version and
@@ -212,7 +213,7 @@ class MultiStepConfig:
 def _check_body(body: str) -> str:
     """``body`` itself, once it is known to be one of ``BODIES``."""
     if body not in BODIES:
-        raise KeyError(f"unknown body {body!r}; allowed: {list(BODIES)}")
+        raise UnknownNameError(f"unknown body {body!r}; allowed: {list(BODIES)}")
     return body
 
 

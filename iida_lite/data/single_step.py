@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from iida_lite import __version__
+from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import FORMAT_VERSION, ContextDataset, load_or_build
 from iida_lite.data.ribbons import SPLITS, make_ribbon_split, split_index
 from iida_lite.envs import get_task
@@ -113,7 +114,8 @@ class DatasetConfig:
         (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
         sizes = {name: (n_envs, n_actions) for name, n_envs, n_actions in self.sizes}
         if split not in sizes:
-            raise KeyError(f"split {split!r} is not in this configuration ({sorted(sizes)})")
+            raise UnknownNameError(f"split {split!r} is not in this configuration "
+                                   f"({sorted(sizes)})")
         task = get_task(self.task)
         return {"kind": "single_step", "task": self.task, "task_version": task.version,
                 "space": task.space.digest(), "split": split, "n_envs": sizes[split][0],
@@ -129,7 +131,8 @@ class DatasetConfig:
 
 def _sizes(table: dict, task: str) -> tuple[tuple[str, int, int], ...]:
     if task not in table:
-        raise KeyError(f"no dataset sizes for task {task!r}; single-step tasks: {sorted(table)}")
+        raise UnknownNameError(f"no dataset sizes for task {task!r}; single-step tasks: "
+                               f"{sorted(table)}")
     return tuple((s, *table[task][s]) for s in SPLITS)
 
 

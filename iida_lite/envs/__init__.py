@@ -29,6 +29,7 @@ except Exception as exc:  # a MUJOCO_GL backend whose GL library is missing brea
         "MUJOCO_GL=osmesa (Debian/Ubuntu), or unset MUJOCO_GL if you do not render."
     ) from exc
 
+from iida_lite.checks import choice
 from iida_lite.envs.bodies import BodyFamily, get_body
 from iida_lite.envs.push_box import PushBox
 from iida_lite.envs.registry import ALL_TASKS, BODIES, ROBOT_TASKS, SINGLE_STEP_TASKS, task_kind
@@ -55,9 +56,10 @@ GYM_IDS: dict[str, str] = {
 
 
 def get_task(name: str) -> SingleStepTask:
-    """The task called ``name`` (one shared instance per name); ``KeyError`` lists the names."""
-    if name not in _TASK_CLASSES:
-        raise KeyError(f"unknown task {name!r}; allowed: {list(SINGLE_STEP_TASKS)}")
+    """The task called ``name`` (one shared instance per name); an unknown name raises
+    ``UnknownNameError`` (a ``KeyError``) and a non-string ``ArgumentError``, both listing the
+    names."""
+    choice("task", name, SINGLE_STEP_TASKS)
     if name not in _INSTANCES:
         _INSTANCES[name] = _TASK_CLASSES[name]()
     return _INSTANCES[name]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from iida_lite.checks import float_array
+from iida_lite.checks import UnknownNameError, float_array
 
 
 @dataclass(frozen=True)
@@ -99,7 +99,8 @@ class ParameterSpace:
         try:
             return self.names.index(name)
         except ValueError:
-            raise KeyError(f"unknown parameter {name!r}; allowed: {list(self.names)}") from None
+            raise UnknownNameError(f"unknown parameter {name!r}; allowed: "
+                                   f"{list(self.names)}") from None
 
     def validate(self, values: np.ndarray | Sequence[float]) -> np.ndarray:
         """Check shape, finiteness and range; return a float64 array ``(n, dim)`` (or ``(dim,)``).
@@ -126,7 +127,8 @@ class ParameterSpace:
         """Vector from a ``{name: value}`` mapping; missing names take their nominal value."""
         unknown = set(values) - set(self.names)
         if unknown:
-            raise KeyError(f"unknown parameter(s) {sorted(unknown)}; allowed: {list(self.names)}")
+            raise UnknownNameError(f"unknown parameter(s) {sorted(unknown)}; allowed: "
+                                   f"{list(self.names)}")
         vec = np.array([values.get(p.name, p.nominal) for p in self.params], dtype=np.float64)
         return self.validate(vec)
 

@@ -22,6 +22,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.envs import get_task
 from iida_lite.envs.task import STATUS_NAMES, SingleStepTask
 
@@ -92,8 +93,8 @@ class OneStepEnv(gymnasium.Env):
         options = dict(options or {})
         unknown = set(options) - {"params", "state", "goal"}
         if unknown:
-            raise KeyError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
-                           f"['params', 'state', 'goal']")
+            raise UnknownNameError(f"unknown reset option(s) {sorted(unknown)}; allowed: "
+                                   f"['params', 'state', 'goal']")
         if options.get("params") is not None:
             self._params = self._parse_params(options["params"])
         else:

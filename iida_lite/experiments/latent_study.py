@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from iida_lite.analysis.latent import DEFAULT_SIZES, context_size_sweep
+from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import ContextDataset
 
 if TYPE_CHECKING:
@@ -139,15 +140,16 @@ class LatentStudyConfig:
 
     def __post_init__(self) -> None:
         if self.task not in SINGLE_STEP_TASKS:
-            raise KeyError(f"the latent study runs on single-step tasks; got {self.task!r}, "
-                           f"allowed: {list(SINGLE_STEP_TASKS)}")
+            raise UnknownNameError(f"the latent study runs on single-step tasks; got "
+                                   f"{self.task!r}, allowed: {list(SINGLE_STEP_TASKS)}")
         if self.scale not in SCALES:
             raise ValueError(f"unknown scale {self.scale!r}; allowed: {list(SCALES)}")
         bad = [m for m in (*self.encoders, *self.variable_n) if m not in paper.IIDA]
         if bad:
-            raise KeyError(f"not IIDA encoders: {bad}; allowed: {list(paper.IIDA)}")
+            raise UnknownNameError(f"not IIDA encoders: {bad}; allowed: {list(paper.IIDA)}")
         if self.grid_method and self.grid_method not in paper.IIDA:
-            raise KeyError(f"grid_method {self.grid_method!r} is not one of {list(paper.IIDA)}")
+            raise UnknownNameError(f"grid_method {self.grid_method!r} is not one of "
+                                   f"{list(paper.IIDA)}")
         if not self.seeds or not self.encoders:
             raise ValueError("need at least one seed and one encoder")
         if min(self.sizes) < 0 or min(self.sc_sizes) < 1:

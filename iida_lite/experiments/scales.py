@@ -9,7 +9,17 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
-from iida_lite.checks import ArgumentError, choice, count, is_int, is_num, names, seeds, widths
+from iida_lite.checks import (
+    ArgumentError,
+    UnknownNameError,
+    choice,
+    count,
+    is_int,
+    is_num,
+    names,
+    seeds,
+    widths,
+)
 from iida_lite.data.multi_step import EDITS
 from iida_lite.envs.registry import ALL_TASKS, BODIES
 from iida_lite.experiments import paper
@@ -255,8 +265,8 @@ def _check_overrides(overrides: Any, methods: tuple[str, ...]) -> None:
 
     for method, fields in pairs("overrides", overrides):
         if method not in MODEL_REGISTRY:
-            raise KeyError(f"override for unknown method {method!r}; allowed: "
-                           f"{sorted(MODEL_REGISTRY)}")
+            raise UnknownNameError(f"override for unknown method {method!r}; allowed: "
+                                   f"{sorted(MODEL_REGISTRY)}")
         if method not in methods:
             raise ArgumentError(f"overrides name method {method!r}, which this experiment does "
                                 f"not run (methods: {list(methods)}); add it to methods or drop "

@@ -16,6 +16,7 @@ from typing import Any
 
 import torch
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.explicit import build_explicit
 from iida_lite.models.iida import build_dr, build_iida_lstm, build_iida_mean, build_iida_transformer
@@ -69,7 +70,7 @@ def model_fields(name: str) -> dict[str, Any]:
 
 def _builder(name: str) -> Builder:
     if name not in MODEL_REGISTRY:
-        raise KeyError(f"unknown model {name!r}; allowed names: {sorted(MODEL_REGISTRY)}")
+        raise UnknownNameError(f"unknown model {name!r}; allowed names: {sorted(MODEL_REGISTRY)}")
     return MODEL_REGISTRY[name]
 
 

@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.checks import UnknownNameError
 from iida_lite.robot.contract import ObjectInfo, SlideLimits
 
 TASK_VERSION = 2
@@ -472,7 +473,8 @@ class Catalogue:
         for o in self.objects:
             if o.name == name:
                 return o
-        raise KeyError(f"unknown object {name!r}; allowed: {[o.name for o in self.objects]}")
+        raise UnknownNameError(f"unknown object {name!r}; allowed: "
+                               f"{[o.name for o in self.objects]}")
 
     def table(self) -> str:
         """A text table of all objects and their properties."""

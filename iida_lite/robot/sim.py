@@ -46,7 +46,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from iida_lite.checks import ArgumentError
+from iida_lite.checks import ArgumentError, UnknownNameError
 from iida_lite.checks import count as check_count
 from iida_lite.checks import seed as check_seed
 from iida_lite.envs.family import Parameter, ParameterSpace
@@ -251,8 +251,8 @@ def object_params(obj: ObjectInfo) -> np.ndarray:
     missing: real objects have no simulator parameters)."""
     missing = [n for n in ROBOT_SPACE.names if n not in obj.params]
     if missing:
-        raise KeyError(f"object {obj.name!r} lacks simulator parameters {missing}; use a "
-                       "catalogue object (iida_lite.robot.catalogue.build_catalogue)")
+        raise UnknownNameError(f"object {obj.name!r} lacks simulator parameters {missing}; use a "
+                               "catalogue object (iida_lite.robot.catalogue.build_catalogue)")
     return ROBOT_SPACE.validate([float(obj.params[n]) for n in ROBOT_SPACE.names])
 
 

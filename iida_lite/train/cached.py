@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from iida_lite import __version__
+from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import PER_TRANSITION_META, ContextDataset
 from iida_lite.io import file_header, library_versions, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
@@ -666,7 +667,7 @@ def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
     """
     for split in ("train", "val", "test"):
         if split not in datasets:
-            raise KeyError(f"datasets needs a {split!r} split; got {sorted(datasets)}")
+            raise UnknownNameError(f"datasets needs a {split!r} split; got {sorted(datasets)}")
     if not isinstance(methods, Mapping):
         methods = {m: {"method": m} for m in methods}
     n_test = config.n_context if n_context is None else n_context
