@@ -694,14 +694,16 @@ def main(argv: list[str] | None = None) -> int:
         from iida_lite.data.policy_training import main as policy_main
 
         return policy_main(argv[1:])
-    # build the arguments of the command being run only (no command: none, for --help)
-    args = build_parser(commands=argv[:1]).parse_args(argv)
-    # what made a product: this command line, whoever called main (reproduce passes its own)
-    args.command_line = "python -m iida_lite " + shlex.join(argv)
-    # the command line trains what it is asked at the scale it names; load mode (shipped
-    # checkpoints instead of training) is the notebooks' default, not the experiments'
-    default_to_full()
     try:
+        # build the arguments of the command being run only (no command: none, for --help);
+        # inside the try: a choice list may import a room that refuses a bad MUJOCO_GL
+        args = build_parser(commands=argv[:1]).parse_args(argv)
+        # what made a product: this command line, whoever called main (reproduce passes its
+        # own)
+        args.command_line = "python -m iida_lite " + shlex.join(argv)
+        # the command line trains what it is asked at the scale it names; load mode (shipped
+        # checkpoints instead of training) is the notebooks' default, not the experiments'
+        default_to_full()
         return args.func(args)
     # bad input: a message, not a traceback. The package's own errors are ValueErrors (an
     # unknown name is checks.UnknownNameError, a KeyError too); a bare KeyError is a bug and

@@ -123,3 +123,14 @@ def test_a_bug_is_not_printed_as_an_input_error(monkeypatch, capsys):
             assert cli.main(["readme"]) == 2
             assert capsys.readouterr().err == (
                 "error: unknown task 'nosuch'; allowed: ['slide_puck']\n")
+
+
+def test_a_bad_mujoco_gl_is_one_line_and_never_blocks_help():
+    env = {**os.environ, "MUJOCO_GL": "vulkan9", "PYTHONPATH": str(ROOT)}
+    run = [sys.executable, "-m", "iida_lite"]
+    ok = subprocess.run([*run, "--help"], env=env, capture_output=True, text=True, timeout=60)
+    assert ok.returncode == 0 and "table1" in ok.stdout
+    bad = subprocess.run([*run, "table1", "--help"], env=env, capture_output=True, text=True,
+                         timeout=60)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert bad.stderr.startswith("error: MUJOCO_GL='vulkan9' is not an OpenGL backend")

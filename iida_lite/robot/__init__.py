@@ -19,7 +19,10 @@ backend are imported when used.
 # ruff: noqa: E402  (MuJoCo's rendering backend is chosen first)
 from iida_lite.gl import configure_rendering
 
-configure_rendering()  # before any module of this room imports MuJoCo (the simulated camera)
+# before any module of this room imports MuJoCo (the simulated camera); a MUJOCO_GL that MuJoCo
+# would refuse is refused where MuJoCo is loaded (iida_lite.envs), so the UR backend and the
+# command line's help still work without it
+configure_rendering(check=False)
 
 from iida_lite.robot.collect import collect
 from iida_lite.robot.contract import (
