@@ -125,24 +125,32 @@ def _as_path(name: str, value: Any) -> Path:
     return Path(value)
 
 
+def _place(name: str, value: Any, kind: str, must_exist: bool) -> Path:
+    """``value`` as a ``Path`` that can be a ``kind`` (``"folder"`` or ``"file"``): an existing
+    one, or (unless ``must_exist``) a path not yet there whose nearest existing parent is a
+    folder. The other kind is refused. Nothing is created."""
+    path = _as_path(name, value)
+    if path.exists():
+        if path.is_dir() != (kind == "folder"):
+            other = "a folder" if path.is_dir() else "an existing file"
+            raise ArgumentError(f"{name} must be a {kind}; {str(path)!r} is {other}")
+        return path
+    if must_exist:
+        raise ArgumentError(f"{name} must be an existing {kind}; {str(path)!r} does not exist")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise ArgumentError(f"{name} must be a {kind} path; {str(path)!r} lies under "
+                            f"{str(parent)!r}, which is a file")
+    return path
+
+
 def folder(name: str, value: Any, must_exist: bool = False) -> Path:
     """``value`` as a ``Path`` if it can be a folder: an existing folder, or (unless
     ``must_exist``) a path not yet there whose nearest existing parent is a folder, so that
     ``mkdir(parents=True)`` can make it. An existing *file* is refused (``mkdir`` would only
     say "[Errno 17] File exists"). Nothing is created. Raises ``ArgumentError`` naming
     ``name``."""
-    path = _as_path(name, value)
-    if path.exists():
-        if not path.is_dir():
-            raise ArgumentError(f"{name} must be a folder; {str(path)!r} is an existing file")
-        return path
-    if must_exist:
-        raise ArgumentError(f"{name} must be an existing folder; {str(path)!r} does not exist")
-    parent = next((p for p in path.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise ArgumentError(f"{name} must be a folder path; {str(path)!r} lies under "
-                            f"{str(parent)!r}, which is a file")
-    return path
+    return _place(name, value, "folder", must_exist)
 
 
 def file(name: str, value: Any, must_exist: bool = False) -> Path:
@@ -150,18 +158,7 @@ def file(name: str, value: Any, must_exist: bool = False) -> Path:
     ``must_exist``) a path not yet there whose nearest existing parent is a folder. An
     existing *folder* is refused. Nothing is created. Raises ``ArgumentError`` naming
     ``name``."""
-    path = _as_path(name, value)
-    if path.exists():
-        if path.is_dir():
-            raise ArgumentError(f"{name} must be a file; {str(path)!r} is a folder")
-        return path
-    if must_exist:
-        raise ArgumentError(f"{name} must be an existing file; {str(path)!r} does not exist")
-    parent = next((p for p in path.parents if p.exists()), None)
-    if parent is not None and not parent.is_dir():
-        raise ArgumentError(f"{name} must be a file path; {str(path)!r} lies under "
-                            f"{str(parent)!r}, which is a file")
-    return path
+    return _place(name, value, "file", must_exist)
 
 
 def choice(name: str, value: Any, allowed: Iterable[str]) -> str:
