@@ -204,10 +204,11 @@ def float_array(name: str, value: Any) -> np.ndarray:
     try:
         return np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise ArgumentError(f"{name} must be an array of numbers; got {_short(value)} "
+        raise ArgumentError(f"{name} must be an array of numbers; got {short_repr(value)} "
                             f"({exc})") from None
 
 
-def _short(value: Any, limit: int = 80) -> str:
+def short_repr(value: Any, limit: int = 80) -> str:
+    """``repr(value)`` cut to ``limit`` characters (and "..."), for error messages."""
     text = repr(value)
     return text if len(text) <= limit else text[:limit] + "..."

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from iida_lite import __version__
-from iida_lite.checks import UnknownNameError
+from iida_lite.checks import UnknownNameError, short_repr
 from iida_lite.data.context import PER_TRANSITION_META, ContextDataset
 from iida_lite.io import file_header, library_versions, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
@@ -202,13 +202,7 @@ def _difference(key: str, got: Any, want: Any) -> str:
     if isinstance(got, dict) and isinstance(want, dict) and len(repr(want)) > 80:
         keys = sorted(k for k in set(got) | set(want) if got.get(k) != want.get(k))
         got, want = {k: got.get(k) for k in keys}, {k: want.get(k) for k in keys}
-    return f"{key}: file {_short(got)}, asked {_short(want)}"
-
-
-def _short(value: Any, limit: int = 160) -> str:
-    """``repr(value)`` cut to ``limit`` characters, for messages."""
-    text = repr(value)
-    return text if len(text) <= limit else text[:limit - 3] + "..."
+    return f"{key}: file {short_repr(got, 160)}, asked {short_repr(want, 160)}"
 
 
 def cached_model_path(method: str, train: ContextDataset, val: ContextDataset,
