@@ -473,3 +473,21 @@ def test_context_indices_and_make_batch_check_rng_and_sampling():
         ds.context_indices(np.arange(3), 2, np.random.default_rng(0), sampling=True)
     with pytest.raises(TypeError, match="sampling must be a ContextSampling"):
         next(ds.iter_index_batches(4, 2, 0, sampling="original"))
+
+
+def test_a_pickled_dataset_stays_read_only_and_evaluation_needs_a_seed():
+    """A dataset sent to a worker process (pickled) keeps read-only arrays, and
+    ``iter_batches`` refuses ``seed=None`` (its draws could not be repeated)."""
+    import pickle
+
+    from iida_lite.data.context import ContextDataset
+
+    rng = np.random.default_rng(0)
+    s, a = rng.normal(size=(12, 2)), rng.normal(size=(12, 2))
+    data = ContextDataset.from_arrays(s, a, s + a, np.repeat(np.arange(3), 4))
+    back = pickle.loads(pickle.dumps(data))
+    for name in ("states", "actions", "next_states", "env_ids"):
+        assert not getattr(back, name).flags.writeable, name
+    np.testing.assert_array_equal(back.states, data.states)
+    with pytest.raises(ValueError, match="seed must be an int"):
+        next(data.iter_batches(4, 2, seed=None))

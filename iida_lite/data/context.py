@@ -35,6 +35,7 @@ import numpy as np
 import torch
 
 from iida_lite.checks import is_int, positive_int
+from iida_lite.checks import seed as check_seed
 from iida_lite.io import atomic_path, check_writable, digest, json_default
 
 FORMAT_VERSION = 2
@@ -211,6 +212,14 @@ class ContextDataset:
                              f"relabels any labels); got {int(self.env_ids.min())}")
         for name, arr in arrays.items():
             object.__setattr__(self, name, _read_only(arr))
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickling (a dataset sent to a worker process) keeps the arrays read-only, as
+        ``__post_init__`` made them: pickle restores numpy arrays writeable."""
+        self.__dict__.update(state)
+        for name in ("states", "actions", "next_states", "env_ids", "params"):
+            if isinstance(self.__dict__.get(name), np.ndarray):
+                self.__dict__[name] = _read_only(self.__dict__[name])
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -608,7 +617,8 @@ class ContextDataset:
         with them instead of the raw points."""
         batch_size = positive_int("batch_size", batch_size)
         _check_sampling(sampling)
-        rng = np.random.default_rng(seed)
+        # a seed, never None: evaluation must draw the same contexts every time
+        rng = np.random.default_rng(check_seed("seed", seed))
         for start in range(0, self.n_transitions, batch_size):
             query = np.arange(start, min(start + batch_size, self.n_transitions))
             yield query, self.context_indices(query, n_context, rng, sampling, ordered)
