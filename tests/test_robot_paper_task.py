@@ -204,7 +204,7 @@ def test_the_course_runs_version_2_and_keeps_the_easy_arm():
     Table II stays loadable as the labelled easy-arm block, and still saturates there."""
     from iida_lite.experiments.table1 import ROBOT_LOG
     from iida_lite.experiments.table2 import (
-        EASY_ARM_DIR,
+        EASY_ARM,
         load_table2,
         shipped_table2,
         summarize_table2,
@@ -213,7 +213,7 @@ def test_the_course_runs_version_2_and_keeps_the_easy_arm():
     assert cat.TASK_VERSION == 2 and ROBOT_LOG == LOG_V2
     files = shipped_table2()
     assert [what for _, what in files] == ["the course's task", "the easy arm"]
-    assert files[1][0].parent == EASY_ARM_DIR
+    assert files[1][0].parent == DATA_DIR / "results" / EASY_ARM
     easy = load_table2(files[1][0])
     assert easy.get("task_version", 1) == 1 and easy["config"]["preset"] == "realistic"
     assert summarize_table2(easy)["oracle"]["success"] == 100.0

@@ -33,6 +33,7 @@ from iida_lite.experiments.results import (
 from iida_lite.experiments.table1 import robot_errors
 from iida_lite.experiments.table2 import (
     REFERENCE_ROWS,
+    best_iida,
     best_val,
     load_table2,
     shipped_table2,
@@ -367,7 +368,7 @@ def table2_lines() -> list[str]:
         cfg = res["config"]
         start = ("fresh reachable starts" if cfg.get("start", "goal_slide") == "fresh"
                  else "the goal slides' own starts")
-        rel = path.relative_to(path.parents[1]) if path.parent.name == "v1" else path.name
+        rel = path.relative_to(DATA_DIR / "results").as_posix()
         lines += ["", f"Table II, {what}: task v{res.get('task_version', 1)}, {cfg['preset']} "
                   f"noise, camera {'on' if cfg['use_camera'] else 'off'}, {start}, success "
                   f"judged on the {cfg.get('judge', 'true')} end (`{rel}`): success within 5 cm "
@@ -399,16 +400,15 @@ def table2_lines() -> list[str]:
 def table2_verdict(s: dict[str, dict[str, Any]]) -> str:
     """One sentence on a ``summarize_table2``: the best IIDA row against DR and iMAML (paired
     seeds), where the oracle and the random row stand, and whether any row saturates."""
-    iida = [m for m in paper.IIDA if m in s]
-    if not iida:
+    best = best_iida(s)
+    if best is None:
         return "No IIDA row."
-    best = max(iida, key=lambda m: s[m]["success"])
     parts = [f"Best IIDA row: {METHOD_LABELS[best]} {s[best]['success']:.1f}%"]
     for base in ("dr", "imaml"):
         if f"vs_{base}_per_seed" in s[best]:
             d = s[best][f"vs_{base}_per_seed"]
             parts.append(f"{float(np.mean(d)):+.1f} points against {METHOD_LABELS[base]} "
-                         f"({sum(x > 0 for x in d)}/{len(d)} seeds above)")
+                         f"({s[best][f'vs_{base}_agree']}/{len(d)} seeds agree)")
     if "oracle" in s:
         parts.append(f"the oracle {s['oracle']['success']:.1f}%")
     if "random" in s:
@@ -486,10 +486,9 @@ def headline_block() -> str:
                  + "; ".join(bodies) + ".")
     for path in shipped_files("table2-*.json"):  # the course's task only, not the easy arm
         s = summarize_table2(load_table2(path))
-        iida = [m for m in paper.IIDA if m in s]
-        if not iida or "dr" not in s:
+        best = best_iida(s)
+        if best is None or "dr" not in s:
             continue
-        best = max(iida, key=lambda m: s[m]["success"])
         ref = paper.TABLE_II_OVERALL
         bases = [b for b in ("dr", "imaml") if b in s]
         ours = " and ".join(f"{METHOD_LABELS[b]} {s[b]['success']:.1f}%" for b in bases)

@@ -56,7 +56,6 @@ from iida_lite.experiments.results import shipped_files
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import ROBOT_LOG, task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, update_json
-from iida_lite.paths import DATA_DIR
 from iida_lite.planning import (
     CEMConfig,
     PlannerConfig,
@@ -75,18 +74,18 @@ TABLE2_FORMAT = "iida-lite-table2"
 TABLE2_VERSION = 1
 REFERENCE_ROWS: tuple[str, ...] = ("oracle", "random")
 """Rows that are not models: CEM through the true simulator, and random feasible actions."""
-EASY_ARM_DIR = DATA_DIR / "results" / "v1"
-"""The robot results of task version 1 under the ``realistic`` preset (the "easy arm", where
-every IIDA encoder and the oracle saturate), kept beside the course's task so that a reader sees
-what the ``paper`` preset's noise and the wider task do to every method
-(``data/results/v1/README.md``)."""
+EASY_ARM = "v1"
+"""The folder (inside ``data/results/``) of the robot results of task version 1 under the
+``realistic`` preset (the "easy arm", where every IIDA encoder and the oracle saturate), kept
+beside the course's task so that a reader sees what the ``paper`` preset's noise and the wider
+task do to every method (``data/results/v1/README.md``)."""
 
 
 def shipped_table2() -> list[tuple[Path, str]]:
     """The shipped Table II files, each with what it is: the course's task (``data/results/``)
-    first, then the easy arm (``EASY_ARM_DIR``)."""
+    first, then the easy arm (``data/results/<EASY_ARM>/``)."""
     return ([(p, "the course's task") for p in shipped_files("table2-*.json")]
-            + [(p, "the easy arm") for p in sorted(EASY_ARM_DIR.glob("table2-*.json"))])
+            + [(p, "the easy arm") for p in shipped_files(f"{EASY_ARM}/table2-*.json")])
 
 
 @dataclass(frozen=True)
@@ -552,6 +551,12 @@ def context_sweep(res: dict[str, Any]) -> dict[str, dict[int, float]]:
     return out
 
 
+def best_iida(summary: dict[str, dict[str, Any]]) -> str | None:
+    """The IIDA row of a ``summarize_table2`` with the highest success (None: no IIDA row)."""
+    iida = [m for m in paper.IIDA if m in summary]
+    return max(iida, key=lambda m: summary[m]["success"]) if iida else None
+
+
 def best_val(entry: dict[str, Any]) -> str:
     """The best-validation seed's success (%) of a ``summarize_table2`` row, or a dash."""
     v = entry.get("best_val_success")
@@ -584,9 +589,8 @@ def render_table2(res: dict[str, Any]) -> str:
                      f"{e['miss_ci'][1]:4.1f}]{e['success_2cm']:>8.1f}"
                      f"{true_end:>7}{e['n_seeds']:>6}"
                      f"{best_val(e):>12}{(f'{ref:.1f}' if ref is not None else '—'):>9}   {vs}")
-    iida = [m for m in paper.IIDA if m in s]
-    if iida and "dr" in s:
-        best = max(iida, key=lambda m: s[m]["success"])
+    best = best_iida(s)
+    if best is not None and "dr" in s:
         for base, label in (("dr", "DR"), ("imaml", "iMAML")):
             if base not in s:
                 continue
