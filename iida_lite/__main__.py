@@ -15,12 +15,12 @@ the full traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import shlex
 import sys
 import time
 from collections.abc import Collection
-from functools import cached_property
 from pathlib import Path
 
 # Each command imports the MuJoCo- and model-heavy rooms it needs inside its function, and the
@@ -30,45 +30,21 @@ from iida_lite.modes import default_to_full
 
 
 class _Choices:
-    """The parser's choice lists, each imported from the room that defines it on first use."""
+    """The parser's choice lists (``names.tasks`` ...), each imported on first use from the room
+    that defines it, so that building one command's arguments loads only what that needs."""
 
-    @cached_property
-    def _registry(self):
-        from iida_lite.envs import registry
+    WHERE = {"tasks": ("iida_lite.envs.registry", "ALL_TASKS"),
+             "single_step": ("iida_lite.envs.registry", "SINGLE_STEP_TASKS"),
+             "bodies": ("iida_lite.envs.registry", "BODIES"),
+             "methods": ("iida_lite.experiments.paper", "METHODS"),
+             "iida": ("iida_lite.experiments.paper", "IIDA"),
+             "scales": ("iida_lite.experiments.scales", "SCALES")}
 
-        return registry
-
-    @cached_property
-    def _paper(self):
-        from iida_lite.experiments import paper
-
-        return paper
-
-    @property
-    def tasks(self) -> list[str]:
-        return list(self._registry.ALL_TASKS)
-
-    @property
-    def single_step(self) -> list[str]:
-        return list(self._registry.SINGLE_STEP_TASKS)
-
-    @property
-    def bodies(self) -> list[str]:
-        return list(self._registry.BODIES)
-
-    @property
-    def methods(self) -> list[str]:
-        return list(self._paper.METHODS)
-
-    @property
-    def iida(self) -> list[str]:
-        return list(self._paper.IIDA)
-
-    @cached_property
-    def scales(self) -> list[str]:
-        from iida_lite.experiments.scales import SCALES
-
-        return list(SCALES)
+    def __getattr__(self, name: str) -> list[str]:
+        if name not in self.WHERE:
+            raise AttributeError(name)
+        module, attr = self.WHERE[name]
+        return list(getattr(importlib.import_module(module), attr))
 
 
 def _datasets(args: argparse.Namespace) -> int:
