@@ -292,6 +292,20 @@ def _stops(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ceiling(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.ceiling_study import ceiling_sources, run_ceiling_study
+    from iida_lite.paths import results_dir
+
+    sources = ceiling_sources()
+    if args.tasks:
+        sources = [p for p in sources if p.name.split("-")[1] in args.tasks]
+    out = Path(args.out) if args.out else results_dir() / "ceiling.json"
+    run_ceiling_study(sources, command=args.command_line, path=out,
+                      max_train_envs=args.max_train_envs)
+    print(f"results: {out}")
+    return 0
+
+
 def _floors(args: argparse.Namespace) -> int:
     from iida_lite.experiments.floors_study import run_floors_study
     from iida_lite.paths import results_dir
@@ -492,6 +506,16 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
                                       "the README's headline from data/results/")
     if want("readme"):
         p.set_defaults(func=_readme)
+
+    p = sub.add_parser("ceiling", help="every Table I task: the oracle ceiling (DR plus the "
+                                       "exact environment shift) for every shipped seed")
+    if want("ceiling"):
+        p.add_argument("--tasks", nargs="+", choices=names.tasks, default=None,
+                       help="only these tasks (default: every shipped Table I file with DR)")
+        p.add_argument("--max-train-envs", type=int, default=100,
+                       help="training environments averaged for the shift (default 100)")
+        p.add_argument("--out", default=None, help="JSON (default: results/ceiling.json)")
+        p.set_defaults(func=_ceiling)
 
     p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
                                       "(test spread and train-mean bound)")

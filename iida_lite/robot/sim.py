@@ -41,6 +41,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import mujoco
@@ -62,6 +63,7 @@ from iida_lite.robot.contract import (
     SlideLimits,
     SlidePlan,
     SliderRobot,
+    make_plan,
 )
 
 ROBOT_SPACE = ParameterSpace((
@@ -658,6 +660,80 @@ def measure_detection_error(n: int = 60, seed: int = 0, obj_names: Sequence[str]
             "max_m": float(e.max())}
 
 
+
+
+def replay_slides(path: str | Path, params: np.ndarray, split: str | None = None,
+                  nthread: int | None = None) -> dict[str, np.ndarray]:
+    """Re-simulate the ``ok`` slides of a simulated arm's log with other objects' parameters,
+    each slide under its own logged nuisance: the true start, the executed angle and speed, the
+    slider's start (the plan's plus the cell's calibration offset), the cell's tilt, this slide's
+    friction scale, tip restitution and yaw -- "what would object ``e`` have done in this very
+    slide". Camera detection is not replayed (the ends are true positions).
+
+    The slider's start is re-planned from the start detected at slide time (the result's
+    ``start_xy``): the intent's plan was made from an earlier look at the object, with its own
+    detection error.
+
+    Args:
+        path: a log written by ``SimSliderRobot`` (its header names the cell: robot seed,
+            noise preset, task version).
+        params: ``(E, 8)`` ``ROBOT_SPACE`` vectors to replay with.
+        split: only the slides of objects of this split (the order of ``log_to_dataset``).
+
+    Returns:
+        ``{"ends" (E, M, 2) m, "true_ends" (M, 2) m (logged), "own_ends" (M, 2) m (the slides
+        replayed with their own object's parameters: equal to ``true_ends`` when the replay is
+        faithful), "starts" (M, 2) m (the detected starts: the data set's states)}``.
+    """
+    from iida_lite.robot.log import read_log
+
+    contents = read_log(path)
+    hdr = contents.header.get("robot", {})
+    if hdr.get("backend") != "sim":
+        raise ValueError(f"{path}: only a simulated arm's log can be replayed; its backend is "
+                         f"{hdr.get('backend')!r}")
+    p = ROBOT_SPACE.validate(np.asarray(params, dtype=np.float64))
+    if p.ndim != 2:
+        raise ValueError(f"params must be (E, {ROBOT_SPACE.dim}); got shape {p.shape}")
+    cell = SimSliderRobot(seed=int(hdr["seed"]), preset=hdr.get("preset"),
+                          task_version=int(hdr["task_version"]), use_camera=False,
+                          cell_seed=hdr.get("cell_seed"))
+    objs = contents.objects()
+    task = cell.task
+    ends, true_ends, own, starts = [], [], [], []
+    for s in contents.completed_slides():
+        obj = objs[s["intent"]["object"]]
+        if split is not None and obj["split"] != split:
+            continue
+        meta = s["result"]["meta"]
+        start = np.asarray(meta["true_start_xy"], float)
+        act = np.array([meta["executed_angle"], meta["executed_velocity"]])
+        # the executed plan starts from the start detected at slide time (the result's), not
+        # from the intent's earlier look at the object
+        a = s["intent"]["action"]
+        plan = make_plan(cell.limits, np.asarray(s["result"]["start_xy"], float),
+                         SlideAction(a["angle"], a["velocity"]))
+        slider = np.asarray(plan.start_xy, float) + cell.calibration_offset
+        q = SlidePerturbation(mu_scale=float(meta.get("mu_scale", 1.0)),
+                              tilt_deg=cell.tilt_deg,
+                              tip_dampratio=float(meta.get("tip_dampratio", 1.0)),
+                              yaw=meta.get("start_yaw"))
+        batch = np.concatenate([p, [[float(obj["params"][n]) for n in ROBOT_SPACE.names]]])
+        n = batch.shape[0]
+        res = task.simulate_placed(batch, np.broadcast_to(start, (n, 1, 2)).copy(),
+                                   np.broadcast_to(act, (n, 1, 2)).copy(),
+                                   np.broadcast_to(slider, (n, 1, 2)).copy(),
+                                   nthread=nthread, perturb=q)
+        ends.append(res.next_states[:-1, 0])
+        own.append(res.next_states[-1, 0])
+        true_ends.append(meta["true_end_xy"])
+        starts.append(s["result"]["start_xy"])
+    if not ends:
+        raise ValueError(f"{path}: no ok slides" + (f" of split {split!r}" if split else ""))
+    return {"ends": np.stack(ends, axis=1), "true_ends": np.asarray(true_ends, float),
+            "own_ends": np.asarray(own), "starts": np.asarray(starts, float)}
+
+
 __all__ = ["ROBOT_SPACE", "RobotSlideTask", "SimCamera", "SimSliderRobot", "SlideAction",
            "SlidePerturbation", "friction_field", "get_robot_task", "measure_detection_error",
-           "object_params"]
+           "object_params", "replay_slides"]
