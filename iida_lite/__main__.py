@@ -617,7 +617,8 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.set_defaults(func=_robot_latent)
 
     sub.add_parser("policy", add_help=False,
-                   help="train a behaviour policy (python -m iida_lite policy --help)")
+                   help="train a behaviour policy: --algo ars (linear, default) or sac "
+                        "(python -m iida_lite policy --help)")
 
     p = sub.add_parser("course", help="course assignments: export student and instructor "
                                       "versions, grade a class (see docs/teaching.md)")

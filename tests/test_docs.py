@@ -71,9 +71,10 @@ def commands(text: str) -> list[tuple[str, bool]]:
 def parse(parser, argv: list[str]) -> None:
     """Parse ``argv`` as the command line would (``policy`` parses its own arguments)."""
     if argv[:1] == ["policy"]:
+        from iida_lite.data.policy_training import algorithm
         from iida_lite.data.policy_training import build_parser as policy_parser
 
-        policy_parser().parse_args(argv[1:])
+        policy_parser(algorithm(argv[1:])).parse_args(argv[1:])
     else:
         parser.parse_args(argv)
 

@@ -15,7 +15,14 @@ from iida_lite.data.context import (
     draw_n_context,
 )
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
-from iida_lite.data.policies import LinearPolicy, Paths, collect_paths, coverage, load_policy
+from iida_lite.data.policies import (
+    LinearPolicy,
+    MLPPolicy,
+    Paths,
+    collect_paths,
+    coverage,
+    load_policy,
+)
 from iida_lite.data.relabel import (
     SimulatorResetError,
     random_transitions,
@@ -33,6 +40,7 @@ __all__ = [
     "ContextDataset",
     "DatasetConfig",
     "LinearPolicy",
+    "MLPPolicy",
     "MultiStepConfig",
     "Paths",
     "RibbonSplit",

@@ -1,4 +1,5 @@
-"""iida_lite.data.policy_training."""
+"""Training of the linear behaviour policies (ARS, the Humanoid's LQR balance prior) and the
+``python -m iida_lite policy`` command, which hands ``--algo sac`` to ``iida_lite.data.sac``."""
 
 from __future__ import annotations
 
@@ -232,10 +233,32 @@ def reproduce_command(body: str, iterations: int, seed: int, eval_paths: int) ->
     return cmd
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The parser of ``python -m iida_lite policy`` (it parses its own arguments)."""
+ALGORITHMS: tuple[str, ...] = ("ars", "sac")
+"""Trainers of ``python -m iida_lite policy --algo``: ``ars`` (linear policies, this module; the
+default) and ``sac`` (Soft Actor-Critic, ``iida_lite.data.sac``)."""
+
+
+def algorithm(argv: list[str] | None) -> str:
+    """The ``--algo`` that ``argv`` asks for (``"ars"`` when absent); the rest is left to the
+    trainer's own parser."""
+    pick = argparse.ArgumentParser(prog="python -m iida_lite policy", add_help=False)
+    pick.add_argument("--algo", choices=ALGORITHMS, default="ars")
+    return pick.parse_known_args(argv)[0].algo
+
+
+def build_parser(algo: str = "ars") -> argparse.ArgumentParser:
+    """The parser of ``python -m iida_lite policy`` (it parses its own arguments) for ``algo``
+    (``iida_lite.data.sac.build_parser`` for ``"sac"``)."""
+    if algo == "sac":
+        # the SAC trainer (gymnasium env, stable-baselines3) loads only for --algo sac
+        from iida_lite.data.sac import build_parser as sac_parser
+
+        return sac_parser()
     parser = argparse.ArgumentParser(prog="python -m iida_lite policy",
-                                     description="Train a behaviour policy by ARS and ship it.")
+                                     description="Train a behaviour policy by ARS and ship it "
+                                     "(--algo sac: Soft Actor-Critic, see --algo sac --help).")
+    parser.add_argument("--algo", choices=ALGORITHMS, default="ars",
+                        help="ars: linear policy (default); sac: Soft Actor-Critic (Humanoid)")
     parser.add_argument("--body", required=True, choices=BODIES)
     parser.add_argument("--iterations", type=int, default=None)
     parser.add_argument("--seed", type=int, default=0)
@@ -247,7 +270,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Command line: ``python -m iida_lite policy --body hopper [--iterations N] ...``."""
+    """Command line: ``python -m iida_lite policy --body hopper [--iterations N] ...``;
+    ``--algo sac`` hands the arguments to ``iida_lite.data.sac.main``."""
+    if algorithm(argv if argv is not None else sys.argv[1:]) == "sac":
+        # the SAC trainer (gymnasium env, stable-baselines3) loads only for --algo sac
+        from iida_lite.data.sac import main as sac_main
+
+        return sac_main(argv)
     args = build_parser().parse_args(argv)
     cfg = TRAIN_CONFIGS[args.body]
     overrides: dict[str, Any] = {"seed": args.seed}

@@ -17,10 +17,10 @@ larger ``total_steps`` continues from the last saved chunk (a kill loses at most
 episode running at the kill restarts from a fresh reset, so a resumed run is not bit-identical
 to an uninterrupted one -- the curve records every resume).
 
-**Export.** ``export_policy`` writes the best evaluated actor (highest mean evaluation return)
-as a small ``MLPPolicy`` (``data/policies/<body>-sac.npz`` + a JSON manifest with the algorithm,
-settings, curve, measured forward velocity and the command), which the data room rolls out in
-NumPy without stable-baselines3.
+**Export.** ``iida_lite.data.policies.export_sac_policy`` writes the best evaluated actor
+(highest mean evaluation return) as a small ``MLPPolicy`` (``data/policies/<body>-sac.npz`` + a
+JSON manifest with the algorithm, settings, curve, measured forward velocity and the command),
+which the data room rolls out in NumPy without stable-baselines3.
 
 Command line: ``python -m iida_lite policy --body humanoid --algo sac --steps 300000``.
 """
@@ -41,8 +41,9 @@ import numpy as np
 
 from iida_lite.checks import ArgumentError, count
 from iida_lite.checks import seed as check_seed
+from iida_lite.data.policies import export_sac_policy
 from iida_lite.envs.bodies import get_body
-from iida_lite.envs.body_env import BodyEnv
+from iida_lite.envs.body_env import BodyEnv, evaluate  # also reachable as sac.evaluate
 from iida_lite.io import library_versions, write_json
 from iida_lite.paths import cache_dir
 
@@ -98,37 +99,6 @@ class SACConfig:
 def run_dir(config: SACConfig, root: str | Path | None = None) -> Path:
     """Folder of the resumable run of ``config``: ``<root>/<body>-seed<k>``."""
     return Path(root or cache_dir() / SAC_SUBDIR) / f"{config.body}-seed{config.seed}"
-
-
-def evaluate(policy: Any, body: str, episodes: int, max_steps: int = 1000) -> dict[str, float]:
-    """Whole deterministic episodes of ``policy`` (anything with ``predict(obs,
-    deterministic=True)`` as stable-baselines3, or ``act(obs (n, do)) -> (n, da)``) on the nominal
-    body from reset seeds ``10 000 + i``.
-
-    Returns mean ``return``, ``length`` (control steps), ``forward_velocity`` (root x travelled
-    over the episode divided by its duration, m/s, as ``coverage``) and its minimum over episodes.
-    """
-    env = BodyEnv(body, max_steps=max_steps)
-    rets, lens, vels = [], [], []
-    for i in range(episodes):
-        obs, _ = env.reset(seed=10_000 + i)
-        x0 = float(env.data.qpos[0])
-        ret, n, done = 0.0, 0, False
-        while not done:
-            if hasattr(policy, "predict"):
-                a, _ = policy.predict(obs, deterministic=True)
-            else:
-                a = policy.act(np.asarray(obs, dtype=np.float64)[None])[0]
-            obs, r, term, trunc, _ = env.step(a)
-            ret += r
-            n += 1
-            done = term or trunc
-        rets.append(ret)
-        lens.append(n)
-        vels.append((float(env.data.qpos[0]) - x0) / (n * env.family.dt))
-    return {"return": float(np.mean(rets)), "length": float(np.mean(lens)),
-            "forward_velocity": float(np.mean(vels)),
-            "forward_velocity_min": float(np.min(vels))}
 
 
 def _atomic_save(save: Any, path: Path) -> None:
@@ -222,6 +192,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=d.total_steps, help="environment steps to reach")
     p.add_argument("--seed", type=int, default=d.seed)
     p.add_argument("--learning-starts", type=int, default=d.learning_starts)
+    p.add_argument("--buffer-size", type=int, default=d.buffer_size,
+                   help="replay capacity in transitions (part of the run's identity)")
     p.add_argument("--chunk-steps", type=int, default=d.chunk_steps)
     p.add_argument("--eval-episodes", type=int, default=d.eval_episodes)
     p.add_argument("--threads", type=int, default=d.threads)
@@ -236,19 +208,18 @@ def main(argv: list[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     args = build_parser().parse_args(argv)
     cfg = SACConfig(body=args.body, total_steps=args.steps, seed=args.seed,
-                    learning_starts=args.learning_starts, chunk_steps=args.chunk_steps,
+                    learning_starts=args.learning_starts, buffer_size=args.buffer_size,
+                    chunk_steps=args.chunk_steps,
                     eval_episodes=args.eval_episodes, threads=args.threads)
     out = train_sac(cfg, args.work_dir)
     if args.export is not None:
-        from iida_lite.data.policies import export_sac_policy
-
         argv_used = sys.argv[1:] if argv is None else list(argv)
+        if "--algo" not in argv_used:  # run as `python -m iida_lite.data.sac`
+            argv_used = ["--algo", "sac", *argv_used]
         command = "python -m iida_lite policy " + " ".join(shlex.quote(a) for a in argv_used)
         path = export_sac_policy(cfg, out, args.export, command)
         print(f"exported {path}")
     return 0
-
-
 
 
 if __name__ == "__main__":

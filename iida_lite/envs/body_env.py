@@ -19,6 +19,10 @@ the multi-step data are collected on:
 
 ``info`` carries ``x_velocity`` (centre of mass, m/s), ``root_x_velocity`` (the root body, m/s --
 the forward velocity that ``iida_lite.data.policies.coverage`` reports) and the reward terms.
+
+``evaluate(policy, body, episodes)`` runs whole deterministic episodes of a policy (a
+stable-baselines3 agent or an ``MLPPolicy``) in it: the learning curve of ``iida_lite.data.sac``
+and the export of its policy (``iida_lite.data.policies.export_sac_policy``) measure with it.
 """
 
 from __future__ import annotations
@@ -134,3 +138,34 @@ class BodyEnv(gymnasium.Env):
         info = {"x_velocity": v_com, "root_x_velocity": v_root, "ctrl_cost": ctrl_cost,
                 "contact_cost": contact_cost, "healthy": healthy}
         return self._obs(), float(reward), terminated, truncated, info
+
+
+def evaluate(policy: Any, body: str, episodes: int, max_steps: int = 1000) -> dict[str, float]:
+    """Whole deterministic episodes of ``policy`` (anything with ``predict(obs,
+    deterministic=True)`` as stable-baselines3, or ``act(obs (n, do)) -> (n, da)``) on the nominal
+    body from reset seeds ``10 000 + i``.
+
+    Returns mean ``return``, ``length`` (control steps), ``forward_velocity`` (root x travelled
+    over the episode divided by its duration, m/s, as ``coverage``) and its minimum over episodes.
+    """
+    env = BodyEnv(body, max_steps=max_steps)
+    rets, lens, vels = [], [], []
+    for i in range(episodes):
+        obs, _ = env.reset(seed=10_000 + i)
+        x0 = float(env.data.qpos[0])
+        ret, n, done = 0.0, 0, False
+        while not done:
+            if hasattr(policy, "predict"):
+                a, _ = policy.predict(obs, deterministic=True)
+            else:
+                a = policy.act(np.asarray(obs, dtype=np.float64)[None])[0]
+            obs, r, term, trunc, _ = env.step(a)
+            ret += r
+            n += 1
+            done = term or trunc
+        rets.append(ret)
+        lens.append(n)
+        vels.append((float(env.data.qpos[0]) - x0) / (n * env.family.dt))
+    return {"return": float(np.mean(rets)), "length": float(np.mean(lens)),
+            "forward_velocity": float(np.mean(vels)),
+            "forward_velocity_min": float(np.min(vels))}
