@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.experiments import paper
+from iida_lite.experiments.ceiling_study import ceiling_summary, entry_key, load_ceiling
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
@@ -118,8 +119,9 @@ def vertical_feet(block: dict[str, Any]) -> bool:
 def table_rows(folder: str | Path | None = None) -> list[str]:
     """The results table (markdown), ours beside the paper's, one row per block and measure;
     of the shipped files, or of the results files in ``folder``."""
-    head = ["| task (scale) | " + " | ".join(METHOD_LABELS[m] for m in paper.METHODS) + " |",
-            "|---" * (len(paper.METHODS) + 1) + "|"]
+    ceil = _ceiling()
+    head = ["| task (scale) | " + " | ".join(METHOD_LABELS[m] for m in paper.METHODS)
+            + " | oracle (oracle/DR) |", "|---" * (len(paper.METHODS) + 2) + "|"]
     rows = []
     done_paper: set[str] = set()
     blocks = _blocks(folder)
@@ -142,6 +144,7 @@ def table_rows(folder: str | Path | None = None) -> list[str]:
                 if len(ours[m]) < n_seeds:
                     text += f" ({len(ours[m])} seed{'s' if len(ours[m]) != 1 else ''})"
                 cells.append(f"**{text}**" if m == best and len(ours) > 1 else text)
+            cells.append(_ceiling_cell(block, measure, ceil))
             rows.append(f"| {_row_label(block, measure, n_seeds)} | " + " | ".join(cells) + " |")
         nxt = blocks[i + 1]["config"]["task"] if i + 1 < len(blocks) else None
         if nxt != task and task not in done_paper and paper.TABLE_I.get(task):
@@ -153,7 +156,7 @@ def table_rows(folder: str | Path | None = None) -> list[str]:
                 text = f"{ref[m][0]:.2f} ± {ref[m][1]:.2f}" if ref.get(m) else "—"
                 cells.append(f"**{text}**" if m == best else text)
             exp = f"{scale:.0e}".replace("e-0", "e-")
-            rows.append(f"| {_label(task)} ({exp}), paper | " + " | ".join(cells) + " |")
+            rows.append(f"| {_label(task)} ({exp}), paper | " + " | ".join(cells) + " | — |")
     return head + rows
 
 
@@ -417,6 +420,56 @@ def table2_verdict(s: dict[str, dict[str, Any]]) -> str:
     return ("; ".join(parts) + "; rows at 100%: " + (", ".join(full) if full else "none") + ".")
 
 
+CEILING_FILE = "ceiling.json"
+
+
+def _ceiling() -> dict[str, dict[str, Any]]:
+    """``ceiling_summary`` of the shipped ceiling file ({} when there is none)."""
+    path = DATA_DIR / "results" / CEILING_FILE
+    if not path.exists():
+        return {}
+    return ceiling_summary(load_ceiling(path))
+
+
+def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str, Any]]) -> str:
+    """The oracle column of a table row: oracle MSE (the table's scale) and, in brackets, the
+    ceiling oracle / DR, over the seeds measured; "—" where none was measured."""
+    task, scale_name, edits, _, variant = block_key(block)
+    entry = ceil.get(entry_key(task, scale_name))
+    if entry is None or measure != "all" or edits != "mjspec" or variant:
+        return "—"
+    n = len(entry["seeds"])
+    return (f"{_fmt(entry['oracle'], _scale(task))} ({entry['ceiling'].mean():.2f}"
+            + (f", {n} seed{'s' if n != 1 else ''})" if n != len(block["config"]["seeds"])
+               else ")"))
+
+
+def ceiling_facts() -> list[str]:
+    """Per measured (task, scale): the ceiling oracle / DR per seed and, per method, the share
+    of the possible gain it reached, (DR - method) / (DR - oracle), per seed."""
+    out = []
+    for key, entry in _ceiling().items():
+        task, scale_name = key.split("/")
+        per = ", ".join(f"{c:.2f}" for c in entry["ceiling"])
+        n = len(entry["seeds"])
+        line = (f"{_label(task)}, {scale_name} scale ({n} seed{'s' if n != 1 else ''}): the "
+                f"oracle leaves {per} of DR's test MSE (per seed), so identification can remove "
+                f"at most {100 * (1 - entry['ceiling'].mean()):.0f}% of it")
+        shares = []
+        for m in paper.METHODS:
+            v = entry["gain_share"].get(m)
+            if v is None or m == "dr" or not v.size:
+                continue
+            shares.append(f"{METHOD_LABELS[m]} " + "/".join(f"{100 * x:.0f}%" for x in v))
+        if shares:
+            line += "; share of that possible gain reached per seed: " + ", ".join(shares)
+            if any((v > 1).any() for v in entry["gain_share"].values()):
+                line += (" (above 100%: the method also fits the dynamics better than DR, "
+                         "which the oracle keeps)")
+        out.append(line + ".")
+    return out
+
+
 def results_block() -> str:
     """The generated part of the results page (``RESULTS_PAGE``; markdown, between the
     markers)."""
@@ -430,7 +483,7 @@ def results_block() -> str:
     for block in _blocks():
         facts += block_facts(block)
     facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
-              + floor_facts() + robot_facts())
+              + floor_facts() + ceiling_facts() + robot_facts())
     lines += [f"- {f}" for f in facts]
     lines += table2_lines()
     lines += ["", END]

@@ -65,6 +65,7 @@ from iida_lite.robot.contract import (
     SliderRobot,
     make_plan,
 )
+from iida_lite.robot.log import read_log
 
 ROBOT_SPACE = ParameterSpace((
     Parameter("object_mass", 0.005, 0.6, "kg", "geom mass of the object via MjSpec", 0.1),
@@ -685,8 +686,6 @@ def replay_slides(path: str | Path, params: np.ndarray, split: str | None = None
         replayed with their own object's parameters: equal to ``true_ends`` when the replay is
         faithful), "starts" (M, 2) m (the detected starts: the data set's states)}``.
     """
-    from iida_lite.robot.log import read_log
-
     contents = read_log(path)
     hdr = contents.header.get("robot", {})
     if hdr.get("backend") != "sim":
