@@ -36,7 +36,13 @@ METHOD_LABELS: dict[str, str] = {
     "truth": "Simulator",
 }
 
+TASK_LABELS: dict[str, str] = {"slide_puck": "Slide Puck", "push_box": "Push Box",
+                               "hopper": "Hopper", "swimmer": "Swimmer", "humanoid": "Humanoid",
+                               "robot_slide": "Robot (simulated arm)"}
+"""Display names of the tasks (results page, notebooks, figures)."""
+
 #: Colours of the three ribbon splits.
+
 SPLIT_COLORS: dict[str, str] = {"train": "#56B4E9", "val": "#F0E442", "test": "#D55E00"}
 
 

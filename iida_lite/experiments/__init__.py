@@ -4,6 +4,13 @@ files, and the paper's own numbers (``paper``) printed beside ours."""
 from __future__ import annotations
 
 from iida_lite.experiments import paper  # noqa: I001  (the paper's numbers, a module)
+from iida_lite.experiments.ceiling_study import (
+    ceiling_lines,
+    load_ceiling,
+    plot_ceiling,
+    run_ceiling_study,
+    shipped_ceiling,
+)
 from iida_lite.experiments.latent_study import (
     LatentStudyConfig,
     load_study,
@@ -58,6 +65,11 @@ from iida_lite.experiments.table2 import (
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "ceiling_lines",
+    "load_ceiling",
+    "plot_ceiling",
+    "run_ceiling_study",
+    "shipped_ceiling",
     "RobotLatentConfig",
     "load_noise_facts",
     "render_noise_facts",

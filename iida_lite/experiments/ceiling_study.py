@@ -23,11 +23,16 @@ from iida_lite.analysis.ceiling import MAX_TRAIN_ENVS, environment_shift, gain_s
 from iida_lite.experiments.results import block_key, load_results, merge_results, shipped_files
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.paths import DATA_DIR
+from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
 CEILING_FORMAT = "iida-lite-ceiling"
 CEILING_VERSION = 1
+SHIPPED_CEILING = DATA_DIR / "results" / "ceiling.json"
+"""The shipped ceiling file (``python -m iida_lite ceiling --out data/results/ceiling.json``)."""
+METHOD_ORDER = ("imaml", "explicit", "iida-mean", "iida-lstm", "iida-transformer")
 
 
 def ceiling_sources(pattern: str = "table1-*.json") -> list[Path]:
@@ -146,3 +151,64 @@ def ceiling_summary(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
                     "gain_share": {m: np.array([r["methods"][m]["gain_share"] for r in rows
                                                 if m in r["methods"]]) for m in methods}}
     return out
+
+
+def shipped_ceiling(tasks: tuple[str, ...] | None = None) -> dict[str, dict[str, Any]]:
+    """``ceiling_summary`` of the shipped file, keeping the entries of ``tasks`` (None: all);
+    {} when the file is not shipped."""
+    if not SHIPPED_CEILING.exists():
+        return {}
+    out = ceiling_summary(load_ceiling(SHIPPED_CEILING))
+    return {k: v for k, v in out.items() if tasks is None or k.split("/")[0] in tasks}
+
+
+def ceiling_lines(summary: dict[str, dict[str, Any]],
+                  labels: dict[str, str] | None = None) -> list[str]:
+    """One sentence per (task, scale) of a ``ceiling_summary``: the ceiling per seed, what
+    identification can remove at most, and per method the share of that possible gain reached
+    per seed (``analysis.ceiling.gain_share``)."""
+    out = []
+    for key, entry in summary.items():
+        task, scale_name = key.split("/")
+        label = {**TASK_LABELS, **(labels or {})}.get(task, task)
+        per = ", ".join(f"{c:.2f}" for c in entry["ceiling"])
+        n = len(entry["seeds"])
+        line = (f"{label}, {scale_name} scale ({n} seed{'s' if n != 1 else ''}): the "
+                f"identification oracle leaves {per} of DR's test MSE (per seed), so "
+                f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
+                "of it")
+        shares = [f"{METHOD_LABELS.get(m, m)} " + "/".join(f"{100 * x:.0f}%" for x in v)
+                  for m in METHOD_ORDER if (v := entry["gain_share"].get(m)) is not None
+                  and v.size]
+        if shares:
+            line += "; share of that possible gain reached per seed: " + ", ".join(shares)
+            if any((v > 1).any() for v in entry["gain_share"].values()):
+                line += (" (above 100%: the method also fits the dynamics better than DR, "
+                         "whose fit the oracle keeps)")
+        out.append(line + ".")
+    return out
+
+
+def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
+                 labels: dict[str, str] | None = None) -> None:
+    """Share of the possible gain, ``(DR - method) / (DR - oracle)`` in %, per (task, scale)
+    and method: one dot per seed, a bar at the mean; 0% is DR, 100% the oracle (dashed)."""
+    keys = list(summary)
+    width = 0.8 / len(METHOD_ORDER)
+    for j, m in enumerate(METHOD_ORDER):
+        for i, key in enumerate(keys):
+            v = summary[key]["gain_share"].get(m)
+            if v is None or not v.size:
+                continue
+            x = i - 0.4 + (j + 0.5) * width
+            ax.bar(x, 100 * v.mean(), width * 0.9, color=method_color(m), alpha=0.55,
+                   label=METHOD_LABELS.get(m, m) if i == 0 else None)
+            ax.plot(np.full(v.size, x), 100 * v, "o", color=method_color(m), ms=3.5)
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.axhline(100.0, color="k", lw=0.8, ls="--")
+    ax.set_xticks(range(len(keys)))
+    names = {**TASK_LABELS, **(labels or {})}
+    ax.set_xticklabels([f"{names.get(k.split('/')[0], k.split('/')[0])}\n"
+                        f"{k.split('/')[1]} scale" for k in keys])
+    ax.set_ylabel("share of the possible gain (%)\n0 = DR, 100 = oracle")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
