@@ -56,6 +56,40 @@ def test_the_results_page_holds_exactly_the_block_generated_from_the_shipped_fil
         "docs/results.md's block differs from data/results/: run `python -m iida_lite readme`")
 
 
+def test_the_claims_ledger_holds_exactly_the_generated_table():
+    from iida_lite.experiments.claims import (
+        CLAIMS_BEGIN,
+        CLAIMS_END,
+        VERDICTS,
+        claims,
+        claims_block,
+    )
+    from iida_lite.experiments.readme import CLAIMS_PAGE
+
+    text = CLAIMS_PAGE.read_text()
+    i, j = text.find(CLAIMS_BEGIN), text.find(CLAIMS_END)
+    assert 0 <= i < j, "docs/claims.md lacks the generated claims table"
+    assert text[i:j + len(CLAIMS_END)] == claims_block(), (
+        "docs/claims.md differs from data/results/: run `python -m iida_lite readme`")
+    rows = claims()
+    assert {r.verdict for r in rows} <= set(VERDICTS)
+    for needed in ("63%", "explicit ID", "Hopper", "Table II", "self-consistent", "t-SNE",
+                   "more context"):
+        assert any(needed in r.claim or needed in r.where for r in rows), needed
+    assert all(r.settle for r in rows if r.verdict == "untested")
+    assert "(docs/claims.md)" in README.read_text()
+
+
+def test_claim_verdicts_follow_the_per_seed_signs():
+    from iida_lite.experiments.claims import interval_verdict, sign_verdict
+
+    assert sign_verdict(3, 3) == "reproduced" and sign_verdict(0, 3) == "contradicted"
+    assert sign_verdict(2, 3) == "partly" and sign_verdict(0, 0) == "untested"
+    assert interval_verdict(0.5, 0.7, 0.63) == "reproduced"
+    assert interval_verdict(0.06, 0.26, 0.63) == "partly"
+    assert interval_verdict(-0.3, -0.1, 0.63) == "contradicted"
+
+
 def test_the_readme_holds_exactly_the_generated_headline():
     text = README.read_text()
     i, j = text.find(HEADLINE_BEGIN), text.find(HEADLINE_END)
