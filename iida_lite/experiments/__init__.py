@@ -28,8 +28,10 @@ from iida_lite.experiments.results import (
     block_verdict,
     describe_change,
     in_method_order,
+    interval_sentence,
     load_results,
     merge_results,
+    paired_interval,
     plot_table,
     render_table,
     seed_verdict,
@@ -65,6 +67,8 @@ from iida_lite.experiments.table2 import (
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "interval_sentence",
+    "paired_interval",
     "ceiling_lines",
     "load_ceiling",
     "plot_ceiling",

@@ -25,7 +25,13 @@ import numpy as np
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import shipped_ceiling
 from iida_lite.experiments.latent_study import load_study, summary
-from iida_lite.experiments.results import block_key, paired, shipped_files, shipped_results
+from iida_lite.experiments.results import (
+    block_key,
+    bootstrap_mean,
+    paired,
+    shipped_files,
+    shipped_results,
+)
 from iida_lite.experiments.table2 import load_table2, summarize_table2
 from iida_lite.style import METHOD_LABELS, TASK_LABELS
 
@@ -65,16 +71,6 @@ def interval_verdict(low: float, high: float, claimed: float) -> str:
     if low <= claimed <= high:
         return "reproduced"
     return "partly" if low > 0 else "contradicted" if high < 0 else "partly"
-
-
-def bootstrap_mean(values: np.ndarray, n_boot: int = 10_000, seed: int = 0
-                   ) -> tuple[float, float]:
-    """95% percentile bootstrap interval of the mean of ``values (n,)``."""
-    v = np.asarray(values, dtype=np.float64)
-    rng = np.random.default_rng(seed)
-    means = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
-    lo, hi = np.percentile(means, [2.5, 97.5])
-    return float(lo), float(hi)
 
 
 def _main_blocks() -> dict[tuple[str, str], dict[str, Any]]:

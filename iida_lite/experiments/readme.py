@@ -30,9 +30,11 @@ from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
+    interval_sentence,
     load_results,
     merge_results,
     paired,
+    paired_interval,
     shipped_files,
     shipped_results,
     summarize,
@@ -469,7 +471,7 @@ def results_block() -> str:
     for block in _blocks():
         facts += block_facts(block)
     facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
-              + floor_facts() + ceiling_facts() + robot_facts())
+              + floor_facts() + ceiling_facts() + seeds_facts() + robot_facts())
     lines += [f"- {f}" for f in facts]
     lines += table2_lines()
     lines += ["", END]
@@ -507,9 +509,60 @@ def _reduction_phrase(task: str, scale_name: str = "cpu") -> str | None:
     bi, bb, r = red
     pair = paired(block, bi, bb, "all")
     ref = paper.REDUCTION.get(task)
+    extra = [x for x in (_ceiling_phrase(task, scale_name), _seeds_phrase(task, scale_name))
+             if x]
     return (f"{_label(task)} {100 * abs(r):.0f}% {'less' if r >= 0 else 'more'} error"
             + (f" (paper {100 * ref:.0f}% less)" if ref is not None else "")
-            + f", lower on {pair['n_lower']} of {pair['n']} seeds")
+            + f", lower on {pair['n_lower']} of {pair['n']} seeds"
+            + (f" ({'; '.join(extra)})" if extra else ""))
+
+
+SEEDS_VARIANT = "seeds10"
+"""The variant label of the many-seed DR / IIDA average files (``table1 --variant seeds10``)."""
+
+
+def _seeds_block(task: str, scale_name: str = "cpu") -> dict[str, Any] | None:
+    for block in _blocks():
+        t, sc, edits, _, variant = block_key(block)
+        if t == task and sc == scale_name and edits == "mjspec" and variant == SEEDS_VARIANT:
+            return block
+    return None
+
+
+def _seeds_phrase(task: str, scale_name: str = "cpu") -> str | None:
+    """``"10 seeds, IIDA average vs DR -8% [-15%, -1%]"`` (+ "not distinguishable from zero")
+    from the many-seed file of ``task``, None without one."""
+    block = _seeds_block(task, scale_name)
+    iv = None if block is None else paired_interval(block, "iida-mean", "dr")
+    if iv is None or not np.isfinite(iv["low"]):
+        return None
+    return (f"{iv['n']} seeds, IIDA average vs DR {100 * iv['mean']:+.0f}% "
+            f"[{100 * iv['low']:+.0f}%, {100 * iv['high']:+.0f}%]"
+            + (": not distinguishable from zero" if not iv["distinguishable"] else ""))
+
+
+def _ceiling_phrase(task: str, scale_name: str = "cpu") -> str | None:
+    """``"identification can remove at most 34% of DR's error"`` from the ceiling file."""
+    entry = _ceiling().get(entry_key(task, scale_name))
+    if entry is None:
+        return None
+    return (f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
+            "of DR's error")
+
+
+def seeds_facts() -> list[str]:
+    """The many-seed files: IIDA average against DR, paired per seed, with a bootstrap
+    interval (``results.interval_sentence``)."""
+    out = []
+    for block in _blocks():
+        task, sc, edits, _, variant = block_key(block)
+        if variant != SEEDS_VARIANT:
+            continue
+        iv = paired_interval(block, "iida-mean", "dr")
+        if iv is not None:
+            out.append(f"{_label(task)}, {sc} scale, {SEEDS_VARIANT} file: "
+                       + interval_sentence("iida-mean", "dr", iv) + ".")
+    return out
 
 
 def headline_block() -> str:

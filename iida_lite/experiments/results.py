@@ -365,6 +365,53 @@ def seed_verdict(values: Sequence[float], reference: Sequence[float], name: str,
     return text
 
 
+def bootstrap_mean(values: Sequence[float], n_boot: int = 10_000, seed: int = 0
+                   ) -> tuple[float, float]:
+    """95% percentile bootstrap interval ``(low, high)`` of the mean of ``values (n,)``
+    (resampling the values with replacement; ``n_boot`` resamples from ``seed``)."""
+    v = np.asarray(values, dtype=np.float64)
+    if v.ndim != 1 or v.size == 0:
+        raise ValueError(f"bootstrap_mean needs a non-empty 1-D array; got shape {v.shape}")
+    rng = np.random.default_rng(seed)
+    means = v[rng.integers(0, v.size, size=(n_boot, v.size))].mean(axis=1)
+    lo, hi = np.percentile(means, [2.5, 97.5])
+    return float(lo), float(hi)
+
+
+def paired_interval(res: dict[str, Any], method: str, reference: str,
+                    measure: str = "all") -> dict[str, Any] | None:
+    """Paired per-seed relative differences ``method / reference - 1`` on the seeds both ran,
+    their mean and a 95% bootstrap interval over seeds (``bootstrap_mean``; NaN with fewer
+    than ``MIN_INTERVAL_SEEDS`` seeds).
+
+    Returns ``{"seeds", "rel_diff" (n,), "mean", "low", "high", "n", "n_lower",
+    "distinguishable" (the interval excludes zero)}``, or None when they share no seed."""
+    p = paired(res, method, reference, measure)
+    if p is None:
+        return None
+    rel = np.asarray(p["ratio"]) - 1.0
+    lo, hi = bootstrap_mean(rel) if rel.size >= MIN_INTERVAL_SEEDS else (np.nan, np.nan)
+    return {"seeds": p["seeds"], "rel_diff": rel, "mean": float(rel.mean()), "low": lo,
+            "high": hi, "n": p["n"], "n_lower": p["n_lower"],
+            "distinguishable": bool(hi < 0 or lo > 0)}  # NaN compares False: not shown
+
+
+MIN_INTERVAL_SEEDS = 3
+"""Fewest seeds a bootstrap interval over seeds is computed from (fewer: no interval)."""
+
+
+def interval_sentence(name: str, ref_name: str, iv: dict[str, Any]) -> str:
+    """One sentence of a ``paired_interval``: the mean change, the interval, the seeds, and
+    "not distinguishable from zero" where the interval covers zero."""
+    if not np.isfinite(iv["low"]):
+        return (f"{method_label(name)} vs {method_label(ref_name)} over {iv['n']} seed(s): "
+                f"{100 * iv['mean']:+.0f}%, too few seeds for an interval")
+    text = (f"{method_label(name)} vs {method_label(ref_name)} over {iv['n']} seeds: "
+            f"{100 * iv['mean']:+.0f}% (95% bootstrap interval {100 * iv['low']:+.0f}% to "
+            f"{100 * iv['high']:+.0f}%; lower on {iv['n_lower']} of {iv['n']} seeds)")
+    return text + (": not distinguishable from zero" if not iv["distinguishable"] else "")
+
+
 def block_verdict(res: dict[str, Any], method: str, reference: str,
                   measure: str = "all", smoke: bool = False) -> str | None:
     """``seed_verdict`` of two methods of a results file (or merged block) on the seeds both
