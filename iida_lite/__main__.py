@@ -306,6 +306,17 @@ def _ceiling(args: argparse.Namespace) -> int:
     return 0
 
 
+def _ksweep(args: argparse.Namespace) -> int:
+    from iida_lite.experiments.k_sweep import run_k_sweep
+    from iida_lite.paths import results_dir
+
+    out = Path(args.out) if args.out else results_dir() / "ksweep-cpu.json"
+    run_k_sweep(tuple(args.bodies), tuple(args.ks), tuple(args.seeds), tuple(args.methods),
+                command=args.command_line, path=out)
+    print(f"results: {out}")
+    return 0
+
+
 def _floors(args: argparse.Namespace) -> int:
     from iida_lite.experiments.floors_study import run_floors_study
     from iida_lite.paths import results_dir
@@ -516,6 +527,18 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
                        help="training environments averaged for the shift (default 100)")
         p.add_argument("--out", default=None, help="JSON (default: results/ceiling.json)")
         p.set_defaults(func=_ceiling)
+
+    p = sub.add_parser("ksweep", help="bodies: DR, explicit ID and IIDA average against the "
+                                      "number of training environments (CPU scale)")
+    if want("ksweep"):
+        p.add_argument("--bodies", nargs="+", choices=names.bodies,
+                       default=["swimmer", "humanoid"])
+        p.add_argument("--ks", nargs="+", type=int, default=[10, 30, 100],
+                       help="training-environment counts")
+        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+        p.add_argument("--methods", nargs="+", default=["dr", "explicit", "iida-mean"])
+        p.add_argument("--out", default=None, help="JSON (default: results/ksweep-cpu.json)")
+        p.set_defaults(func=_ksweep)
 
     p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
                                       "(test spread and train-mean bound)")

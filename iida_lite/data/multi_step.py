@@ -85,6 +85,8 @@ class MultiStepConfig:
         edits: how environments are compiled: ``"mjspec"`` (ours: MjSpec edits, recompiled)
             or ``"original"`` (Hopper and Swimmer only: the original code's runtime edits with
             their stale inertia, ``envs.original_edits``; only to measure what they did).
+        train_envs: environments of the training split only (None: ``envs_per_split``): the
+            training-environment sweep keeps the paths and the other splits and varies this.
     """
 
     body: str = "hopper"
@@ -96,6 +98,7 @@ class MultiStepConfig:
     n_ribbons: int = 30
     train_fraction: float = 0.8
     edits: str = "mjspec"
+    train_envs: int | None = None
 
     def __post_init__(self) -> None:
         family = get_body(self.body)  # unknown names raise KeyError listing the allowed ones
@@ -113,6 +116,10 @@ class MultiStepConfig:
                 raise ValueError(f"split {split!r}: need >= 1 path, got {n}")
         if self.envs_per_split < 1:
             raise ValueError(f"envs_per_split must be >= 1, got {self.envs_per_split}")
+        if self.train_envs is not None and (not isinstance(self.train_envs, int)
+                                            or isinstance(self.train_envs, bool)
+                                            or self.train_envs < 1):
+            raise ValueError(f"train_envs must be an int >= 1 or None, got {self.train_envs!r}")
         if not 1 <= self.max_steps <= family.max_path_steps:
             raise ValueError(f"max_steps must lie in [1, {family.max_path_steps}], got "
                              f"{self.max_steps}")
@@ -167,7 +174,15 @@ class MultiStepConfig:
         cfg = asdict(self)
         if cfg["edits"] == "mjspec":
             del cfg["edits"]
+        if cfg["train_envs"] is None:  # likewise: the keys of data made before it existed
+            del cfg["train_envs"]
         return cfg
+
+    def envs(self, split: str) -> int:
+        """Environments drawn for ``split`` (``train_envs`` for the training split if set)."""
+        if split == "train" and self.train_envs is not None:
+            return self.train_envs
+        return self.envs_per_split
 
     def n_paths(self, split: str) -> int:
         """Paths of ``split``; ``KeyError`` when the configuration does not build it."""
@@ -191,7 +206,7 @@ class MultiStepConfig:
         return {"kind": "multi_step", "body": self.body, "body_version": family.version,
                 "body_revision": family.revision, "space": family.space.digest(),
                 "policy_sha256": policy, "split": split,
-                "n_paths": self.n_paths(split), "envs_per_split": self.envs_per_split,
+                "n_paths": self.n_paths(split), "envs_per_split": self.envs(split),
                 "max_steps": self.max_steps, "action_noise": self.action_noise,
                 "seed": self.seed, "n_ribbons": self.n_ribbons,
                 "train_fraction": self.train_fraction, "edits": self.edits}
@@ -235,12 +250,12 @@ def split_paths(config: MultiStepConfig, split: str, nthread: int | None = None)
 
 
 def split_params(config: MultiStepConfig, split: str) -> np.ndarray:
-    """The split's environments ``(envs_per_split, dp)``, drawn from its ribbons."""
+    """The split's environments ``(config.envs(split), dp)``, drawn from its ribbons."""
     family = get_body(config.body)
     ribbons = make_ribbon_split(family.space, seed=config.seed, n_ribbons=config.n_ribbons,
                                 train_fraction=config.train_fraction)
     _, rng = _seeds(config, split)
-    return ribbons.sample(split, config.envs_per_split, rng)
+    return ribbons.sample(split, config.envs(split), rng)
 
 
 def build_split(config: MultiStepConfig, split: str, progress: bool = False,
@@ -289,7 +304,7 @@ def build_multistep(config: MultiStepConfig, progress: bool = True, cache: bool 
         def build(split=split, n_paths=n_paths) -> ContextDataset:
             if progress:
                 print(f"building {config.body} {split}: {n_paths} paths x "
-                      f"{config.envs_per_split} environments (<= {config.max_steps} steps per "
+                      f"{config.envs(split)} environments (<= {config.max_steps} steps per "
                       "path)")
             return build_split(config, split, progress, nthread)
 

@@ -28,7 +28,9 @@ from iida_lite.experiments.latent_study import load_study, summary
 from iida_lite.experiments.results import (
     block_key,
     bootstrap_mean,
+    interval_sentence,
     paired,
+    paired_interval,
     shipped_files,
     shipped_results,
 )
@@ -144,6 +146,28 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]]) -> list[Claim]:
                 text = text.replace("lower on", "IIDA lower on")
             rows.append(Claim(claim, "§V-A" if task in ("slide_puck", "push_box") else "§V-B",
                               f"{scale} scale: {text}", sign_verdict(ok, n)))
+    return rows
+
+
+def many_seed_claims() -> list[Claim]:
+    """IIDA average against DR on the many-seed files (``--variant seeds10``): reproduced when
+    the bootstrap interval of the paired relative difference lies below zero, contradicted
+    above it, partly when it covers zero."""
+    rows = []
+    for block in shipped_results("table1-*-seeds10.json"):
+        task, scale, *_ = block_key(block)
+        iv = paired_interval(block, "iida-mean", "dr")
+        if iv is None:
+            continue
+        if not np.isfinite(iv["low"]):
+            verdict = "untested"
+        else:
+            verdict = ("reproduced" if iv["high"] < 0 else "contradicted" if iv["low"] > 0
+                       else "partly")
+        rows.append(Claim(f"{_task(task)}: IIDA beats DR, on many seeds", "§V-B, Table I",
+                          f"{scale} scale: " + interval_sentence("iida-mean", "dr", iv),
+                          verdict, f"python -m iida_lite table1 --task {task} --scale {scale} "
+                          "--methods dr iida-mean --seeds 0 1 2 3 4 5 6 7 8 9 --variant seeds10"))
     return rows
 
 
@@ -269,7 +293,8 @@ def latent_claims() -> list[Claim]:
 def claims() -> list[Claim]:
     """Every row of the ledger, from the shipped files."""
     blocks = _main_blocks()
-    return (table1_claims(blocks) + [average_reduction_claim(blocks), hopper_least_claim()]
+    return (table1_claims(blocks) + many_seed_claims()
+            + [average_reduction_claim(blocks), hopper_least_claim()]
             + table2_claims() + latent_claims())
 
 

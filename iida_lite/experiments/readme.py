@@ -324,27 +324,30 @@ def open_loop_facts() -> list[str]:
 
 
 def floor_facts() -> list[str]:
-    """The floors file: per body, the mean over seeds of the test-spread floor and of the
-    train-mean bound, and their shares of DR's CPU-scale test MSE."""
-    path = DATA_DIR / "results" / "floors-cpu.json"
-    if not path.exists():
-        return []
-    res = read_json_file(path, "iida-lite-floors", 1, "floors")
-    dr = {}
-    for block in shipped_results("table1-*-cpu.json"):
-        if block["config"]["task"] in res["floors"]:
-            dr[block["config"]["task"]] = summarize(block).get("dr")
+    """The floors files (``floors-cpu.json``, ``floors-paper.json``): per body and scale, the
+    mean over seeds of the test-spread floor and of the train-mean bound, and their shares of
+    DR's test MSE at that scale."""
     out = []
-    for body, per in res["floors"].items():
-        spread = np.mean([v["spread"] for v in per.values()])
-        bound = np.mean([v["train_mean"] for v in per.values()])
-        text = (f"{_label(body)} ({len(per)} seeds, CPU-scale test splits): test-spread floor "
-                f"{spread:.2g}, train-mean bound {bound:.2g}")
-        if dr.get(body) is not None:
-            d = dr[body].mean()
-            text += (f"; DR's test MSE {d:.2g}, so the spread is {100 * spread / d:.1f}% of it "
-                     f"and the train-mean bound {100 * bound / d:.0f}%")
-        out.append(text + ".")
+    for scale_name in ("cpu", "paper"):
+        path = DATA_DIR / "results" / f"floors-{scale_name}.json"
+        if not path.exists():
+            continue
+        res = read_json_file(path, "iida-lite-floors", 1, "floors")
+        dr = {}
+        for body in res["floors"]:
+            block = _main_block(body, scale_name)
+            if block is not None:
+                dr[body] = summarize(block).get("dr")
+        for body, per in res["floors"].items():
+            spread = np.mean([v["spread"] for v in per.values()])
+            bound = np.mean([v["train_mean"] for v in per.values()])
+            text = (f"{_label(body)} ({len(per)} seeds, {scale_name}-scale test splits): "
+                    f"test-spread floor {spread:.2g}, train-mean bound {bound:.2g}")
+            if dr.get(body) is not None:
+                d = dr[body].mean()
+                text += (f"; DR's test MSE {d:.2g}, so the spread is {100 * spread / d:.1f}% "
+                         f"of it and the train-mean bound {100 * bound / d:.0f}%")
+            out.append(text + ".")
     return out
 
 

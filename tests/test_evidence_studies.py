@@ -1,0 +1,76 @@
+"""The evidence studies of issue 28: the training-environment sweep's data, the many-seed
+intervals, and the ceiling's text (their results files are checked on the results page)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from iida_lite.data.multi_step import MultiStepConfig, split_params
+from iida_lite.experiments.ceiling_study import ceiling_lines
+from iida_lite.experiments.k_sweep import k_lines
+from iida_lite.experiments.results import bootstrap_mean, interval_sentence, paired_interval
+
+
+def test_train_envs_changes_only_the_training_split():
+    """K varies the training environments alone: validation and test recipes (and so their
+    data) stay those of the Table I split, and a config without it keeps its old cache keys."""
+    base = MultiStepConfig.smoke("swimmer", 0)
+    same = dataclasses.replace(base, train_envs=None)
+    assert same.key("test") == base.key("test") and "train_envs" not in base.identity()
+    k = dataclasses.replace(base, train_envs=7)
+    assert k.recipe("test") == base.recipe("test") and k.recipe("val") == base.recipe("val")
+    assert k.recipe("train")["envs_per_split"] == 7 != base.recipe("train")["envs_per_split"]
+    assert split_params(k, "train").shape[0] == 7
+    np.testing.assert_array_equal(split_params(k, "test"), split_params(base, "test"))
+    with pytest.raises(ValueError, match="train_envs"):
+        dataclasses.replace(base, train_envs=0)
+
+
+def _res(diffs: list[float]) -> dict:
+    runs = []
+    for s, d in enumerate(diffs):
+        runs += [{"method": "dr", "seed": s, "test_mse": 1.0},
+                 {"method": "iida-mean", "seed": s, "test_mse": 1.0 + d}]
+    return {"runs": runs, "config": {"task": "hopper"}}
+
+
+def test_an_interval_that_covers_zero_says_so():
+    clear = paired_interval(_res([-0.2, -0.25, -0.15, -0.3, -0.2]), "iida-mean", "dr")
+    assert clear["distinguishable"] and clear["high"] < 0
+    assert "not distinguishable" not in interval_sentence("iida-mean", "dr", clear)
+    noisy = paired_interval(_res([-0.3, 0.25, -0.1, 0.2, 0.05]), "iida-mean", "dr")
+    assert not noisy["distinguishable"] and noisy["low"] < 0 < noisy["high"]
+    assert "not distinguishable from zero" in interval_sentence("iida-mean", "dr", noisy)
+    two = paired_interval(_res([-0.3, -0.2]), "iida-mean", "dr")
+    assert not two["distinguishable"] and "too few seeds" in interval_sentence(
+        "iida-mean", "dr", two)
+
+
+def test_the_bootstrap_interval_covers_the_mean_and_shrinks_with_more_seeds():
+    rng = np.random.default_rng(0)
+    small, large = rng.normal(0.1, 1.0, 5), rng.normal(0.1, 1.0, 200)
+    lo, hi = bootstrap_mean(small)
+    assert lo < small.mean() < hi
+    lo2, hi2 = bootstrap_mean(large)
+    assert hi2 - lo2 < hi - lo
+
+
+def test_k_lines_count_the_seeds_where_iida_beats_explicit_id():
+    runs = [{"body": "swimmer", "k": k, "seed": s, "method": m, "test_mse": v}
+            for k, vals in ((10, {"explicit": 2.0, "iida-mean": 1.0, "dr": 3.0}),
+                            (100, {"explicit": 1.0, "iida-mean": 1.5, "dr": 3.0}))
+            for s in range(3) for m, v in vals.items()]
+    lines = k_lines({"runs": runs})
+    assert "K = 10" in lines[0] and "below explicit ID on 3 of 3 seeds" in lines[0]
+    assert "K = 100" in lines[1] and "below explicit ID on 0 of 3 seeds" in lines[1]
+
+
+def test_ceiling_lines_say_when_a_method_passes_the_oracle():
+    summary = {"hopper/cpu": {"seeds": [0, 1], "ceiling": np.array([0.99, 0.98]),
+                              "oracle": np.array([0.99, 0.98]), "dr": np.array([1.0, 1.0]),
+                              "gain_share": {"iida-mean": np.array([2.0, -1.0])}}}
+    (line,) = ceiling_lines(summary)
+    assert "remove at most 2%" in line and "200%/-100%" in line and "above 100%" in line
