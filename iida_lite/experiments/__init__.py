@@ -11,6 +11,13 @@ from iida_lite.experiments.ceiling_study import (
     run_ceiling_study,
     shipped_ceiling,
 )
+from iida_lite.experiments.k_sweep import (
+    k_lines,
+    load_k_sweep,
+    plot_k_sweep,
+    run_k_sweep,
+    shipped_k_sweep,
+)
 from iida_lite.experiments.latent_study import (
     LatentStudyConfig,
     load_study,
@@ -67,6 +74,11 @@ from iida_lite.experiments.table2 import (
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "k_lines",
+    "load_k_sweep",
+    "plot_k_sweep",
+    "run_k_sweep",
+    "shipped_k_sweep",
     "interval_sentence",
     "paired_interval",
     "ceiling_lines",

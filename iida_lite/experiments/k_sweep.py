@@ -30,6 +30,7 @@ from iida_lite.envs.registry import BODIES
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import selected_step
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed
@@ -104,6 +105,14 @@ def run_k_sweep(bodies: tuple[str, ...] = ("swimmer", "humanoid"),
 def load_k_sweep(path: str | Path) -> dict[str, Any]:
     """Read a K-sweep file; refuses other formats and versions."""
     return read_json_file(path, KSWEEP_FORMAT, KSWEEP_VERSION, "ksweep")
+
+
+SHIPPED_KSWEEP = DATA_DIR / "results" / "ksweep-cpu.json"
+
+
+def shipped_k_sweep() -> dict[str, Any] | None:
+    """The shipped K-sweep file's contents, or None when it is not shipped."""
+    return load_k_sweep(SHIPPED_KSWEEP) if SHIPPED_KSWEEP.exists() else None
 
 
 def k_table(res: dict[str, Any]) -> dict[str, dict[str, dict[int, dict[int, float]]]]:

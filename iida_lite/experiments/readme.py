@@ -27,6 +27,7 @@ from iida_lite.experiments.ceiling_study import (
     load_ceiling,
 )
 from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
+from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
@@ -474,7 +475,8 @@ def results_block() -> str:
     for block in _blocks():
         facts += block_facts(block)
     facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
-              + floor_facts() + ceiling_facts() + seeds_facts() + robot_facts())
+              + floor_facts() + ceiling_facts() + seeds_facts() + ksweep_facts()
+              + robot_facts())
     lines += [f"- {f}" for f in facts]
     lines += table2_lines()
     lines += ["", END]
@@ -551,6 +553,12 @@ def _ceiling_phrase(task: str, scale_name: str = "cpu") -> str | None:
         return None
     return (f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
             "of DR's error")
+
+
+def ksweep_facts() -> list[str]:
+    """The training-environment sweep (``ksweep-cpu.json``): ``k_sweep.k_lines``."""
+    res = shipped_k_sweep()
+    return k_lines(res) if res is not None else []
 
 
 def seeds_facts() -> list[str]:
