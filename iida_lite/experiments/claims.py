@@ -24,6 +24,7 @@ import numpy as np
 
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import shipped_ceiling
+from iida_lite.experiments.k_sweep import k_table, shipped_k_sweep
 from iida_lite.experiments.latent_study import load_study, summary
 from iida_lite.experiments.results import (
     block_key,
@@ -171,6 +172,33 @@ def many_seed_claims() -> list[Claim]:
     return rows
 
 
+def k_sweep_claims() -> list[Claim]:
+    """"IIDA beats explicit ID" at the largest number of training environments of the sweep
+    (``k_sweep``), paired by seed, per body."""
+    res = shipped_k_sweep()
+    settle = ("python -m iida_lite ksweep --bodies swimmer humanoid --ks 10 30 100 --seeds 0 1 2 "
+              "--out data/results/ksweep-cpu.json")
+    if res is None:
+        return [Claim("IIDA beats explicit ID with many training environments", "§V-B",
+                      "no training-environment sweep shipped", "untested", settle)]
+    rows = []
+    for body, per in k_table(res).items():
+        iida, expl = per.get("iida-mean", {}), per.get("explicit", {})
+        ks = sorted(set(iida) & set(expl))
+        if not ks:
+            continue
+        counts = []
+        for k in ks:
+            shared = sorted(set(iida[k]) & set(expl[k]))
+            counts.append((k, sum(iida[k][s] < expl[k][s] for s in shared), len(shared)))
+        k, ok, n = counts[-1]
+        rows.append(Claim(f"{_task(body)}: IIDA beats explicit ID with many training "
+                          "environments", "§V-B", "CPU scale, IIDA average below explicit ID: "
+                          + ", ".join(f"K = {k_}: {a} of {b} seeds" for k_, a, b in counts)
+                          + f"; verdict at the largest K = {k}", sign_verdict(ok, n), settle))
+    return rows
+
+
 def average_reduction_claim(blocks: dict[tuple[str, str], dict[str, Any]]) -> Claim:
     """The 63% average multi-step reduction (best IIDA against the better of DR and iMAML)."""
     claim, where = "an average 63% lower error on the multi-step bodies", "§I, §V-B"
@@ -293,7 +321,7 @@ def latent_claims() -> list[Claim]:
 def claims() -> list[Claim]:
     """Every row of the ledger, from the shipped files."""
     blocks = _main_blocks()
-    return (table1_claims(blocks) + many_seed_claims()
+    return (table1_claims(blocks) + many_seed_claims() + k_sweep_claims()
             + [average_reduction_claim(blocks), hopper_least_claim()]
             + table2_claims() + latent_claims())
 
