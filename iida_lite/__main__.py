@@ -513,8 +513,9 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         add_launch_flags(p)
         p.set_defaults(func=_reproduce)
 
-    p = sub.add_parser("readme", help="rewrite the generated results (docs/results.md) and "
-                                      "the README's headline from data/results/")
+    p = sub.add_parser("readme", help="rewrite the generated results (docs/results.md), the "
+                                      "claims ledger (docs/claims.md) and the README's "
+                                      "headline from data/results/")
     if want("readme"):
         p.set_defaults(func=_readme)
 
