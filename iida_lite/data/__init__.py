@@ -22,6 +22,7 @@ from iida_lite.data.policies import (
     collect_paths,
     coverage,
     load_policy,
+    policy_path,
 )
 from iida_lite.data.relabel import (
     SimulatorResetError,
@@ -51,6 +52,7 @@ __all__ = [
     "coverage",
     "draw_n_context",
     "load_policy",
+    "policy_path",
     "make_ribbon_split",
     "random_transitions",
     "relabel",
