@@ -113,7 +113,8 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
             oracle = oracle_mse(trained.model, data["test"], sh["shift"], exp.context_size,
                                 ev_seed)
             dr_table = table[("dr", seed)]
-            methods = {m: {"test_mse": v, "gain_share": gain_share(dr_table, oracle, v)}
+            oracle_table = oracle / dr * dr_table  # the ceiling applied to the table's DR
+            methods = {m: {"test_mse": v, "gain_share": gain_share(dr_table, oracle_table, v)}
                        for (m, s), v in sorted(table.items()) if s == seed}
             entry["seeds"][str(seed)] = {
                 "dr_mse": dr, "dr_mse_table": dr_table, "oracle_mse": oracle,
@@ -138,18 +139,28 @@ def load_ceiling(path: str | Path) -> dict[str, Any]:
 
 def ceiling_summary(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
     """Per ``"<task>/<scale>"``: ``{"ceiling": (n,), "oracle": (n,), "dr": (n,), "seeds",
-    "gain_share": {method: (n,)}}`` over the entry's seeds (arrays in seed order)."""
+    "dr_mismatch": (n,), "gain_share": {method: (n,)}}`` over the entry's seeds (arrays in seed
+    order).
+
+    DR is retrained for the oracle (the table keeps no models); a retrained DR can differ from
+    the table's run in the last digits of its training (another thread count), which
+    ``dr_mismatch`` (retrained / table - 1) records. The ceiling is a ratio of the retrained
+    model's own errors, so the gain shares apply it to the table's DR: the oracle of a seed is
+    ``ceiling * DR_table`` and a method's share ``gain_share(DR_table, that, method)``."""
     out = {}
     for key, entry in res["entries"].items():
         seeds = sorted(entry["seeds"], key=int)
         rows = [entry["seeds"][s] for s in seeds]
         methods = sorted({m for r in rows for m in r["methods"]})
+        shares = {m: np.array([gain_share(r["dr_mse_table"], r["ceiling"] * r["dr_mse_table"],
+                                          r["methods"][m]["test_mse"])
+                               for r in rows if m in r["methods"]]) for m in methods}
         out[key] = {"seeds": [int(s) for s in seeds],
                     "ceiling": np.array([r["ceiling"] for r in rows]),
-                    "oracle": np.array([r["oracle_mse"] for r in rows]),
+                    "oracle": np.array([r["ceiling"] * r["dr_mse_table"] for r in rows]),
                     "dr": np.array([r["dr_mse_table"] for r in rows]),
-                    "gain_share": {m: np.array([r["methods"][m]["gain_share"] for r in rows
-                                                if m in r["methods"]]) for m in methods}}
+                    "dr_mismatch": np.array([r["dr_mse"] / r["dr_mse_table"] - 1 for r in rows]),
+                    "gain_share": shares}
     return out
 
 
@@ -177,6 +188,10 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
                 f"identification oracle leaves {per} of DR's test MSE (per seed), so "
                 f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
                 "of it")
+        worst = float(np.max(np.abs(entry["dr_mismatch"]))) if "dr_mismatch" in entry else 0.0
+        if worst > 0:
+            line += (f" (DR retrained for the oracle within {100 * worst:.1f}% of the table's "
+                     "test MSE)")
         shares = [f"{METHOD_LABELS.get(m, m)} " + "/".join(f"{100 * x:.0f}%" for x in v)
                   for m in METHOD_ORDER if (v := entry["gain_share"].get(m)) is not None
                   and v.size]
