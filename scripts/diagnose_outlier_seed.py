@@ -34,6 +34,13 @@ def steps_to_end(dataset) -> np.ndarray:
     return np.tile(one, dataset.n_envs)
 
 
+def in_fallen_paths(dataset) -> np.ndarray:
+    """``(M,)`` True for transitions of paths that ended by falling (``meta["terminated"]``)."""
+    lengths = np.asarray(dataset.meta["path_lengths"], dtype=np.int64)
+    fell = np.asarray(dataset.meta["terminated"], dtype=bool)
+    return np.tile(np.repeat(fell, lengths), dataset.n_envs)
+
+
 def top_share(values: np.ndarray, fraction: float = 0.01) -> float:
     """Share of ``values.sum()`` held by its largest ``fraction`` of entries."""
     v = np.sort(np.asarray(values, dtype=np.float64))[::-1]
@@ -49,7 +56,7 @@ def diagnose(task: str, scale: str, seeds: list[int]) -> dict:
         cfg = exp.train_config("dr", seed, data["val"]).replace(progress=False)
         model = train_method("dr", data["train"], data["val"], cfg, seed,
                              exp.method_overrides("dr"), cache=True).model
-        per = {}
+        per = {"train": {"terminated": list(map(bool, data["train"].meta["terminated"]))}}
         for split in ("val", "test"):
             d = data[split]
             delta = ((d.next_states - d.states) ** 2).mean(axis=1)
@@ -63,6 +70,9 @@ def diagnose(task: str, scale: str, seeds: list[int]) -> dict:
                 "delta_ms": float(delta.mean()), "delta_top1pct_share": top_share(delta),
                 "dr_mse": float(err.mean()), "dr_top1pct_share": top_share(err),
                 "dr_mse_without_top1pct": float(np.delete(err, worst).mean()),
+                "dr_mse_without_fallen_paths": float(err[~in_fallen_paths(d)].mean()),
+                "dr_mse_fallen_paths": (float(err[in_fallen_paths(d)].mean())
+                                        if in_fallen_paths(d).any() else None),
                 "worst_steps_to_end_median": float(np.median(to_end[worst])),
                 "worst_torso_height_median_m": float(np.median(d.states[worst, 2])),
                 "all_torso_height_median_m": float(np.median(d.states[:, 2])),
@@ -72,7 +82,7 @@ def diagnose(task: str, scale: str, seeds: list[int]) -> dict:
             f"{s} DR MSE {v['dr_mse']:.2e} (top 1% holds {100 * v['dr_top1pct_share']:.0f}%, "
             f"{v['worst_steps_to_end_median']:.0f} steps before the end), targets "
             f"{v['delta_ms']:.2e}, terminated {sum(v['terminated'])}/{len(v['terminated'])}"
-            for s, v in per.items()), flush=True)
+            for s, v in per.items() if s != "train"), flush=True)
     return out
 
 

@@ -476,6 +476,7 @@ def results_block() -> str:
         facts += block_facts(block)
     facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
               + floor_facts() + ceiling_facts() + seeds_facts() + ksweep_facts()
+              + diagnosis_facts()
               + robot_facts())
     lines += [f"- {f}" for f in facts]
     lines += table2_lines()
@@ -559,6 +560,37 @@ def ksweep_facts() -> list[str]:
     """The training-environment sweep (``ksweep-cpu.json``): ``k_sweep.k_lines``."""
     res = shipped_k_sweep()
     return k_lines(res) if res is not None else []
+
+
+def diagnosis_facts() -> list[str]:
+    """Outlier-seed diagnoses (``diagnosis-<body>-<scale>.json``, ``scripts/
+    diagnose_outlier_seed.py``): per seed whose validation split holds a fallen path, how much of
+    DR's validation error its worst 1% of transitions hold and where they sit."""
+    out = []
+    for path in shipped_files("diagnosis-*.json"):
+        res = read_json_file(path, "iida-lite-diagnosis", 1, "diagnosis")
+        body, scale_name = res["config"]["task"], res["config"]["scale"]
+        for seed, per in res["seeds"].items():
+            v = per["val"]
+            if not any(v["terminated"]):
+                continue
+            others = [p["val"]["dr_mse"] for k, p in res["seeds"].items() if k != seed]
+            train_fell = sum(per.get("train", {}).get("terminated", []))
+            n_train = len(per.get("train", {}).get("terminated", []))
+            out.append(
+                f"{_label(body)}, {scale_name} scale, seed {seed}: DR's validation MSE "
+                f"{v['dr_mse']:.2g} against {', '.join(f'{o:.2g}' for o in others)} on the other "
+                f"seeds. {sum(v['terminated'])} of its {len(v['terminated'])} validation paths "
+                f"ends in a fall ({train_fell} of {n_train} training paths do): DR's MSE is "
+                f"{v['dr_mse_fallen_paths']:.2g} on the fallen path and "
+                f"{v['dr_mse_without_fallen_paths']:.2g} on the rest of the split (test MSE "
+                f"{per['test']['dr_mse']:.2g}), so the fall multiplies this seed's validation "
+                f"error by {v['dr_mse'] / v['dr_mse_without_fallen_paths']:.1f} and drives its "
+                "model selection"
+                + ("; without it the split is still harder than the other seeds' (its test "
+                   "split too)" if v["dr_mse_without_fallen_paths"] > max(others) else "")
+                + ".")
+    return out
 
 
 def seeds_facts() -> list[str]:
