@@ -587,8 +587,10 @@ def diagnosis_facts() -> list[str]:
                 f"{per['test']['dr_mse']:.2g}), so the fall multiplies this seed's validation "
                 f"error by {v['dr_mse'] / v['dr_mse_without_fallen_paths']:.1f} and drives its "
                 "model selection"
-                + ("; without it the split is still harder than the other seeds' (its test "
-                   "split too)" if v["dr_mse_without_fallen_paths"] > max(others) else "")
+                + ("; without it the split is still harder than the other seeds'"
+                   if v["dr_mse_without_fallen_paths"] > max(others) else "")
+                + (", and so is its test split" if per["test"]["dr_mse"] > max(
+                    p["test"]["dr_mse"] for k, p in res["seeds"].items() if k != seed) else "")
                 + ".")
     return out
 
