@@ -131,7 +131,8 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]]) -> list[Claim]:
         where = "§V-A, Table I" if task in ("slide_puck", "push_box") else (
             "§V-B, Table I" if task != "robot_slide" else "§V-B robot, Table I")
         rows.append(Claim(
-            f"{_task(task)}: IIDA has lower error than the context-free baselines", where,
+            f"{_task(task)} ({scale} scale): IIDA has lower error than the context-free "
+            "baselines", where,
             f"{scale} scale: the best IIDA encoder, {_label(best or '?')}, against "
             f"{' and '.join(_label(r) for r in refs)}: {text}", sign_verdict(ok, n),
             f"python -m iida_lite reproduce --scale {scale} --only table1-{task}"))
@@ -139,7 +140,7 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]]) -> list[Claim]:
             ok, n, text = _lower(block, best, ("explicit",))
             claim = {"push_box": "Push Box: IIDA does not beat explicit ID",
                      "slide_puck": "Slide Puck: the RNN beats explicit ID"}.get(
-                task, f"{_task(task)}: IIDA beats explicit ID")
+                task, f"{_task(task)} ({scale} scale): IIDA beats explicit ID")
             if task == "slide_puck":
                 ok, n, text = _lower(block, "iida-lstm", ("explicit",))
             if task == "push_box":
