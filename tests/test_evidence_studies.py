@@ -68,9 +68,14 @@ def test_k_lines_count_the_seeds_where_iida_beats_explicit_id():
     assert "K = 100" in lines[1] and "below explicit ID on 0 of 3 seeds" in lines[1]
 
 
-def test_ceiling_lines_say_when_a_method_passes_the_oracle():
-    summary = {"hopper/cpu": {"seeds": [0, 1], "ceiling": np.array([0.99, 0.98]),
-                              "oracle": np.array([0.99, 0.98]), "dr": np.array([1.0, 1.0]),
-                              "gain_share": {"iida-mean": np.array([2.0, -1.0])}}}
-    (line,) = ceiling_lines(summary)
-    assert "remove at most 2%" in line and "200%/-100%" in line and "above 100%" in line
+def test_ceiling_lines_say_when_a_method_passes_the_oracle_and_hide_shares_of_nothing():
+    def summary(ceiling):
+        c = np.array(ceiling)
+        return {"hopper/cpu": {"seeds": [0, 1], "ceiling": c, "oracle": c,
+                               "dr": np.ones(2), "dr_mismatch": np.zeros(2),
+                               "gain_share": {"iida-mean": np.array([2.0, -1.0])}}}
+
+    (line,) = ceiling_lines(summary([0.6, 0.8]))
+    assert "remove at most 30%" in line and "200%/-100%" in line and "above 100%" in line
+    (small,) = ceiling_lines(summary([0.99, 0.98]))
+    assert "remove at most 2%" in small and "not shown" in small and "200%" not in small

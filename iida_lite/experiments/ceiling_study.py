@@ -32,6 +32,9 @@ CEILING_FORMAT = "iida-lite-ceiling"
 CEILING_VERSION = 1
 SHIPPED_CEILING = DATA_DIR / "results" / "ceiling.json"
 """The shipped ceiling file (``python -m iida_lite ceiling --out data/results/ceiling.json``)."""
+MIN_ROOM = 0.05
+"""Smallest possible gain (1 - ceiling, as a share of DR's error) for which the ledger and the
+pages show shares of it: below it a share divides by almost nothing."""
 METHOD_ORDER = ("imaml", "explicit", "iida-mean", "iida-lstm", "iida-transformer")
 
 
@@ -195,7 +198,10 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
         shares = [f"{METHOD_LABELS.get(m, m)} " + "/".join(f"{100 * x:.0f}%" for x in v)
                   for m in METHOD_ORDER if (v := entry["gain_share"].get(m)) is not None
                   and v.size]
-        if shares:
+        if 1 - entry["ceiling"].mean() < MIN_ROOM:
+            line += (f"; under {100 * MIN_ROOM:.0f}% to gain, so shares of it are not shown: "
+                     "any difference from DR here is fitting, not identification")
+        elif shares:
             line += "; share of that possible gain reached per seed: " + ", ".join(shares)
             if any((v > 1).any() for v in entry["gain_share"].values()):
                 line += (" (above 100%: the method also fits the dynamics better than DR, "
@@ -207,8 +213,13 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
 def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
                  labels: dict[str, str] | None = None) -> None:
     """Share of the possible gain, ``(DR - method) / (DR - oracle)`` in %, per (task, scale)
-    and method: one dot per seed, a bar at the mean; 0% is DR, 100% the oracle (dashed)."""
-    keys = list(summary)
+    and method: one dot per seed, a bar at the mean; 0% is DR, 100% the oracle (dashed).
+    Entries with under ``MIN_ROOM`` to gain are left out (named in a corner title)."""
+    keys = [k for k in summary if 1 - summary[k]["ceiling"].mean() >= MIN_ROOM]
+    skipped = [k for k in summary if k not in keys]
+    if skipped:
+        ax.set_title(f"not shown (under {100 * MIN_ROOM:.0f}% to gain): "
+                     + ", ".join(skipped), fontsize=8, loc="right")
     width = 0.8 / len(METHOD_ORDER)
     for j, m in enumerate(METHOD_ORDER):
         for i, key in enumerate(keys):
