@@ -176,12 +176,13 @@ def test_a_negative_reduction_reads_as_more_error():
 
 
 def test_shipped_results_keep_scales_apart_and_filter_tasks():
-    from iida_lite.experiments.results import shipped_results
+    from iida_lite.experiments.results import block_key, shipped_results
 
     bodies = shipped_results("table1-hopper-*.json", ("hopper",))
-    assert sorted(b["config"]["scale"] for b in bodies) == ["cpu", "paper"]
+    main = [b for b in bodies if not block_key(b)[4]]  # variants (seeds10) are blocks of their own
+    assert sorted(b["config"]["scale"] for b in main) == ["cpu", "paper"]
+    assert all(block_key(b)[4] == "seeds10" for b in bodies if b not in main)
     assert shipped_results("table1-hopper-*.json", ("swimmer",)) == []
-    from iida_lite.experiments.results import block_key
 
     blocks = shipped_results("table1-slide_puck-*.json")  # superseded files left out
     (single,) = [b for b in blocks if not block_key(b)[4]]  # control variants: own blocks

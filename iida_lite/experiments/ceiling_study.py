@@ -62,6 +62,9 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
     """Measure the ceiling of every (task, scale, seed) of ``sources`` (default
     ``ceiling_sources()``), writing ``path`` after each seed and resuming from it.
 
+    Every entry records the command that measured it; the file's ``reproduce`` names the one
+    command that remakes the whole file.
+
     Returns ``{"format", "version", "command", "config", "versions", "created", "entries":
     {"<task>/<scale>": {"source", "seeds": {seed: {"dr_mse", "dr_mse_table", "oracle_mse",
     "ceiling", "sim_residual_ms", "mean_bias", "n_train_envs", "methods": {method:
@@ -132,6 +135,10 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
             if path is not None:
                 write_json(path, out)
     out.setdefault("wall_time_s", round(time.perf_counter() - start, 1))
+    if path is not None:
+        # the file grows task by task; this one command remakes all of it (resumable)
+        out["reproduce"] = f"python -m iida_lite ceiling --out {path}"
+        write_json(path, out)
     return out
 
 
