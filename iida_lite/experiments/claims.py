@@ -29,14 +29,16 @@ from iida_lite.experiments.latent_study import load_study, summary
 from iida_lite.experiments.results import (
     block_key,
     bootstrap_mean,
+    course_blocks,
     interval_sentence,
     paired,
     paired_interval,
+    per_seed,
     shipped_files,
     shipped_results,
 )
 from iida_lite.experiments.table2 import load_table2, summarize_table2
-from iida_lite.style import METHOD_LABELS, TASK_LABELS
+from iida_lite.style import TASK_LABELS, method_label
 
 VERDICTS = ("reproduced", "partly", "contradicted", "untested")
 
@@ -76,16 +78,6 @@ def interval_verdict(low: float, high: float, claimed: float) -> str:
     return "partly" if low > 0 else "contradicted" if high < 0 else "partly"
 
 
-def _main_blocks() -> dict[tuple[str, str], dict[str, Any]]:
-    """The course's Table I blocks (MjSpec environments, no variant) by (task, scale)."""
-    out = {}
-    for block in shipped_results("table1-*.json"):
-        task, scale, edits, _, variant = block_key(block)
-        if edits == "mjspec" and not variant:
-            out[(task, scale)] = block
-    return out
-
-
 def _best(block: dict[str, Any], methods: tuple[str, ...]) -> str | None:
     """The method of ``methods`` with the lowest mean test MSE in ``block``."""
     runs: dict[str, list[float]] = {}
@@ -111,7 +103,7 @@ def _lower(block: dict[str, Any], method: str | None, refs: tuple[str, ...]
 
 
 def _label(m: str) -> str:
-    return METHOD_LABELS.get(m, m)
+    return method_label(m)
 
 
 def _task(t: str) -> str:
@@ -210,9 +202,7 @@ def average_reduction_claim(blocks: dict[tuple[str, str], dict[str, Any]]) -> Cl
             return Claim(claim, where, f"no CPU-scale {body} file", "untested",
                          f"python -m iida_lite table1 --task {body} --scale cpu")
         best = _best(block, paper.IIDA)
-        table: dict[str, dict[int, float]] = {}
-        for r in block["runs"]:
-            table.setdefault(r["method"], {})[r["seed"]] = r["test_mse"]
+        table = per_seed(block)
         seeds = sorted(set(table[best]) & set(table.get("dr", {})) & set(table.get("imaml", {})))
         per_body.append({s: 1 - table[best][s] / min(table["dr"][s], table["imaml"][s])
                          for s in seeds})
@@ -321,7 +311,7 @@ def latent_claims() -> list[Claim]:
 
 def claims() -> list[Claim]:
     """Every row of the ledger, from the shipped files."""
-    blocks = _main_blocks()
+    blocks = course_blocks(shipped_results("table1-*.json"))
     return (table1_claims(blocks) + many_seed_claims() + k_sweep_claims()
             + [average_reduction_claim(blocks), hopper_least_claim()]
             + table2_claims() + latent_claims())

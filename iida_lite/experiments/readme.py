@@ -22,15 +22,15 @@ import numpy as np
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import (
     ceiling_lines,
-    ceiling_summary,
     entry_key,
-    load_ceiling,
+    shipped_ceiling,
 )
 from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
 from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
+    course_blocks,
     interval_sentence,
     load_results,
     merge_results,
@@ -129,7 +129,7 @@ def vertical_feet(block: dict[str, Any]) -> bool:
 def table_rows(folder: str | Path | None = None) -> list[str]:
     """The results table (markdown), ours beside the paper's, one row per block and measure;
     of the shipped files, or of the results files in ``folder``."""
-    ceil = _ceiling()
+    ceil = shipped_ceiling()
     head = ["| task (scale) | " + " | ".join(METHOD_LABELS[m] for m in paper.METHODS)
             + " | oracle (oracle/DR) |", "|---" * (len(paper.METHODS) + 2) + "|"]
     rows = []
@@ -433,17 +433,6 @@ def table2_verdict(s: dict[str, dict[str, Any]]) -> str:
     return ("; ".join(parts) + "; rows at 100%: " + (", ".join(full) if full else "none") + ".")
 
 
-CEILING_FILE = "ceiling.json"
-
-
-def _ceiling() -> dict[str, dict[str, Any]]:
-    """``ceiling_summary`` of the shipped ceiling file ({} when there is none)."""
-    path = DATA_DIR / "results" / CEILING_FILE
-    if not path.exists():
-        return {}
-    return ceiling_summary(load_ceiling(path))
-
-
 def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str, Any]]) -> str:
     """The oracle column of a table row: oracle MSE (the table's scale) and, in brackets, the
     ceiling oracle / DR, over the seeds measured; "—" where none was measured."""
@@ -459,7 +448,7 @@ def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str,
 
 def ceiling_facts() -> list[str]:
     """Per measured (task, scale): ``ceiling_study.ceiling_lines`` of the shipped file."""
-    return ceiling_lines(_ceiling())
+    return ceiling_lines(shipped_ceiling())
 
 
 def results_block() -> str:
@@ -493,13 +482,10 @@ def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> 
     return text[:i] + block + text[j + len(end):]
 
 
-def _main_block(task: str, scale_name: str) -> dict[str, Any] | None:
-    """The block of ``task`` at ``scale_name`` with no variant and the mjspec edits."""
-    for block in _blocks():
-        t, sc, edits, _, variant = block_key(block)
-        if t == task and sc == scale_name and edits == "mjspec" and not variant:
-            return block
-    return None
+def _main_block(task: str, scale_name: str, variant: str = "") -> dict[str, Any] | None:
+    """The block of ``task`` at ``scale_name`` with the mjspec edits and ``variant`` (""
+    : the course's own rows)."""
+    return course_blocks(_blocks(), variant).get((task, scale_name))
 
 
 def _reduction_phrase(task: str, scale_name: str = "cpu") -> str | None:
@@ -527,18 +513,10 @@ SEEDS_VARIANT = "seeds10"
 """The variant label of the many-seed DR / IIDA average files (``table1 --variant seeds10``)."""
 
 
-def _seeds_block(task: str, scale_name: str = "cpu") -> dict[str, Any] | None:
-    for block in _blocks():
-        t, sc, edits, _, variant = block_key(block)
-        if t == task and sc == scale_name and edits == "mjspec" and variant == SEEDS_VARIANT:
-            return block
-    return None
-
-
 def _seeds_phrase(task: str, scale_name: str = "cpu") -> str | None:
     """``"10 seeds, IIDA average vs DR -8% [-15%, -1%]"`` (+ "not distinguishable from zero")
     from the many-seed file of ``task``, None without one."""
-    block = _seeds_block(task, scale_name)
+    block = _main_block(task, scale_name, SEEDS_VARIANT)
     iv = None if block is None else paired_interval(block, "iida-mean", "dr")
     if iv is None or not np.isfinite(iv["low"]):
         return None
@@ -549,7 +527,7 @@ def _seeds_phrase(task: str, scale_name: str = "cpu") -> str | None:
 
 def _ceiling_phrase(task: str, scale_name: str = "cpu") -> str | None:
     """``"identification can remove at most 34% of DR's error"`` from the ceiling file."""
-    entry = _ceiling().get(entry_key(task, scale_name))
+    entry = shipped_ceiling().get(entry_key(task, scale_name))
     if entry is None:
         return None
     return (f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "

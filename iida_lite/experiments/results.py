@@ -568,6 +568,18 @@ def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     return list(merged.values())
 
 
+def course_blocks(blocks: Sequence[dict[str, Any]], variant: str = "",
+                  edits: str = "mjspec") -> dict[tuple[str, str], dict[str, Any]]:
+    """The blocks of one ``variant`` ("" : the course's own rows) and ``edits``, keyed by
+    (task, scale label)."""
+    out = {}
+    for block in blocks:
+        task, scale, e, _, v = block_key(block)
+        if e == edits and v == variant:
+            out[(task, scale)] = block
+    return out
+
+
 def shipped_files(pattern: str) -> list[Path]:
     """The files shipped in ``data/results/`` whose names match ``pattern`` (sorted)."""
     return sorted((DATA_DIR / "results").glob(pattern))
