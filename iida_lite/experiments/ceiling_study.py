@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from iida_lite.analysis.ceiling import MAX_TRAIN_ENVS, environment_shift, gain_share, oracle_mse
-from iida_lite.experiments.results import block_key, load_results, merge_results, shipped_files
+from iida_lite.experiments import paper
+from iida_lite.experiments.results import block_key, load_results, shipped_files, shipped_results
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.paths import DATA_DIR
@@ -35,7 +36,7 @@ SHIPPED_CEILING = DATA_DIR / "results" / "ceiling.json"
 MIN_ROOM = 0.05
 """Smallest possible gain (1 - ceiling, as a share of DR's error) for which the ledger and the
 pages show shares of it: below it a share divides by almost nothing."""
-METHOD_ORDER = ("imaml", "explicit", "iida-mean", "iida-lstm", "iida-transformer")
+METHOD_ORDER = tuple(m for m in paper.METHODS if m != "dr")  # the paper's order, DR the 0
 
 
 def ceiling_sources(pattern: str = "table1-*.json") -> list[Path]:
@@ -68,7 +69,8 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
     Returns ``{"format", "version", "command", "config", "versions", "created", "entries":
     {"<task>/<scale>": {"source", "seeds": {seed: {"dr_mse", "dr_mse_table", "oracle_mse",
     "ceiling", "sim_residual_ms", "mean_bias", "n_train_envs", "methods": {method:
-    {"test_mse", "gain_share"}}}}}}, "wall_time_s"}`` (squared original units).
+    {"test_mse"}}}}}}, "wall_time_s"}`` (squared original units; the shares of the possible gain
+    are derived from these by ``ceiling_summary``).
     """
     sources = list(sources) if sources is not None else ceiling_sources()
     if not sources:
@@ -92,9 +94,8 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
     shifts: dict[tuple[str, str], dict[str, Any]] = {}
     for src in sources:
         res = load_results(src)
-        block = merge_results([load_results(p) for p in shipped_files(
-            f"table1-{res['config']['task']}-*.json") if block_key(load_results(p))
-            == block_key(res)])[0]
+        block = next(b for b in shipped_results(f"table1-{res['config']['task']}-*.json")
+                     if block_key(b) == block_key(res))  # the file with its companions
         exp = _experiment_of(res["config"])
         entry = out["entries"].setdefault(entry_key(exp.task, exp.scale),
                                           {"source": src.name, "command": command,
@@ -119,9 +120,7 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
             oracle = oracle_mse(trained.model, data["test"], sh["shift"], exp.context_size,
                                 ev_seed)
             dr_table = table[("dr", seed)]
-            oracle_table = oracle / dr * dr_table  # the ceiling applied to the table's DR
-            methods = {m: {"test_mse": v, "gain_share": gain_share(dr_table, oracle_table, v)}
-                       for (m, s), v in sorted(table.items()) if s == seed}
+            methods = {m: {"test_mse": v} for (m, s), v in sorted(table.items()) if s == seed}
             entry["seeds"][str(seed)] = {
                 "dr_mse": dr, "dr_mse_table": dr_table, "oracle_mse": oracle,
                 "ceiling": oracle / dr, "sim_residual_ms": sh["sim_residual_ms"],
