@@ -62,7 +62,7 @@ def diagnose(task: str, scale: str, seeds: list[int]) -> dict:
             delta = ((d.next_states - d.states) ** 2).mean(axis=1)
             err = per_transition_mse(model, d, exp.context_size, seed=evaluation_seed(seed))
             worst = np.argsort(err)[::-1][:max(1, int(round(0.01 * err.size)))]
-            to_end = steps_to_end(d)
+            to_end, fallen = steps_to_end(d), in_fallen_paths(d)
             per[split] = {
                 "n_transitions": int(d.n_transitions),
                 "path_lengths": list(map(int, d.meta["path_lengths"])),
@@ -70,9 +70,8 @@ def diagnose(task: str, scale: str, seeds: list[int]) -> dict:
                 "delta_ms": float(delta.mean()), "delta_top1pct_share": top_share(delta),
                 "dr_mse": float(err.mean()), "dr_top1pct_share": top_share(err),
                 "dr_mse_without_top1pct": float(np.delete(err, worst).mean()),
-                "dr_mse_without_fallen_paths": float(err[~in_fallen_paths(d)].mean()),
-                "dr_mse_fallen_paths": (float(err[in_fallen_paths(d)].mean())
-                                        if in_fallen_paths(d).any() else None),
+                "dr_mse_without_fallen_paths": float(err[~fallen].mean()),
+                "dr_mse_fallen_paths": float(err[fallen].mean()) if fallen.any() else None,
                 "worst_steps_to_end_median": float(np.median(to_end[worst])),
                 "worst_torso_height_median_m": float(np.median(d.states[worst, 2])),
                 "all_torso_height_median_m": float(np.median(d.states[:, 2])),
