@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import shlex
 import sys
 import time
@@ -44,7 +43,7 @@ from iida_lite.checks import seed as check_seed
 from iida_lite.data.policies import export_sac_policy
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.body_env import BodyEnv, evaluate  # also reachable as sac.evaluate
-from iida_lite.io import library_versions, write_json
+from iida_lite.io import atomic_path, library_versions, write_json
 from iida_lite.paths import cache_dir
 
 SAC_SUBDIR = "sac"
@@ -102,10 +101,11 @@ def run_dir(config: SACConfig, root: str | Path | None = None) -> Path:
 
 
 def _atomic_save(save: Any, path: Path) -> None:
-    """``save(tmp)`` then rename onto ``path``: a kill never leaves a half-written file."""
-    tmp = path.with_name(f"{path.stem}.partial{path.suffix}")  # savers keep a known suffix
-    save(tmp)
-    os.replace(tmp, path)
+    """``save(file)`` into an open binary file that ``io.atomic_path`` renames onto ``path``:
+    a kill never leaves a half-written file. (Given a file object, NumPy's and
+    stable-baselines3's savers append no suffix of their own.)"""
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
+        save(f)
 
 
 def _actor_arrays(model: Any) -> dict[str, np.ndarray]:
