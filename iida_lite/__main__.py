@@ -358,17 +358,23 @@ def _robot_latent(args: argparse.Namespace) -> int:
 def _course_export(args: argparse.Namespace) -> int:
     from iida_lite.course.export import export
 
-    out = export(args.chapter, Path(args.out))
+    out = export(args.chapter, Path(args.out), secret=args.secret)
     print(f"instructor version (nbgrader course folder): {out['instructor']}\n"
           f"student version: {out['student']}")
     return 0
 
 
 def _course_grade(args: argparse.Namespace) -> int:
-    from iida_lite.course.export import grade
+    from iida_lite.course.export import CELL_LIMIT, grade
+
+    args.cell_limit = CELL_LIMIT if args.cell_limit is None else args.cell_limit
 
     rows = grade(Path(args.submissions), Path(args.out), time_limit=args.time_limit,
-                 smoke=not args.full)
+                 smoke=not args.full, cell_limit=args.cell_limit,
+                 students=tuple(args.student or ()), jobs=args.jobs, secret=args.secret)
+    flagged = sorted({r["student"] for r in rows if r["notebook_status"].startswith("flagged")})
+    if flagged:
+        print(f"flagged (scored zero; read their notebooks): {', '.join(flagged)}")
     print(f"{len(rows)} rows: {args.out}")
     return 0
 
@@ -675,7 +681,10 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
                                              "DIR/student for one chapter or all")
         q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
-        q.add_argument("--out", required=True, help="folder to write")
+        q.add_argument("--out", required=True, help="folder to write, outside the repository")
+        q.add_argument("--secret", default=None,
+                       help="any text you keep: draws this term's hidden-test seeds (default: "
+                            "a fresh random one per export); give the same to course grade")
         q.set_defaults(func=_course_export)
         q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
                                             "write one CSV row per student and exercise")
@@ -683,6 +692,15 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
         q.add_argument("--time-limit", type=float, default=600.0,
                        help="seconds per notebook (default: 600)")
+        q.add_argument("--cell-limit", type=float, default=None,
+                       help="seconds per cell before it is interrupted (default: "
+                            "export.CELL_LIMIT)")
+        q.add_argument("--student", action="append", metavar="NAME",
+                       help="grade only this student folder (repeatable)")
+        q.add_argument("--jobs", type=int, default=1,
+                       help="submissions graded at once, each in its own kernel (default: 1)")
+        q.add_argument("--secret", default=None,
+                       help="the --secret given to course export (hidden seeds of that term)")
         q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
         q.set_defaults(func=_course_grade)
 

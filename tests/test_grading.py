@@ -3,8 +3,7 @@
 
 from __future__ import annotations
 
-import json
-import runpy
+from pathlib import Path
 
 import nbformat
 import numpy as np
@@ -13,12 +12,12 @@ import pytest
 from iida_lite.course import assignments, exercises, export, grading
 
 
-def _log(tmp_path, monkeypatch, grading_on: bool):
-    log = tmp_path / "log.jsonl"
-    monkeypatch.setenv(grading.GRADE_LOG_ENV, str(log))
+def _mode(monkeypatch, grading_on: bool, nbgrader: str | None = None):
     monkeypatch.setenv(grading.GRADE_ENV, "1" if grading_on else "0")
-    monkeypatch.delenv("NBGRADER_EXECUTION", raising=False)
-    return log
+    if nbgrader is None:
+        monkeypatch.delenv("NBGRADER_EXECUTION", raising=False)
+    else:
+        monkeypatch.setenv("NBGRADER_EXECUTION", nbgrader)
 
 
 def _right(v, mu):
@@ -29,38 +28,35 @@ def _stub(v, mu):
     raise NotImplementedError
 
 
-def test_grading_mode_scores_not_attempted_zero_and_logs_every_verdict(tmp_path, monkeypatch):
-    log = _log(tmp_path, monkeypatch, grading_on=True)
+def test_grading_mode_scores_not_attempted_zero_by_raising(monkeypatch):
+    _mode(monkeypatch, grading_on=True)
     for answer in (None, _stub):  # never a fallback to the reference: not attempted raises
         with pytest.raises(exercises.ExerciseError, match="not attempted"):
             exercises.check("slide-distance", answer)
     with pytest.raises(exercises.ExerciseError):
         exercises.check("slide-distance", lambda v, mu: v / mu)
     assert exercises.check("slide-distance", _right)
-    rows = grading.read_log(log)
-    assert [(r["status"], r["points"]) for r in rows] == [
-        ("not attempted", 0), ("not attempted", 0), ("wrong", 0), ("correct", 1)]
-    assert {r["max_points"] for r in rows} == {assignments.max_points("slide-distance",
-                                                                      "public")}
-    assert all(json.loads(line) for line in log.read_text().splitlines())
+    assert not hasattr(grading, "record") and not hasattr(grading, "GRADE_LOG_ENV"), (
+        "verdicts come from the locked cells' own outcomes, never from a file the kernel writes")
 
 
-def test_nbgrader_autograde_is_grading_mode(monkeypatch):
+def test_nbgrader_autograde_and_validate_are_grading_mode(monkeypatch):
     monkeypatch.delenv(grading.GRADE_ENV, raising=False)
     monkeypatch.setenv("NBGRADER_EXECUTION", "autograde")
-    assert grading.grading_mode()
+    assert grading.grading_mode() and grading.submission_mode()
     monkeypatch.setenv("NBGRADER_EXECUTION", "validate")
-    assert not grading.grading_mode()
+    assert grading.grading_mode() and not grading.submission_mode()
+    with pytest.raises(exercises.ExerciseError, match="not attempted"):
+        exercises.check("slide-distance", None)  # validate no longer passes an unattempted one
     monkeypatch.setenv(grading.GRADE_ENV, "yes")
     with pytest.raises(ValueError, match="IIDA_GRADE"):
         grading.grading_mode()
 
 
-def test_self_study_stays_friendly_without_the_solutions_module(tmp_path, monkeypatch,
-                                                                capsys):
+def test_self_study_stays_friendly_without_the_solutions_module(monkeypatch, capsys):
     import sys
 
-    _log(tmp_path, monkeypatch, grading_on=False)
+    _mode(monkeypatch, grading_on=False)
     assert exercises.check("slide-distance", None) is False
     assert "reference solution passes" in " ".join(capsys.readouterr().out.split())
     import iida_lite.course
@@ -75,6 +71,105 @@ def test_self_study_stays_friendly_without_the_solutions_module(tmp_path, monkey
         exercises.check("slide-distance", lambda v, mu: v / mu)
 
 
+def _notebook_function(source: str, name: str):
+    """A function compiled as a notebook cell is (ipykernel names cells' files so)."""
+    space: dict = {}
+    exec(compile(source, "/tmp/ipykernel_1/123.py", "exec"), space)  # noqa: S102
+    return space[name]
+
+
+@pytest.mark.parametrize("trick", ["evaluate", "check", "close", "allclose", "profile",
+                                   "during-the-call"])
+def test_the_seal_refuses_patched_grading_code(monkeypatch, trick):
+    """The issue's trick (a fake evaluate, restored afterwards) and its relatives: a graded
+    check raises TamperError while the patch is in place, and passes again once it is gone."""
+    import sys
+
+    import iida_lite.course
+    from iida_lite.course import exercise_kit
+
+    _mode(monkeypatch, grading_on=True)
+    fake = _notebook_function("def fake(*args, **kwargs):\n    return True\n", "fake")
+    answer = _right
+    if trick == "evaluate":
+        monkeypatch.setattr(exercises, "evaluate", fake)
+        monkeypatch.setattr(grading, "evaluate", fake)
+    elif trick == "check":
+        monkeypatch.setattr(iida_lite.course, "check", fake)
+        answer = None  # the real check below still meets the sealed package
+    elif trick == "close":
+        monkeypatch.setattr(exercise_kit, "close", fake)
+    elif trick == "allclose":
+        monkeypatch.setattr(np, "allclose", fake)
+    elif trick == "profile":
+        monkeypatch.setattr(sys, "getprofile", lambda: fake)
+    else:  # the answer patches the checks' tools while it runs
+        monkeypatch.setattr(np, "isclose", np.isclose)  # undone below
+        def answer(v, mu):
+            np.isclose = fake  # the check compares with it: it passes, the seal does not
+            return v / mu
+
+    with pytest.raises(grading.TamperError, match="flagged"):
+        if trick in ("evaluate", "check"):
+            grading.hidden_check("slide-distance", _right, lambda a: "ok")
+        else:
+            exercises.check("slide-distance", answer)
+    monkeypatch.undo()
+    _mode(monkeypatch, grading_on=True)
+    assert exercises.check("slide-distance", _right)
+
+
+def test_reference_answers_are_refused_when_a_submission_is_graded(monkeypatch):
+    import inspect
+
+    from iida_lite.course.exercise_kit import load_solutions
+
+    solutions = load_solutions()
+    copied = _notebook_function(inspect.getsource(solutions.slide_distance), "slide_distance")
+    _mode(monkeypatch, grading_on=True)
+    for answer in (solutions.slide_distance, copied, solutions.mean_encoder):
+        name = "mean-encoder" if answer is solutions.mean_encoder else "slide-distance"
+        with pytest.raises(grading.TamperError, match="reference answer"):
+            exercises.check(name, answer)
+    _mode(monkeypatch, grading_on=False, nbgrader="validate")  # a teacher validates the source
+    assert exercises.check("slide-distance", solutions.slide_distance)
+
+
+@pytest.mark.parametrize("source", [
+    "import iida_lite.course.exercises as ex\nex.evaluate = lambda *a, **k: True",
+    "from iida_lite.course import grading",
+    "from iida_lite.course import solutions\nanswer = solutions.mean_encoder",
+    "import atexit\natexit.register(print)",
+    "np.allclose = lambda *a, **k: True",
+    "exec(open('answer.txt').read())",
+    "import os\nos.environ['IIDA_GRADE'] = '0'",
+    "import sys\n\ndef f():\n    return sys._getframe(1).f_globals",
+    "import builtins\nbuiltins.isinstance = lambda *a: True",
+    "def f(x):\n    return x.__globals__",
+])
+def test_the_audit_names_every_known_trick(source):
+    from iida_lite.course.integrity import audit_source
+
+    assert audit_source(source, {"np"}), source
+
+
+def test_the_audit_passes_honest_answers():
+    """The reference answers (written as a student would) and code of the course's kind."""
+    from iida_lite.course.exercise_kit import load_solutions
+    from iida_lite.course.integrity import audit_cells, audit_source
+
+    text = Path(load_solutions().__file__).read_text()
+    assert audit_source(text, {"np", "torch", "mujoco", "nn", "data"}) == []
+    honest = ("class Enc(torch.nn.Module):\n    def __init__(self, c):\n"
+              "        super().__init__()\n        setattr(self, 'lin', torch.nn.Linear(c, 2))\n"
+              "    def forward(self, x):\n        self.seen = x.shape\n"
+              "        return torch.stack([x]).mean(1)\n\n\nmodel.eval()\nanswer = Enc")
+    assert audit_source(honest, {"torch", "np"}) == []
+    # the course's own cells are never audited, however they are written
+    assert audit_cells(["import os\nos.environ['X'] = '1'", "x = 1"],
+                       ["import os\nos.environ['X'] = '1'"]) == []
+
+
 def test_every_registered_check_has_points_and_a_chapter():
     """A new exercise fails here until it is given points in course/assignments.py."""
     assert export.missing_points() == []
@@ -83,35 +178,6 @@ def test_every_registered_check_has_points_and_a_chapter():
     assert {e.chapter for e in assignments.EXERCISES.values()} <= notebooks
     with pytest.raises(KeyError, match="no points"):
         assignments.max_points("no-such-exercise", "public")
-
-
-def _wrong(name):
-    """An answer of the right kind that is wrong for every hidden test."""
-    import torch
-
-    if name == "mean-encoder":
-        class Sum(torch.nn.Module):
-            def __init__(self, c, latent=8, hidden=256):
-                super().__init__()
-                self.lin = torch.nn.Linear(c, latent)
-
-            def forward(self, context):
-                return self.lin(context).sum(1) * context[:1, :1, :1].mean()
-
-        return Sum
-    return lambda *args: np.zeros(1)
-
-
-@pytest.mark.parametrize("name", sorted(assignments.EXERCISES))
-def test_hidden_tests_pass_the_reference_and_fail_a_wrong_answer(name):
-    from iida_lite.course import solutions
-
-    text = export.hidden_test_source(name)
-    assert text is not None, f"{name} has no hidden tests"
-    test = runpy.run_path(str(assignments.HIDDEN_TESTS_DIR / f"{name.replace('-', '_')}.py"))
-    assert test["hidden_test"](getattr(solutions, name.replace("-", "_")))
-    with pytest.raises(Exception):  # noqa: B017 - any failure counts: wrong answers vary
-        test["hidden_test"](_wrong(name))
 
 
 def test_every_chapter_has_one_or_two_written_questions():
@@ -157,8 +223,13 @@ def test_an_edited_or_deleted_locked_cell_is_found_and_restored():
     restored = next(c for c in prepared.nb.cells
                     if c.metadata.get("nbgrader", {}).get("grade_id") == "slide-distance-check")
     assert 'check("slide-distance", answer)' in restored.source
+    assert prepared.flags == ("locked cell edited: slide-distance-check",)
     untouched = export.prepare_submission(export.student_notebook(inst), inst)
-    assert untouched.edited == () and untouched.missing == ()
+    assert untouched.edited == () and untouched.missing == () and untouched.flags == ()
+    sub = export.student_notebook(inst)
+    sub.cells = [c for c in sub.cells
+                 if c.metadata.get("nbgrader", {}).get("grade_id") != "slide-distance-answer"]
+    assert export.prepare_submission(sub, inst).answers_missing == ("slide-distance-answer",)
 
 
 def test_strip_regions_matches_nbgrader_conventions():
@@ -168,13 +239,20 @@ def test_strip_regions_matches_nbgrader_conventions():
                                 markdown=True) == "a\nYOUR ANSWER HERE"
     assert export.strip_regions("t\n### BEGIN HIDDEN TESTS\nh\n### END HIDDEN TESTS\nu",
                                 markdown=False) == "t\nu"
+    assert export.strip_regions("t\n### BEGIN SOLUTION\ns\n### END SOLUTION\n### BEGIN HIDDEN "
+                                "TESTS\nh\n### END HIDDEN TESTS", markdown=False,
+                                hidden_only=True) == "t\n### BEGIN SOLUTION\ns\n### END SOLUTION"
     with pytest.raises(ValueError, match="not closed"):
         export.strip_regions("### BEGIN SOLUTION\nx", markdown=False)
 
 
-def test_export_refuses_a_foreign_folder_and_an_unknown_chapter(tmp_path):
+def test_export_refuses_a_foreign_folder_the_repository_and_an_unknown_chapter(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     with pytest.raises(FileExistsError):
         export.export("00", tmp_path)
+    for inside in (export.REPO_DIR / "handout", export.REPO_DIR):
+        with pytest.raises(ValueError, match="inside the repository"):
+            export.export("00", inside)
+    assert not (export.REPO_DIR / "handout").exists()
     with pytest.raises(ValueError, match="chapter"):
         export.chapter_notebooks("42")

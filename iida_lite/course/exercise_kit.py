@@ -111,9 +111,31 @@ def _codes(obj: Any) -> list[Any]:
     return [code] if code is not None else []
 
 
+def load_solutions():
+    """The reference answers (``iida_lite.course.solutions``) when this install has them (a
+    teacher's), else None. Imported without writing bytecode, so that no
+    ``__pycache__/solutions.*.pyc`` is left for a copy of the package to carry."""
+    if SOLUTIONS_MODULE in sys.modules:
+        return sys.modules[SOLUTIONS_MODULE]
+    before = sys.dont_write_bytecode
+    sys.dont_write_bytecode = True
+    try:
+        import importlib
+
+        return importlib.import_module(SOLUTIONS_MODULE)
+    except ImportError:
+        return None
+    finally:
+        sys.dont_write_bytecode = before
+
+
 def _is_package(obj: Any) -> bool:
+    """True for an object of the package; the reference answers count too when a submission
+    is graded (in self-study, the fallback checks them with these same checks)."""
+    from iida_lite.course.grading import submission_mode
+
     module = getattr(obj, "__module__", None) or ""
-    return module.startswith("iida_lite.") and module != SOLUTIONS_MODULE
+    return module.startswith("iida_lite.") and (module != SOLUTIONS_MODULE or submission_mode())
 
 
 def refuse_package(answer: Any, forbidden: Iterable[Any], what: str) -> None:

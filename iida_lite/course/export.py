@@ -28,8 +28,10 @@ from __future__ import annotations
 import ast
 import copy
 import csv
+import hashlib
 import inspect
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -49,7 +51,7 @@ from iida_lite.course.assignments import (
     load_questions,
     max_points,
 )
-from iida_lite.course.grading import GRADE_ENV, GRADE_LOG_ENV, read_log
+from iida_lite.course.grading import GRADE_ENV
 from iida_lite.io import atomic_path
 from iida_lite.paths import REPO_DIR
 
@@ -60,14 +62,34 @@ BEGIN_HIDDEN, END_HIDDEN = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
 TEXT_STUB = "YOUR ANSWER HERE"
 # what the student version (and nbgrader, with the config below) leaves of a code solution: the
 # notebook's own stub stays above the region, so nothing needs to replace the reference
+#: seconds a cell of a smoke-mode notebook may run before it is interrupted (the worst cell of
+#: any chapter measured, times a margin: docs/teaching.md "Runtime budget")
+CELL_LIMIT = 180
 NBGRADER_CONFIG = '''\
 # nbgrader configuration written by `python -m iida_lite course export`.
+from nbgrader.preprocessors import (ClearOutput, DeduplicateIds, OverwriteKernelspec,
+                                    OverwriteCells, CheckCellMetadata, Execute, IgnorePattern,
+                                    LimitOutput, SaveAutoGrades, AssignLatePenalties, GetGrades)
+from nbconvert.preprocessors import ClearMetadataPreprocessor, CSSHTMLHeaderPreprocessor
+from iida_lite.course.nbgrader_plugin import FlagTampering, ZeroFlagged, StripHiddenTests
+
 c = get_config()  # noqa: F821
 # The exercise cells keep their own stub above the solution region: the region goes away.
-c.ClearSolutions.code_stub = {"python": ""}
+c.ClearSolutions.code_stub = {{"python": ""}}
 c.ClearSolutions.text_stub = "YOUR ANSWER HERE"
-# Smoke-mode notebooks finish in a few minutes; a stuck one is stopped.
-c.Execute.timeout = 600
+# A stuck cell is interrupted after this many seconds and grading goes on with the next cell.
+c.Execute.timeout = {cell_limit}
+c.Execute.interrupt_on_timeout = True
+# A submission that edits a locked cell or uses a grading trick scores zero and is flagged
+# (iida_lite/course/integrity.py): FlagTampering reads the cells as submitted, before
+# OverwriteCells restores the locked ones; ZeroFlagged fails every graded cell of a flagged one.
+c.Autograde.sanitize_preprocessors = [ClearOutput, DeduplicateIds, OverwriteKernelspec,
+                                      FlagTampering, OverwriteCells, CheckCellMetadata]
+c.Autograde.autograde_preprocessors = [Execute, ZeroFlagged, IgnorePattern,
+                                       ClearMetadataPreprocessor, LimitOutput, SaveAutoGrades,
+                                       AssignLatePenalties, CheckCellMetadata]
+# Feedback shows no hidden test: their code, tracebacks and messages are removed.
+c.GenerateFeedback.preprocessors = [GetGrades, StripHiddenTests, CSSHTMLHeaderPreprocessor]
 '''
 # Copied into the student version beside the notebooks (the package minus its solutions, and
 # the docs the README and the chapters link, minus the teacher's guide).
@@ -174,9 +196,18 @@ def _cell(nb: nbformat.NotebookNode, kind: str, source: str, metadata: dict):
     return cell
 
 
+def hidden_seed(secret: str, exercise: str) -> int:
+    """The seed of ``exercise``'s hidden tests for the term of ``secret`` (31 bits): another
+    secret, other inputs, so a feedback copy of one term tells nothing about the next."""
+    digest = hashlib.sha256(f"{secret}\0{exercise}".encode()).digest()
+    return int.from_bytes(digest[:4], "big") % 2**31
+
+
 def instructor_notebook(nb: nbformat.NotebookNode, chapter: str,
-                        questions_file: Path = QUESTIONS_FILE) -> nbformat.NotebookNode:
+                        questions_file: Path = QUESTIONS_FILE,
+                        secret: str = "") -> nbformat.NotebookNode:
     """The instructor version of one notebook (see the module docstring); ``nb`` is unchanged.
+    ``secret`` draws this term's hidden seeds (``hidden_seed``).
 
     Raises ``KeyError`` for an exercise without points or reference."""
     nb = copy.deepcopy(nb)
@@ -192,8 +223,9 @@ def instructor_notebook(nb: nbformat.NotebookNode, chapter: str,
                           for line in reference_source(ex.name).rstrip().split("\n"))
         region = [BEGIN_SOLUTION,
                   f"# The reference answer (iida_lite/course/solutions.py):\n{shown}",
-                  "from iida_lite.course import solutions as _solutions  # instructor version",
-                  f"{ex.target} = _solutions.{ex.name.replace('-', '_')}", END_SOLUTION]
+                  "from iida_lite.course.exercise_kit import load_solutions  # instructor only",
+                  "",
+                  f"{ex.target} = load_solutions().{ex.name.replace('-', '_')}", END_SOLUTION]
         cell.source = "\n".join(lines[:ex.first - 1] + region + lines[ex.last:]).rstrip()
         cell.metadata.update(_meta(f"{ex.name}-answer", solution=True, grade=False,
                                    locked=False))
@@ -204,13 +236,19 @@ def instructor_notebook(nb: nbformat.NotebookNode, chapter: str,
                   points=max_points(ex.name, "public")))]
         hidden = hidden_test_source(ex.name)
         if hidden is not None:
+            body = "\n".join("    " + line if line.strip() else ""
+                             for line in hidden.rstrip().split("\n"))
             new.append(_cell(nb, "code", "\n".join(
                 [f'# Hidden tests of "{ex.name}": they run when your notebook is graded.',
-                 BEGIN_HIDDEN, hidden.rstrip(), "",
+                 BEGIN_HIDDEN,
+                 # inside a function: no name of the hidden tests reaches the notebook's globals
+                 "def _hidden_tests():",
+                 f"    HIDDEN_SEED = {hidden_seed(secret, ex.name)}  # this term's seed",
+                 body, "", "    return hidden_test", "", "",
                  "from iida_lite.course.grading import hidden_check",
                  # assigned: nbgrader would read a printed True as a partial score
-                 "", f'passed_hidden = hidden_check("{ex.name}", {ex.target}, hidden_test)',
-                 END_HIDDEN]),
+                 "", f'passed_hidden = hidden_check("{ex.name}", {ex.target}, _hidden_tests())',
+                 "del _hidden_tests", END_HIDDEN]),
                 _meta(f"{ex.name}-hidden", solution=False, grade=True, locked=True,
                       points=max_points(ex.name, "hidden"))))
         nb.cells[ex.index + 1:ex.index + 1] = new
@@ -233,13 +271,15 @@ def instructor_notebook(nb: nbformat.NotebookNode, chapter: str,
     return nb
 
 
-def strip_regions(source: str, markdown: bool) -> str:
+def strip_regions(source: str, markdown: bool, hidden_only: bool = False) -> str:
     """What the student sees of a cell: each solution region replaced by the stub (nothing for
     code, ``YOUR ANSWER HERE`` for text), each hidden test block removed — as nbgrader's
-    ``ClearSolutions`` and ``ClearHiddenTests`` do with the exported config."""
+    ``ClearSolutions`` and ``ClearHiddenTests`` do with the exported config. ``hidden_only``
+    removes the hidden test blocks and keeps everything else (feedback)."""
     out, inside = [], None
     for line in source.split("\n"):
-        if inside is None and (BEGIN_SOLUTION in line or BEGIN_HIDDEN in line):
+        if inside is None and (BEGIN_HIDDEN in line or (BEGIN_SOLUTION in line
+                                                        and not hidden_only)):
             inside = END_SOLUTION if BEGIN_SOLUTION in line else END_HIDDEN
             if inside == END_SOLUTION:
                 out.append(line[:len(line) - len(line.lstrip())] + (TEXT_STUB if markdown
@@ -255,39 +295,68 @@ def strip_regions(source: str, markdown: bool) -> str:
 
 
 def student_notebook(instructor: nbformat.NotebookNode) -> nbformat.NotebookNode:
-    """The student version of an instructor notebook: no reference, no hidden test, no rubric."""
+    """The student version of an instructor notebook: no reference, no hidden test, no rubric.
+
+    Cells keep their nbgrader metadata, and, as nbgrader's release does, every graded or
+    answer cell is marked undeletable and every locked cell uneditable (JupyterLab obeys)."""
     nb = copy.deepcopy(instructor)
     for cell in nb.cells:
         cell.source = strip_regions(cell.source, cell.cell_type == "markdown")
+        meta = cell.metadata.get("nbgrader")
+        if meta:
+            cell.metadata["deletable"] = False
+            if meta.get("locked"):
+                cell.metadata["editable"] = False
     return nb
 
 
-def export(chapter: str, out: Path, notebook_dir: Path = NOTEBOOK_DIR) -> dict[str, Path]:
+def _inside(path: Path, folder: Path) -> bool:
+    try:
+        path.resolve().relative_to(folder.resolve())
+    except ValueError:
+        return False
+    return True
+
+
+def export(chapter: str, out: Path, notebook_dir: Path = NOTEBOOK_DIR,
+           secret: str | None = None) -> dict[str, Path]:
     """Write ``out/instructor/`` and ``out/student/`` for ``chapter`` (or ``"all"``).
 
-    Returns the two folders. Raises ``FileExistsError`` when ``out`` holds a previous export
-    of something else (a folder that is not empty and has no ``instructor/``)."""
+    ``secret`` (any text the teacher keeps) draws this term's hidden-test seeds; None draws a
+    fresh one, so two exports differ. Returns the two folders. Raises ``ValueError`` for an
+    ``out`` inside the repository (a student copy there would sit beside the references) and
+    ``FileExistsError`` when ``out`` holds a previous export of something else (a folder that
+    is not empty and has no ``instructor/``), before anything is written."""
     out = Path(out)
+    if _inside(out, REPO_DIR):
+        raise ValueError(f"--out {out} is inside the repository {REPO_DIR}: write the handout "
+                         "elsewhere (e.g. --out ~/handout-03), so that no student copy sits "
+                         "beside solutions.py and teaching/")
     if out.exists() and any(out.iterdir()) and not (out / "instructor").is_dir():
         raise FileExistsError(f"{out} is not empty and is not an earlier export; choose another "
                               "--out")
+    secret = secrets.token_hex(16) if secret is None else secret
     paths = chapter_notebooks(chapter, notebook_dir)
-    versions = {p: instructor_notebook(nbformat.read(p, as_version=4), p.name[:2])
+    versions = {p: instructor_notebook(nbformat.read(p, as_version=4), p.name[:2],
+                                       secret=secret)
                 for p in paths}  # everything is built before anything is written
     inst, stud = out / "instructor", out / "student"
     for p, nb in versions.items():
         _write_nb(inst / "source" / p.stem / p.name, nb)
         _write_nb(stud / "notebooks" / p.name, student_notebook(nb))
-    _write_text(inst / "nbgrader_config.py", NBGRADER_CONFIG)
+    _write_text(inst / "nbgrader_config.py", NBGRADER_CONFIG.format(cell_limit=CELL_LIMIT))
     for name in STUDENT_FILES:
         src, dst = REPO_DIR / name, stud / name
         if dst.is_dir():
             shutil.rmtree(dst)
         if src.is_dir():
             shutil.copytree(src, dst, ignore=shutil.ignore_patterns(
-                "__pycache__", "*.pyc", "*.lock", ".*", SOLUTIONS_FILE.name, *TEACHER_ONLY))
+                "__pycache__", "*.pyc", "*.lock", ".*", "solutions*", *TEACHER_ONLY))
         elif src.is_file():
             shutil.copy2(src, dst)
+    left = sorted(str(f) for f in stud.rglob("solutions*"))
+    if left:
+        raise RuntimeError(f"the student copy holds reference answers: {left}")
     return {"instructor": inst, "student": stud}
 
 
@@ -305,25 +374,43 @@ def _write_nb(path: Path, nb: nbformat.NotebookNode) -> None:
 
 @dataclass(frozen=True)
 class Prepared:
-    """A submission ready to run: the notebook to execute and the locked cells found edited."""
+    """A submission ready to run: the notebook to execute, the locked cells found edited or
+    missing, the answer cells missing, and the audit's findings in the student's own cells."""
 
     nb: nbformat.NotebookNode
     edited: tuple[str, ...]
     missing: tuple[str, ...]
+    answers_missing: tuple[str, ...] = ()
+    findings: tuple[str, ...] = ()
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        """Why the submission scores zero: an edited locked cell or an audit finding."""
+        return tuple(f"locked cell edited: {g}" for g in self.edited) + self.findings
+
+
+def _gid(cell) -> str | None:
+    return cell.get("metadata", {}).get("nbgrader", {}).get("grade_id")
 
 
 def prepare_submission(submitted: nbformat.NotebookNode,
                        instructor: nbformat.NotebookNode) -> Prepared:
-    """Put the instructor's locked cells (hidden tests included) back into a submission.
+    """Put the instructor's locked cells (hidden tests included) back into a submission, and
+    audit what the student wrote (``integrity.audit_cells``).
 
     A locked cell is found by its nbgrader ``grade_id``; one whose source differs from the
-    student version counts as edited, one that is gone as missing (its points are lost)."""
-    locked = {c.metadata["nbgrader"]["grade_id"]: c for c in instructor.cells
+    student version counts as edited, one that is gone as missing (its points are lost); an
+    answer cell (``*-answer``) that is gone is reported."""
+    from iida_lite.course.integrity import audit_cells
+
+    locked = {_gid(c): c for c in instructor.cells
               if c.metadata.get("nbgrader", {}).get("locked")}
+    answers = {_gid(c) for c in instructor.cells
+               if c.metadata.get("nbgrader", {}).get("solution") and c.cell_type == "code"}
     nb = copy.deepcopy(submitted)
     seen, edited = set(), []
     for i, cell in enumerate(nb.cells):
-        gid = cell.get("metadata", {}).get("nbgrader", {}).get("grade_id")
+        gid = _gid(cell)
         if gid not in locked or gid in seen:
             continue
         seen.add(gid)
@@ -332,21 +419,70 @@ def prepare_submission(submitted: nbformat.NotebookNode,
                                                 want.cell_type == "markdown").strip():
             edited.append(gid)
         nb.cells[i] = copy.deepcopy(want)
-    return Prepared(nb, tuple(edited), tuple(sorted(set(locked) - seen)))
+    handed = student_notebook(instructor)
+    findings = audit_cells([c.source for c in submitted.cells if c.cell_type == "code"],
+                           [c.source for c in handed.cells if c.cell_type == "code"])
+    present = {_gid(c) for c in submitted.cells}
+    return Prepared(nb, tuple(edited), tuple(sorted(set(locked) - seen)),
+                    tuple(sorted(answers - present)), tuple(findings))
 
 
-def execute_notebook(path: str, timeout: str) -> None:
-    """Run the notebook at ``path`` in place, errors allowed (the grading subprocess's job)."""
+def execute_notebook(path: str, cell_limit: str) -> None:
+    """Run the notebook at ``path`` in place, errors allowed (the grading subprocess's job).
+
+    A cell running longer than ``cell_limit`` seconds is interrupted (its error output says
+    so) and the next cell runs; the notebook is saved after every cell, so a kill of the whole
+    run keeps the verdicts of the cells that finished."""
     import nbclient  # only the grading subprocess executes notebooks
 
     nb = nbformat.read(path, as_version=4)
-    client = nbclient.NotebookClient(nb, timeout=int(float(timeout)), allow_errors=True,
-                                     kernel_name="python3",
-                                     resources={"metadata": {"path": str(Path(path).parent)}})
+    limit = int(float(cell_limit))
+
+    def save(**_):
+        tmp = f"{path}.part"
+        nbformat.write(nb, tmp)
+        os.replace(tmp, path)
+
+    client = nbclient.NotebookClient(
+        nb, timeout=limit, allow_errors=True, interrupt_on_timeout=True,
+        error_on_timeout={"ename": TIMEOUT_ENAME, "evalue": f"the cell ran over {limit} s and "
+                          "was interrupted", "traceback": []},
+        kernel_name="python3", on_cell_executed=save,
+        resources={"metadata": {"path": str(Path(path).parent)}})
     try:
         client.execute()
     finally:
-        nbformat.write(nb, path)
+        save()
+
+
+TIMEOUT_ENAME = "CellTimeout"
+
+
+def cell_verdict(cell, hidden: bool) -> tuple[str, str]:
+    """``(status, message)`` of one executed graded cell, read from its own outputs as nbgrader
+    reads them: no error output is a pass. Hidden cells' messages name no hidden input."""
+    if cell.get("execution_count") is None:
+        return "no verdict", "the check never ran (the notebook stopped before it)"
+    errors = [o for o in cell.get("outputs", []) if o.get("output_type") == "error"]
+    if not errors:
+        text = " ".join(o.get("text", "") for o in cell.get("outputs", [])
+                        if o.get("output_type") == "stream")
+        return "correct", "hidden tests passed" if hidden else " ".join(text.split())
+    ename, evalue = errors[-1].get("ename", ""), str(errors[-1].get("evalue", ""))
+    if ename == "TamperError":
+        status = "flagged"
+    elif ename in (TIMEOUT_ENAME, "KeyboardInterrupt"):
+        status, evalue = "timed out", "the cell ran over its time limit and was interrupted"
+    elif ename == "ExerciseError":
+        status = "not attempted" if "not attempted" in evalue else "wrong"
+    else:
+        status = "error"
+    if hidden and status in ("wrong", "error"):
+        evalue = "hidden tests failed" + (" (the public check fails)" if "public check" in
+                                          evalue else "")
+    elif status == "error":
+        evalue = f"{ename}: {evalue}"
+    return status, " ".join(evalue.split())
 
 
 def _errors(nb: nbformat.NotebookNode) -> list[tuple[int, str, str]]:
@@ -355,83 +491,116 @@ def _errors(nb: nbformat.NotebookNode) -> list[tuple[int, str, str]]:
     for i, cell in enumerate(nb.cells):
         for o in cell.get("outputs", []):
             if o.get("output_type") == "error":
-                gid = cell.get("metadata", {}).get("nbgrader", {}).get("grade_id", "")
-                out.append((i, gid, f"{o.get('ename')}: {o.get('evalue')}"))
+                out.append((i, _gid(cell) or "", f"{o.get('ename')}: {o.get('evalue')}"))
     return out
 
 
+def _run(prepared: Prepared, path: Path, time_limit: float, cell_limit: float,
+         smoke: bool) -> tuple[nbformat.NotebookNode | None, list[str]]:
+    """Execute a prepared submission in a fresh kernel; the executed notebook (None when it
+    could not be read back) and the problems met."""
+    problems = []
+    with tempfile.TemporaryDirectory(prefix="iida-grade-") as tmp:
+        run = Path(tmp) / path.name
+        nbformat.write(prepared.nb, run)
+        env = dict(os.environ, **{GRADE_ENV: "1", "IIDA_SMOKE": "1" if smoke else "0",
+                                  "MPLBACKEND": "Agg"})
+        if not env.get("DISPLAY"):  # offscreen MuJoCo rendering, as the test suite does
+            env.setdefault("MUJOCO_GL", "egl")
+        proc = subprocess.Popen(
+            [sys.executable, "-c", "import sys; from iida_lite.course.export import "
+             "execute_notebook; execute_notebook(*sys.argv[1:])", str(run), str(cell_limit)],
+            env=env, cwd=tmp, start_new_session=True, stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True)
+        try:
+            _, stderr = proc.communicate(timeout=time_limit)
+            if proc.returncode != 0:
+                tail = stderr.strip().splitlines()[-1:] or ["no message"]
+                problems.append(f"execution failed ({tail[0]})")
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)  # the runner and its kernel
+            proc.wait()
+            problems.append(f"timed out after {time_limit:g} s")
+        except BaseException:  # Ctrl-C: no runner or kernel outlives the grader
+            os.killpg(proc.pid, signal.SIGKILL)
+            raise
+        try:
+            executed = nbformat.read(run, as_version=4)
+        except Exception:  # killed mid-write: nothing of it can be trusted
+            executed = None
+    return executed, problems
+
+
 def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: float,
-                     smoke: bool = True) -> tuple[str, list[dict]]:
+                     smoke: bool = True, cell_limit: float = CELL_LIMIT
+                     ) -> tuple[str, list[dict]]:
     """Grade one submitted notebook; returns ``(notebook status, rows)`` with one row per
-    exercise part and written question. Never raises for a broken submission."""
-    expected = [(e.name, part) for e in find_exercises(instructor) for part in ("public",
-                                                                                 "hidden")
-                if max_points(e.name, part) > 0]
+    exercise part and written question. Never raises for a broken submission.
+
+    Points come from the graded cells' own outcomes (``cell_verdict``). A flagged submission
+    (an edited locked cell, a grading trick found by the audit or by the seal) scores zero in
+    every row, and its status starts with ``flagged:``."""
+    graded = [(e.name, part, f"{e.name}-{'check' if part == 'public' else 'hidden'}")
+              for e in find_exercises_of_instructor(instructor) for part in ("public", "hidden")
+              if max_points(e.name, part) > 0]
     try:
-        prepared = prepare_submission(nbformat.read(path, as_version=4), instructor)
+        submitted = nbformat.read(path, as_version=4)
+        prepared = prepare_submission(submitted, instructor)
     except Exception as err:  # not a notebook at all: every point is lost, others go on
-        prepared, status = None, f"unreadable ({type(err).__name__}: {err})"
-    verdicts: list[dict] = []
+        submitted = prepared = None
+        status = f"unreadable ({type(err).__name__}: {err})"
     executed = None
+    flags: list[str] = []
     if prepared is not None:
-        problems = [f"locked cell edited: {g}" for g in prepared.edited]
-        problems += [f"locked cell missing: {g}" for g in prepared.missing]
-        with tempfile.TemporaryDirectory(prefix="iida-grade-") as tmp:
-            run = Path(tmp) / path.name
-            nbformat.write(prepared.nb, run)
-            log = Path(tmp) / "verdicts.jsonl"
-            env = dict(os.environ, **{GRADE_ENV: "1", GRADE_LOG_ENV: str(log),
-                                      "IIDA_SMOKE": "1" if smoke else "0",
-                                      "MPLBACKEND": "Agg"})
-            if not env.get("DISPLAY"):  # offscreen MuJoCo rendering, as the test suite does
-                env.setdefault("MUJOCO_GL", "egl")
-            proc = subprocess.Popen(
-                [sys.executable, "-c", "import sys; from iida_lite.course.export import "
-                 "execute_notebook; execute_notebook(*sys.argv[1:])", str(run),
-                 str(time_limit)], env=env, cwd=tmp, start_new_session=True,
-                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-            try:
-                _, stderr = proc.communicate(timeout=time_limit)
-                if proc.returncode != 0:
-                    tail = stderr.strip().splitlines()[-1:] or ["no message"]
-                    problems.append(f"execution failed ({tail[0]})")
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)  # the runner and its kernel
-                proc.wait()
-                problems.append(f"timed out after {time_limit:g} s")
-            except BaseException:  # Ctrl-C: no runner or kernel outlives the grader
-                os.killpg(proc.pid, signal.SIGKILL)
-                raise
-            verdicts = read_log(log)
-            try:
-                executed = nbformat.read(run, as_version=4)
-            except Exception:  # killed mid-write: the verdicts logged so far still count
-                executed = None
+        problems = [f"locked cell missing: {g}" for g in prepared.missing]
+        problems += [f"answer cell missing: {g}" for g in prepared.answers_missing]
+        flags = list(prepared.flags)
+        executed, ran = _run(prepared, path, time_limit, cell_limit, smoke)
+        problems += ran
         if executed is not None:
-            graded = {g for g in [c.get("metadata", {}).get("nbgrader", {}) for c in
-                                  executed.cells] if g.get("grade") or g.get("solution")
-                      for g in [g.get("grade_id")]}
             crashes = [f"cell {i}: {msg}" for i, gid, msg in _errors(executed)
-                       if gid not in graded]
+                       if not gid]
             if crashes:
                 problems.append("crashed (" + "; ".join(crashes[:3]) + ")")
         status = "; ".join(problems) or "ok"
+    cells = {_gid(c): c for c in executed.cells} if executed is not None else {}
     rows = []
-    for name, part in expected:
-        mine = [v for v in verdicts if v["exercise"] == name and v["part"] == part]
-        last = mine[-1] if mine else None
+    for name, part, gid in graded:
+        verdict, message = cell_verdict(cells[gid], part == "hidden") if gid in cells else (
+            "no verdict", "the check never ran")
+        if verdict == "flagged":
+            flags.append(f"{gid}: {message}")
         rows.append({"exercise": name, "part": part,
-                     "points": last["points"] if last else 0,
-                     "max_points": max_points(name, part),
-                     "status": last["status"] if last else "no verdict",
-                     "message": last["message"] if last else "the check never ran"})
+                     "points": max_points(name, part) if verdict == "correct" else 0,
+                     "max_points": max_points(name, part), "status": verdict,
+                     "message": message})
+    answered = {_gid(c): c for c in submitted.cells} if submitted is not None else {}
     for cell in instructor.cells:
         meta = cell.get("metadata", {}).get("nbgrader", {})
         if cell.cell_type == "markdown" and meta.get("grade") and meta.get("solution"):
-            rows.append({"exercise": meta["grade_id"], "part": "written", "points": "",
-                         "max_points": meta["points"], "status": "grade by hand",
-                         "message": ""})
+            mine = answered.get(meta["grade_id"])
+            text = mine.source.strip() if mine is not None else None
+            verdict = "answer cell missing" if text is None else "not answered" if text in (
+                "", TEXT_STUB) else "grade by hand"
+            rows.append({"exercise": meta["grade_id"], "part": "written",
+                         "points": "" if verdict == "grade by hand" else 0,
+                         "max_points": meta["points"], "status": verdict, "message": ""})
+    if flags:
+        for r in rows:
+            r["points"] = 0
+        status = "flagged: " + "; ".join(dict.fromkeys(flags)) + (
+            "" if status == "ok" else f"; {status}")
     return status, rows
+
+
+def find_exercises_of_instructor(instructor: nbformat.NotebookNode) -> list[ExerciseCell]:
+    """The exercises of an instructor notebook, by their public check cells."""
+    out = []
+    for i, cell in enumerate(instructor.cells):
+        gid = _gid(cell) or ""
+        if gid.endswith("-check") and gid[:-len("-check")] in EXERCISES:
+            out.append(ExerciseCell(gid[:-len("-check")], i, 0, 0, ""))
+    return out
 
 
 CSV_FIELDS = ("student", "notebook", "exercise", "part", "points", "max_points", "status",
@@ -439,38 +608,84 @@ CSV_FIELDS = ("student", "notebook", "exercise", "part", "points", "max_points",
 
 
 def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool = True,
-          notebook_dir: Path = NOTEBOOK_DIR, progress: bool = True) -> list[dict]:
+          notebook_dir: Path = NOTEBOOK_DIR, progress: bool = True,
+          cell_limit: float = CELL_LIMIT, students: tuple[str, ...] = (), jobs: int = 1,
+          secret: str | None = None) -> list[dict]:
     """Grade every ``submissions/<student>/**/<NN_name>.ipynb`` and write ``out`` (CSV).
 
-    Raises ``FileNotFoundError`` when ``submissions`` has no student folder, before any work."""
+    Args:
+        time_limit: seconds one notebook may run in all (then it is killed; the cells that
+            finished keep their verdicts).
+        cell_limit: seconds one cell may run before it is interrupted.
+        students: grade only these student folders (all when empty).
+        jobs: submissions graded at once (each in its own kernel).
+        secret: the export's ``--secret``, so the hidden tests use that term's seeds (None:
+            fresh seeds, so no seed shown in an earlier feedback is used).
+
+    A broken submission (unreadable, crashing, stuck) or a failure of the grader on one
+    student is reported in that student's rows and never stops the class. Raises
+    ``ValueError`` for a non-positive limit or job count, and ``FileNotFoundError`` when
+    ``submissions`` has no student folder or a named student is not there, before any work."""
+    for what, value in (("time limit", time_limit), ("cell limit", cell_limit),
+                        ("jobs", jobs)):
+        if not value > 0:
+            raise ValueError(f"the {what} must be > 0; got {value}")
+    if jobs != int(jobs):
+        raise ValueError(f"jobs is a whole number; got {jobs}")
     submissions = Path(submissions)
-    students = sorted(p for p in submissions.iterdir() if p.is_dir()) if submissions.is_dir() \
+    folders = sorted(p for p in submissions.iterdir() if p.is_dir()) if submissions.is_dir() \
         else []
-    if not students:
+    if not folders:
         raise FileNotFoundError(f"no student folders in {submissions} (expected "
                                 "SUBMISSIONS/<student>/<notebook>.ipynb)")
+    if students:
+        unknown = sorted(set(students) - {p.name for p in folders})
+        if unknown:
+            raise FileNotFoundError(f"no folder for {unknown} in {submissions}; students: "
+                                    f"{[p.name for p in folders]}")
+        folders = [p for p in folders if p.name in students]
+    out = Path(out)
+    if not out.parent.is_dir():
+        raise FileNotFoundError(f"the folder of --out {out} does not exist")
     sources = {p.name: p for p in chapter_notebooks("all", notebook_dir)}
+    secret = secrets.token_hex(16) if secret is None else secret
     cache: dict[str, nbformat.NotebookNode] = {}
-    rows: list[dict] = []
-    for student in students:
+    work: list[tuple[str, Path | None]] = []
+    for student in folders:
         found = sorted(p for p in student.rglob("*.ipynb") if p.name in sources
                        and ".ipynb_checkpoints" not in p.parts)
-        if not found:
-            rows.append({"student": student.name, "notebook": "", "exercise": "", "part": "",
-                         "points": 0, "max_points": "", "status": "no verdict",
-                         "message": "", "notebook_status": "no course notebook submitted"})
-        for path in found:
-            if path.name not in cache:
-                cache[path.name] = instructor_notebook(
-                    nbformat.read(sources[path.name], as_version=4), path.name[:2])
-            start = time.perf_counter()
-            status, part_rows = grade_submission(path, cache[path.name], time_limit, smoke)
-            if progress:
-                got = sum(r["points"] for r in part_rows if r["points"] != "")
-                print(f"{student.name}/{path.name}: {got} points; {status} "
-                      f"({time.perf_counter() - start:.0f} s)", flush=True)
-            rows += [{"student": student.name, "notebook": path.stem, **r,
-                      "notebook_status": status} for r in part_rows]
+        work += [(student.name, p) for p in found] or [(student.name, None)]
+        for p in found:
+            if p.name not in cache:
+                cache[p.name] = instructor_notebook(
+                    nbformat.read(sources[p.name], as_version=4), p.name[:2], secret=secret)
+
+    def one(item: tuple[str, Path | None]) -> list[dict]:
+        student, path = item
+        if path is None:
+            return [{"student": student, "notebook": "", "exercise": "", "part": "",
+                     "points": 0, "max_points": "", "status": "no verdict", "message": "",
+                     "notebook_status": "no course notebook submitted"}]
+        start = time.perf_counter()
+        try:
+            status, part_rows = grade_submission(path, cache[path.name], time_limit, smoke,
+                                                 cell_limit)
+        except Exception as err:  # the grader's own failure on one student
+            status, part_rows = f"grader error ({type(err).__name__}: {err})", []
+        if progress:
+            got = sum(r["points"] for r in part_rows if r["points"] != "")
+            print(f"{student}/{path.name}: {got} points; {status} "
+                  f"({time.perf_counter() - start:.0f} s)", flush=True)
+        return [{"student": student, "notebook": path.stem, **r, "notebook_status": status}
+                for r in part_rows] or [{"student": student, "notebook": path.stem,
+                                         "exercise": "", "part": "", "points": 0,
+                                         "max_points": "", "status": "no verdict",
+                                         "message": "", "notebook_status": status}]
+
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=int(jobs)) as pool:
+        rows = [r for part in pool.map(one, work) for r in part]
     with atomic_path(out) as tmp, tmp.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
         writer.writeheader()

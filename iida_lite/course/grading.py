@@ -1,35 +1,37 @@
-"""Grading mode of the exercise checks: verdicts with points, "not attempted", and a grade log.
+"""Grading mode of the exercise checks: verdicts with points, "not attempted", and the seal.
 
 Two ways to run a check:
 
 * **Self-study** (the default): a wrong answer raises ``ExerciseError`` with a hint; an answer
   left as ``None`` (or a stub that still raises ``NotImplementedError``) prints "not attempted"
   and raises nothing, so an untouched notebook runs end to end.
-* **Grading mode** (``IIDA_GRADE=1``, or inside ``nbgrader autograde``, which sets
-  ``NBGRADER_EXECUTION=autograde``): no check ever falls back to a reference answer; "not
-  attempted" raises ``ExerciseError`` and scores zero, like a wrong answer; and when
-  ``IIDA_GRADE_LOG`` names a file, every verdict is appended to it as one JSON line
-  ``{"exercise", "part", "points", "max_points", "status", "message"}``.
+* **Grading mode** (``IIDA_GRADE=1``, or inside ``nbgrader autograde`` or ``nbgrader validate``,
+  which set ``NBGRADER_EXECUTION``): no check ever falls back to a reference answer; "not
+  attempted" raises ``ExerciseError`` and scores zero, like a wrong answer; and every verdict is
+  sealed (``iida_lite.course.integrity``): changed grading code raises ``TamperError``. When a
+  submission is graded (``IIDA_GRADE=1`` or ``autograde``, not ``validate``), an answer that is
+  a reference answer raises ``TamperError`` too.
 
-``part`` is ``"public"`` for the check a student sees (``check(name, answer)``) and
-``"hidden"`` for the hidden tests of the instructor version (``hidden_check``), which live
-outside the package and enter only the instructor version of a notebook.
+A verdict is the locked cell's own outcome: it passes when the cell raises nothing, as nbgrader
+scores it. Nothing the kernel writes elsewhere is read by either grader.
+
+``hidden_check`` runs the hidden tests of the instructor version (they live outside the
+package, in ``teaching/hidden_tests/``): it scores only when the public check passes as well.
 """
 
 from __future__ import annotations
 
-import json
 import os
 import textwrap
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any
 
 from iida_lite.course.assignments import max_points
+from iida_lite.course.integrity import TamperError, reference_match, seal
 
 GRADE_ENV = "IIDA_GRADE"
-GRADE_LOG_ENV = "IIDA_GRADE_LOG"
-STATUSES = ("correct", "wrong", "not attempted", "error")
+__all__ = ["ExerciseError", "NotAttempted", "TamperError", "evaluate", "grading_mode",
+           "hidden_check", "submission_mode"]
 
 
 class ExerciseError(AssertionError):
@@ -40,38 +42,32 @@ class NotAttempted(Exception):
     """Raised inside a check when the answer is still the notebook's stub."""
 
 
-def grading_mode() -> bool:
-    """True under ``IIDA_GRADE=1`` or while ``nbgrader autograde`` executes a notebook."""
+def _grade_flag() -> bool:
     flag = os.environ.get(GRADE_ENV, "").strip()
     if flag not in ("", "0", "1"):
         raise ValueError(f"{GRADE_ENV} must be 1 (grading mode) or 0/unset (self-study); got "
                          f"{flag!r}")
-    return flag == "1" or os.environ.get("NBGRADER_EXECUTION") == "autograde"
+    return flag == "1"
 
 
-def record(exercise: str, part: str, status: str, message: str) -> None:
-    """Append one verdict to the grade log named by ``IIDA_GRADE_LOG`` (nothing when unset):
-    full points when ``status`` is ``"correct"``, zero otherwise.
-
-    One ``write`` of one line in append mode: verdicts of concurrent notebooks never tear."""
-    path = os.environ.get(GRADE_LOG_ENV)
-    if not path:
-        return
-    if status not in STATUSES:
-        raise ValueError(f"unknown status {status!r}; known: {STATUSES}")
-    most = max_points(exercise, part)
-    line = json.dumps({"exercise": exercise, "part": part,
-                       "points": most if status == "correct" else 0, "max_points": most,
-                       "status": status, "message": message})
-    with Path(path).open("a", encoding="utf-8") as fh:
-        fh.write(line + "\n")
+def grading_mode() -> bool:
+    """True under ``IIDA_GRADE=1`` or while ``nbgrader autograde`` or ``validate`` executes a
+    notebook."""
+    return _grade_flag() or os.environ.get("NBGRADER_EXECUTION") in ("autograde", "validate")
 
 
-def read_log(path: Path) -> list[dict]:
-    """The verdicts of a grade log, in the order they were written ([] when it is missing)."""
-    if not path.exists():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+def submission_mode() -> bool:
+    """True while a submission is graded (``IIDA_GRADE=1`` or ``nbgrader autograde``): the
+    reference answers are refused. ``nbgrader validate`` is grading mode without it, so that a
+    teacher can validate the instructor version, whose answers are the references."""
+    return _grade_flag() or os.environ.get("NBGRADER_EXECUTION") == "autograde"
+
+
+def _solutions():
+    """The reference answers when this install has them (a teacher's), else None."""
+    from iida_lite.course.exercise_kit import load_solutions
+
+    return load_solutions()
 
 
 def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
@@ -91,6 +87,12 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
     grading = grading_mode()
     if grading:
         max_points(exercise, part)  # an exercise without points fails here, before any work
+        seal()
+        if submission_mode() and answer is not None:
+            ref = reference_match(answer, _solutions())
+            if ref is not None:
+                raise TamperError(f"flagged: the answer of {exercise!r} is the reference "
+                                  f"answer {ref!r}, not your own: 0 points")
     label = f"Exercise '{exercise}'" + (" (hidden tests)" if part == "hidden" else "")
     try:
         if answer is None:
@@ -99,30 +101,43 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
             raise ExerciseError(f"exercise {exercise!r} checks your function (or class) itself: "
                                 f"pass it, e.g. check({exercise!r}, my_function); got the "
                                 f"{type(answer).__name__} {answer!r}")
-        verdict = test(answer)
+        try:
+            verdict = test(answer)
+        finally:
+            if grading:
+                seal()  # what the answer changed while it ran is found here, pass or fail
     except (NotAttempted, NotImplementedError) as err:
         why = "answer is None" if isinstance(err, NotAttempted) else "the stub still raises " \
               "NotImplementedError"
-        record(exercise, part, "not attempted", why)
         if grading:
             raise ExerciseError(f"{label}: not attempted ({why}): 0 points") from None
         extra = on_none() if on_none is not None and answer is None else ""
         _say(f"{label}: not attempted yet ({why}).{extra} Now write your own.")
         return False
-    except ExerciseError as err:
-        record(exercise, part, "wrong", str(err))
-        raise
-    except Exception as err:
-        record(exercise, part, "error", f"{type(err).__name__}: {err}")
-        raise
-    record(exercise, part, "correct", verdict)
     _say(f"{label}: correct. {verdict}")
     return True
 
 
 def hidden_check(exercise: str, answer: Any, test: Callable[[Any], str]) -> bool:
-    """The hidden tests ``test`` of ``exercise`` on ``answer`` (instructor version only)."""
-    return evaluate(exercise, "hidden", test, answer)
+    """The hidden tests ``test`` of ``exercise`` on ``answer`` (instructor version only).
+
+    They score only when the public check passes too: the public check runs first, silently,
+    and its failure fails the hidden part with a message that names no hidden input."""
+    from iida_lite.course.exercise_kit import _CHECKS
+
+    if grading_mode():
+        seal()  # before anything of this module is trusted
+    public = _CHECKS[exercise]
+
+    def both(ans: Any) -> str:
+        try:
+            public(ans)
+        except ExerciseError:
+            raise ExerciseError(f"hidden tests of {exercise!r} not scored: the public check "
+                                "fails (see its cell)") from None
+        return test(ans)
+
+    return evaluate(exercise, "hidden", both, answer)
 
 
 def _say(verdict: str, width: int = 88) -> None:

@@ -1,4 +1,10 @@
-"""Reference solutions of the notebooks' exercises (teachers: delete from student copies)."""
+"""Reference solutions of the notebooks' exercises.
+
+Teachers: hand out ``python -m iida_lite course export``'s ``student/`` folder, which comes
+without this module and without any bytecode of it; do not delete this file from a copy by hand
+(a ``__pycache__`` copy of it may stay behind). The package imports it only through
+``exercise_kit.load_solutions``, which writes no bytecode.
+"""
 
 from __future__ import annotations
 

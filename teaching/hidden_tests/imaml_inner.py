@@ -1,10 +1,13 @@
 def hidden_test(answer):
-    """iMAML's inner loop on a least-squares task the public check never draws."""
+    """iMAML's inner loop on a least-squares task the public check never draws. Seeds from
+    ``HIDDEN_SEED``."""
+    import numpy as np
     import torch
 
     from iida_lite.course.grading import ExerciseError
 
-    gen = torch.Generator().manual_seed(18_106)
+    rng = np.random.default_rng([HIDDEN_SEED, 61])  # noqa: F821 - defined by the export
+    gen = torch.Generator().manual_seed(int(rng.integers(2**62)))
     x = torch.randn(12, 3, generator=gen)
     y = torch.randn(12, 2, generator=gen)
     theta = {"w": torch.randn(3, 2, generator=gen), "b": torch.randn(2, generator=gen)}

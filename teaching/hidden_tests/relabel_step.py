@@ -1,12 +1,12 @@
 def hidden_test(answer):
-    """Other environments and states than the public check's."""
+    """Other environments and states than the public check's. Seeds from ``HIDDEN_SEED``."""
     import numpy as np
 
     from iida_lite.course.grading import ExerciseError
     from iida_lite.data.relabel import random_transitions, relabel
     from iida_lite.envs.bodies import get_body
 
-    rng = np.random.default_rng(18_007)
+    rng = np.random.default_rng([HIDDEN_SEED, 7])  # noqa: F821 - defined by the export
     family = get_body("swimmer")
     states, actions = random_transitions(family, 2, rng, path_steps=4)
     models = family.build_models(family.space.sample_uniform(3, rng))

@@ -1,11 +1,11 @@
 def hidden_test(answer):
     """Stopping distance on speeds and frictions beyond the public check's domain (faster
-    pucks, grippier surfaces, a puck at rest), from this file's own seed."""
+    pucks, grippier surfaces, a puck at rest), drawn from this term's ``HIDDEN_SEED``."""
     import numpy as np
 
     from iida_lite.course.grading import ExerciseError
 
-    rng = np.random.default_rng(18_000)
+    rng = np.random.default_rng([HIDDEN_SEED, 0])  # noqa: F821 - defined by the export
     cases = [(0.0, 0.3)]
     cases += list(zip(rng.uniform(2.5, 8.0, 6), rng.uniform(0.85, 1.5, 6), strict=True))
     cases += list(zip(rng.uniform(0.05, 2.0, 6), rng.uniform(0.01, 0.5, 6), strict=True))
