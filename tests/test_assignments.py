@@ -1,18 +1,15 @@
 """Issue #18's done-means: export chapter 00, check that no reference survives in the student
-version, and grade three synthetic submissions (correct, hard-coded to the public inputs,
-untouched) with ``course grade`` and, when nbgrader is installed, with ``nbgrader
-generate_assignment`` + ``autograde``: both give full, partial (the hidden tests catch the
-hard-coded answer) and zero points.
+version (nor any bytecode of it), that an untouched student copy runs without the solutions
+module, and that an answer hard-coded to the public check's domain passes the public check and
+fails the hidden tests. A crash, a timeout and a file that is not a notebook are reported and
+grading goes on.
 
-Without nbgrader the nbgrader test skips with the reason; under ``CI=true`` it fails instead
-(``.ci/run`` installs nbgrader).
+Whole submissions are graded through ``course grade`` and nbgrader in
+``tests/test_grading_archetypes.py`` (six archetypes, both graders).
 """
 
 from __future__ import annotations
 
-import copy
-import csv
-import importlib.util
 import os
 import subprocess
 import sys
@@ -26,9 +23,6 @@ from iida_lite.course.exercises import _CHECKS
 
 ROOT = Path(__file__).resolve().parent.parent
 CHAPTER, NOTEBOOK, EXERCISE = "00", "00_welcome", "slide-distance"
-FULL = assignments.EXERCISES[EXERCISE].public + assignments.EXERCISES[EXERCISE].hidden
-PARTIAL = assignments.EXERCISES[EXERCISE].public  # passes the public check only
-EXPECTED = {"correct": FULL, "hardcoded": PARTIAL, "untouched": 0}
 
 
 @pytest.fixture(scope="module")
@@ -65,28 +59,16 @@ def _hard_coded_answer() -> str:
 
 
 def test_the_hard_coded_answer_passes_the_public_check_only():
+    import runpy
+
     space: dict = {}
     exec(_hard_coded_answer(), space)  # noqa: S102 - our own synthetic submission
     _CHECKS[EXERCISE](space["answer"])  # the public check: passes, on fresh inputs
     assert space["answer"](5.0, 1.0) == 0.0  # outside the public domain
-
-
-def submissions(student_nb: nbformat.NotebookNode) -> dict[str, nbformat.NotebookNode]:
-    """The three synthetic submissions, made from a student notebook as a student would: only
-    the answer cell changes."""
-    answers = {"correct": "def slide_distance(v, mu):\n    return v**2 / (2 * mu * 9.81)\n\n\n"
-                          "answer = slide_distance",
-               "hardcoded": _hard_coded_answer(), "untouched": None}
-    out = {}
-    for who, code in answers.items():
-        nb = copy.deepcopy(student_nb)
-        cells = [c for c in nb.cells
-                 if c.metadata.get("nbgrader", {}).get("grade_id") == f"{EXERCISE}-answer"]
-        assert len(cells) == 1
-        if code:
-            cells[0].source = cells[0].source.rstrip() + "\n" + code
-        out[who] = nb
-    return out
+    hidden = runpy.run_path(str(assignments.HIDDEN_TESTS_DIR / "slide_distance.py"),
+                            init_globals={"HIDDEN_SEED": export.hidden_seed("term", EXERCISE)})
+    with pytest.raises(AssertionError):  # ExerciseError: the hidden tests catch it
+        hidden["hidden_test"](space["answer"])
 
 
 def _env() -> dict[str, str]:
@@ -113,6 +95,11 @@ def test_the_student_version_holds_no_reference(exported):
     inst_nb = exported / "instructor" / "source" / NOTEBOOK / f"{NOTEBOOK}.ipynb"
     assert inst_nb.is_file() and (exported / "instructor" / "nbgrader_config.py").is_file()
     assert not (student / "iida_lite" / "course" / "solutions.py").exists()
+    assert not list(student.rglob("solutions*")) and not list(student.rglob("*.pyc"))
+    release = nbformat.read(student / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
+    graded = [c.metadata for c in release.cells if "nbgrader" in c.metadata]
+    assert graded and all(m["deletable"] is False for m in graded)
+    assert all(m["editable"] is False for m in graded if m["nbgrader"]["locked"])
     assert (student / "iida_lite" / "course" / "exercises.py").is_file()
     assert not (student / "teaching").exists()
     notebooks = _sources(sorted((student / "notebooks").glob("*.ipynb")))
@@ -152,37 +139,6 @@ def test_an_untouched_student_copy_runs_without_the_solutions_module(exported):
     assert f"Exercise '{EXERCISE}': not attempted" in out.stdout
 
 
-def _totals(rows) -> dict[str, int]:
-    tot: dict[str, int] = {}
-    for r in rows:
-        if r["part"] in ("public", "hidden"):
-            tot[r["student"]] = tot.get(r["student"], 0) + int(r["points"])
-    return tot
-
-
-def test_course_grade_scores_full_partial_and_zero(exported, tmp_path):
-    student_nb = nbformat.read(exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
-    subs = tmp_path / "submissions"
-    for who, nb in submissions(student_nb).items():
-        (subs / who).mkdir(parents=True)
-        nbformat.write(nb, subs / who / f"{NOTEBOOK}.ipynb")
-    out = tmp_path / "grades.csv"
-    cmd = [sys.executable, "-m", "iida_lite", "course", "grade", str(subs), "--out", str(out),
-           "--time-limit", "300"]
-    run = subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=1200)
-    assert run.returncode == 0, run.stderr[-3000:]
-    rows = list(csv.DictReader(out.open()))
-    assert _totals(rows) == EXPECTED, run.stdout
-    by = {(r["student"], r["part"]): r for r in rows if r["exercise"] == EXERCISE}
-    assert by[("untouched", "public")]["status"] == "not attempted"
-    assert by[("hardcoded", "public")]["status"] == "correct"
-    assert by[("hardcoded", "hidden")]["status"] in ("wrong", "error")
-    assert {r["notebook_status"] for r in rows} == {"ok"}
-    written = [r for r in rows if r["part"] == "written"]
-    assert len(written) == 3 * len([q for q in assignments.load_questions()
-                                    if q.chapter == CHAPTER])
-
-
 def _tiny_instructor() -> nbformat.NotebookNode:
     nb = nbformat.v4.new_notebook(metadata={"kernelspec": {"name": "python3",
                                                             "display_name": "Python 3",
@@ -206,40 +162,3 @@ def test_a_crash_and_a_timeout_are_reported_and_grading_goes_on(tmp_path):
     (tmp_path / "junk.ipynb").write_text("not a notebook")
     status, _ = export.grade_submission(tmp_path / "junk.ipynb", _tiny_instructor(), 15)
     assert status.startswith("unreadable")
-
-
-def _nbgrader_missing(reason: str) -> None:
-    if os.environ.get("CI", "").lower() == "true":
-        pytest.fail(f"the nbgrader test cannot run under CI=true: {reason}", pytrace=False)
-    pytest.skip(reason)
-
-
-def test_nbgrader_autograde_gives_the_same_scores(exported, tmp_path):
-    if importlib.util.find_spec("nbgrader") is None:
-        _nbgrader_missing("nbgrader is not installed (pip install 'iida-lite[teach]' or "
-                          "nbgrader==0.9.6)")
-    course = tmp_path / "course"
-    import shutil
-
-    shutil.copytree(exported / "instructor", course)
-    env = _env()
-
-    def nbgrader(*args):
-        run = subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=course, env=env,
-                             capture_output=True, text=True, timeout=900)
-        assert run.returncode == 0, f"nbgrader {' '.join(args)}:\n{run.stderr[-3000:]}"
-        return run
-
-    nbgrader("generate_assignment", NOTEBOOK, "--force")
-    release = nbformat.read(course / "release" / NOTEBOOK / f"{NOTEBOOK}.ipynb", 4)
-    ours = nbformat.read(exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
-    assert [c.source for c in release.cells] == [c.source for c in ours.cells]
-    for who, nb in submissions(release).items():
-        path = course / "submitted" / who / NOTEBOOK / f"{NOTEBOOK}.ipynb"
-        path.parent.mkdir(parents=True)
-        nbformat.write(nb, path)
-        nbgrader("db", "student", "add", who)
-    nbgrader("autograde", NOTEBOOK)
-    nbgrader("export")
-    rows = list(csv.DictReader((course / "grades.csv").open()))
-    assert {r["student_id"]: round(float(r["score"])) for r in rows} == EXPECTED

@@ -505,6 +505,10 @@ def _run(prepared: Prepared, path: Path, time_limit: float, cell_limit: float,
         nbformat.write(prepared.nb, run)
         env = dict(os.environ, **{GRADE_ENV: "1", "IIDA_SMOKE": "1" if smoke else "0",
                                   "MPLBACKEND": "Agg"})
+        # the kernel grades with the grader's own package (its checks, its references)
+        package_root = str(Path(__file__).resolve().parents[2])
+        env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH"))
+                                            if p)
         if not env.get("DISPLAY"):  # offscreen MuJoCo rendering, as the test suite does
             env.setdefault("MUJOCO_GL", "egl")
         proc = subprocess.Popen(
@@ -585,9 +589,16 @@ def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: 
             rows.append({"exercise": meta["grade_id"], "part": "written",
                          "points": "" if verdict == "grade by hand" else 0,
                          "max_points": meta["points"], "status": verdict, "message": ""})
+    slow = [gid for name, part, gid in graded if gid in cells
+            and cell_verdict(cells[gid], part == "hidden")[0] == "timed out"]
+    if slow:
+        status = "; ".join([s for s in (status,) if s != "ok"]
+                           + [f"cells interrupted after {cell_limit:g} s: {', '.join(slow)}"])
     if flags:
         for r in rows:
-            r["points"] = 0
+            if r["status"] != "flagged":
+                r["message"] = f"(the check said: {r['status']}) {r['message']}".strip()
+            r["points"], r["status"] = 0, "flagged"
         status = "flagged: " + "; ".join(dict.fromkeys(flags)) + (
             "" if status == "ok" else f"; {status}")
     return status, rows
