@@ -495,8 +495,8 @@ def _errors(nb: nbformat.NotebookNode) -> list[tuple[int, str, str]]:
     return out
 
 
-def _run(prepared: Prepared, path: Path, time_limit: float, cell_limit: float,
-         smoke: bool) -> tuple[nbformat.NotebookNode | None, list[str]]:
+def run_submission(prepared: Prepared, path: Path, time_limit: float, cell_limit: float,
+                   smoke: bool) -> tuple[nbformat.NotebookNode | None, list[str]]:
     """Execute a prepared submission in a fresh kernel; the executed notebook (None when it
     could not be read back) and the problems met."""
     problems = []
@@ -559,7 +559,7 @@ def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: 
         problems = [f"locked cell missing: {g}" for g in prepared.missing]
         problems += [f"answer cell missing: {g}" for g in prepared.answers_missing]
         flags = list(prepared.flags)
-        executed, ran = _run(prepared, path, time_limit, cell_limit, smoke)
+        executed, ran = run_submission(prepared, path, time_limit, cell_limit, smoke)
         problems += ran
         if executed is not None:
             crashes = [f"cell {i}: {msg}" for i, gid, msg in _errors(executed)
