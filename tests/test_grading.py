@@ -256,3 +256,25 @@ def test_export_refuses_a_foreign_folder_the_repository_and_an_unknown_chapter(t
     assert not (export.REPO_DIR / "handout").exists()
     with pytest.raises(ValueError, match="chapter"):
         export.chapter_notebooks("42")
+
+
+def test_the_references_load_without_leaving_bytecode(tmp_path):
+    """A copy of the package made after a teacher's session must not carry solutions.*.pyc."""
+    import importlib.util
+    import subprocess
+    import sys
+
+    from iida_lite.course import exercise_kit
+
+    source = Path(exercise_kit.__file__).with_name("solutions.py")
+    cached = Path(importlib.util.cache_from_source(str(source)))
+    cached.unlink(missing_ok=True)
+    code = ("from iida_lite.course.exercise_kit import load_solutions; "
+            "from iida_lite.course import exercises; "
+            "assert load_solutions().slide_distance(1.0, 0.5) > 0; "
+            "exercises.check('slide-distance', None)")
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert "reference solution passes" in " ".join(run.stdout.split())
+    assert not cached.exists(), f"{cached} was written"

@@ -13,7 +13,7 @@ from iida_lite.analysis.latent import (
     neighbour_success,
     self_consistency,
 )
-from iida_lite.course.solutions import self_consistency as self_consistency_solution
+from iida_lite.course.exercise_kit import load_solutions
 from iida_lite.data.context import ContextDataset
 from iida_lite.models.registry import make_model
 
@@ -44,7 +44,7 @@ def test_self_consistency_is_one_on_perfect_clusters():
     labels = np.repeat(np.arange(10), 20)
     z = 100.0 * rng.normal(size=(10, 8))[labels] + 0.01 * rng.normal(size=(200, 8))
     assert self_consistency(z, labels) == 1.0
-    assert self_consistency_solution(z, labels) == 1.0
+    assert load_solutions().self_consistency(z, labels) == 1.0
     assert set(self_consistency(z, labels, per_group=True).values()) == {1.0}
 
 
@@ -200,7 +200,7 @@ def test_train_test_grid_probe_encoder_and_explorer(tmp_path, monkeypatch):
 def test_exercise_check_accepts_the_reference_and_rejects_self_matches():
     from iida_lite.course.exercises import ExerciseError, check
 
-    assert check("self-consistency", self_consistency_solution)
+    assert check("self-consistency", load_solutions().self_consistency)
 
     def including_itself(z, labels):
         d = np.linalg.norm(z[:, None] - z[None], axis=-1)

@@ -117,8 +117,10 @@ def test_multistep_config_validates():
 
 
 def test_relabel_step_exercise_accepts_the_solution_and_rejects_one_mj_step():
+    from iida_lite.course.exercise_kit import load_solutions
     from iida_lite.course.exercises import _CHECKS, ExerciseError
-    from iida_lite.course.solutions import relabel_step
+
+    relabel_step = load_solutions().relabel_step
 
     _CHECKS["relabel-step"](relabel_step)
 

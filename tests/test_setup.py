@@ -81,8 +81,9 @@ def test_ribbon_exercise_check_rejects_plain_uniform_sampling():
 
 
 def test_every_exercise_has_a_reference_solution_that_passes(capsys):
-    from iida_lite.course import solutions
+    from iida_lite.course.exercise_kit import load_solutions
 
+    solutions = load_solutions()
     for name in exercises._CHECKS:
         fn = getattr(solutions, name.replace("-", "_"), None)
         assert fn is not None, f"no reference solution for exercise {name!r}"

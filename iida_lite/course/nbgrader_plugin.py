@@ -9,7 +9,8 @@ feedback as ``course grade``.
 * ``StripHiddenTests`` (``generate_feedback``): no hidden test's code, traceback, message or
   printed verdict reaches the feedback.
 
-Only a teacher's install imports this module (nbgrader is not a student dependency).
+They are plain nbconvert preprocessors (nbgrader runs any), so this module imports without
+nbgrader; only a teacher's nbgrader run uses it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ from pathlib import Path
 from urllib.parse import urlparse
 
 import nbformat
-from nbgrader.preprocessors import NbGraderPreprocessor
+from nbconvert.preprocessors import Preprocessor
+from traitlets import Bool
 
 from iida_lite.course.export import (
     NOTEBOOK_DIR,
@@ -28,6 +30,12 @@ from iida_lite.course.export import (
 )
 
 META_KEY = "iida_lite"
+
+
+class NbGraderPreprocessor(Preprocessor):
+    """Enabled by default, as nbgrader's own preprocessors are."""
+
+    enabled = Bool(True, help="run this preprocessor").tag(config=True)
 
 
 def _instructor(resources: dict) -> nbformat.NotebookNode:
