@@ -32,19 +32,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from iida_lite.course.grading import ExerciseError  # one error class for checks and grading
+from iida_lite.course.grading import ExerciseError, submission_mode  # one error class
+from iida_lite.course.registry import _CHECKS, SOLUTIONS_MODULE, load_solutions, register
 
-_CHECKS: dict[str, Callable[[Any], str]] = {}
-
-
-def register(name: str) -> Callable[[Callable[[Any], str]], Callable[[Any], str]]:
-    """Decorator: make ``fn(answer) -> verdict`` the check of exercise ``name``."""
-    def deco(fn: Callable[[Any], str]) -> Callable[[Any], str]:
-        _CHECKS[name] = fn
-        return fn
-
-    return deco
-
+__all__ = ["ExerciseError", "SOLUTIONS_MODULE", "_CHECKS", "as_array", "close", "fresh_rng",
+           "fresh_seed", "guarded", "load_solutions", "refuse_package", "register", "scalar",
+           "torch_gen"]
 
 # ---------------------------------------------------------------------- hidden randomness
 def fresh_seed() -> int:
@@ -95,7 +88,6 @@ def scalar(x: Any, what: str) -> float:
 
 
 # ---------------------------------------------------------------------- the package's own code
-SOLUTIONS_MODULE = "iida_lite.course.solutions"
 
 
 def _codes(obj: Any) -> list[Any]:
@@ -111,29 +103,9 @@ def _codes(obj: Any) -> list[Any]:
     return [code] if code is not None else []
 
 
-def load_solutions():
-    """The reference answers (``iida_lite.course.solutions``) when this install has them (a
-    teacher's), else None. Imported without writing bytecode, so that no
-    ``__pycache__/solutions.*.pyc`` is left for a copy of the package to carry."""
-    if SOLUTIONS_MODULE in sys.modules:
-        return sys.modules[SOLUTIONS_MODULE]
-    before = sys.dont_write_bytecode
-    sys.dont_write_bytecode = True
-    try:
-        import importlib
-
-        return importlib.import_module(SOLUTIONS_MODULE)
-    except ImportError:
-        return None
-    finally:
-        sys.dont_write_bytecode = before
-
-
 def _is_package(obj: Any) -> bool:
     """True for an object of the package; the reference answers count too when a submission
     is graded (in self-study, the fallback checks them with these same checks)."""
-    from iida_lite.course.grading import submission_mode
-
     module = getattr(obj, "__module__", None) or ""
     return module.startswith("iida_lite.") and (module != SOLUTIONS_MODULE or submission_mode())
 

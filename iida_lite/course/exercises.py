@@ -28,6 +28,7 @@ from iida_lite.course import exercises_analysis, exercises_data, exercises_model
 from iida_lite.course.exercise_kit import _CHECKS, register
 from iida_lite.course.grading import ExerciseError, evaluate, grading_mode
 from iida_lite.course.integrity import seal
+from iida_lite.course.registry import load_solutions
 
 __all__ = ["ExerciseError", "check", "register"]
 CHECK_MODULES = (exercises_data, exercises_models, exercises_analysis)
@@ -49,8 +50,6 @@ def check(name: str, answer: Any) -> bool:
 
 def _reference_passes(name: str) -> str:
     """Self-study, answer ``None``: check the reference when the solutions module is there."""
-    from iida_lite.course.exercise_kit import load_solutions
-
     solutions = load_solutions()
     if solutions is None:  # the student version comes without the solutions module
         return ""

@@ -52,6 +52,7 @@ from iida_lite.course.assignments import (
     max_points,
 )
 from iida_lite.course.grading import GRADE_ENV
+from iida_lite.course.integrity import audit_cells
 from iida_lite.io import atomic_path
 from iida_lite.paths import REPO_DIR
 
@@ -223,7 +224,7 @@ def instructor_notebook(nb: nbformat.NotebookNode, chapter: str,
                           for line in reference_source(ex.name).rstrip().split("\n"))
         region = [BEGIN_SOLUTION,
                   f"# The reference answer (iida_lite/course/solutions.py):\n{shown}",
-                  "from iida_lite.course.exercise_kit import load_solutions  # instructor only",
+                  "from iida_lite.course.registry import load_solutions  # instructor version only",
                   "",
                   f"{ex.target} = load_solutions().{ex.name.replace('-', '_')}", END_SOLUTION]
         cell.source = "\n".join(lines[:ex.first - 1] + region + lines[ex.last:]).rstrip()
@@ -401,8 +402,6 @@ def prepare_submission(submitted: nbformat.NotebookNode,
     A locked cell is found by its nbgrader ``grade_id``; one whose source differs from the
     student version counts as edited, one that is gone as missing (its points are lost); an
     answer cell (``*-answer``) that is gone is reported."""
-    from iida_lite.course.integrity import audit_cells
-
     locked = {_gid(c): c for c in instructor.cells
               if c.metadata.get("nbgrader", {}).get("locked")}
     answers = {_gid(c) for c in instructor.cells

@@ -28,6 +28,7 @@ from typing import Any
 
 from iida_lite.course.assignments import max_points
 from iida_lite.course.integrity import TamperError, reference_match, seal
+from iida_lite.course.registry import _CHECKS, load_solutions
 
 GRADE_ENV = "IIDA_GRADE"
 __all__ = ["ExerciseError", "NotAttempted", "TamperError", "evaluate", "grading_mode",
@@ -63,13 +64,6 @@ def submission_mode() -> bool:
     return _grade_flag() or os.environ.get("NBGRADER_EXECUTION") == "autograde"
 
 
-def _solutions():
-    """The reference answers when this install has them (a teacher's), else None."""
-    from iida_lite.course.exercise_kit import load_solutions
-
-    return load_solutions()
-
-
 def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
              on_none: Callable[[], str] | None = None) -> bool:
     """Run ``test(answer)`` and report the verdict; True when the student's own answer passed.
@@ -89,7 +83,7 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
         max_points(exercise, part)  # an exercise without points fails here, before any work
         seal()
         if submission_mode() and answer is not None:
-            ref = reference_match(answer, _solutions())
+            ref = reference_match(answer, load_solutions())
             if ref is not None:
                 raise TamperError(f"flagged: the answer of {exercise!r} is the reference "
                                   f"answer {ref!r}, not your own: 0 points")
@@ -123,8 +117,6 @@ def hidden_check(exercise: str, answer: Any, test: Callable[[Any], str]) -> bool
 
     They score only when the public check passes too: the public check runs first, silently,
     and its failure fails the hidden part with a message that names no hidden input."""
-    from iida_lite.course.exercise_kit import _CHECKS
-
     if grading_mode():
         seal()  # before anything of this module is trusted
     public = _CHECKS[exercise]

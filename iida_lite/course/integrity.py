@@ -36,10 +36,12 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
+from iida_lite.course.registry import _CHECKS
+
 PACKAGE_DIR = Path(__file__).resolve().parent.parent  # .../iida_lite
 #: the grading path: the checks, their tools, the verdicts and the points
 TRUSTED = ("iida_lite.checks", "iida_lite.course", "iida_lite.course.assignments",
-           "iida_lite.course.grading", "iida_lite.course.integrity",
+           "iida_lite.course.grading", "iida_lite.course.integrity", "iida_lite.course.registry",
            "iida_lite.course.exercise_kit", "iida_lite.course.exercises",
            "iida_lite.course.exercises_data", "iida_lite.course.exercises_models",
            "iida_lite.course.exercises_analysis")
@@ -196,8 +198,6 @@ def seal_problems() -> list[str]:
     compiled: dict[str, dict[str, tuple]] = {}
     for name in TRUSTED:
         found += _problems_of_module(name, compiled)
-    from iida_lite.course.exercise_kit import _CHECKS
-
     for exercise, fn in _CHECKS.items():
         owner = getattr(fn, "__module__", "")
         if owner not in TRUSTED or not isinstance(fn, types.FunctionType):
@@ -274,6 +274,7 @@ _BANNED_QUALIFIED = {("sys", "modules"), ("inspect", "stack"), ("os", "environ")
                      ("os", "system")}
 _BANNED_TEXT = ("IIDA_GRADE", "NBGRADER", "HIDDEN_SEED", "_hidden_tests")
 _GRADING_MODULES = ("iida_lite.course.grading", "iida_lite.course.integrity",
+                    "iida_lite.course.registry",
                     "iida_lite.course.exercise_kit", "iida_lite.course.exercises",
                     "iida_lite.course.exercises_data", "iida_lite.course.exercises_models",
                     "iida_lite.course.exercises_analysis", "iida_lite.course.assignments",
