@@ -28,15 +28,7 @@ from iida_lite.io import file_header, write_json
 
 ARCHETYPES = runpy.run_path(str(assignments.TEACHING_DIR / "archetypes.py"))
 SECRET = "grading matrix"
-
-
-def totals(rows: list[dict], key: str, points: str) -> dict[str, int]:
-    """Automatic points per student (written parts left out)."""
-    out: dict[str, int] = {}
-    for r in rows:
-        if r.get("part", "public") in ("public", "hidden"):
-            out[r[key]] = out.get(r[key], 0) + round(float(r[points] or 0))
-    return out
+totals = ARCHETYPES["totals"]
 
 
 def with_nbgrader(instructor: Path, subs: dict, notebook: str, cell_limit: float) -> dict:

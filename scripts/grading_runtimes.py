@@ -44,8 +44,14 @@ def time_one(path: Path, instructor: nbformat.NotebookNode) -> dict:
                                                cell_limit=3600, smoke=True)
     wall = time.perf_counter() - start
     cells = cell_seconds(executed) if executed is not None else []
+    verdicts = {}  # an untouched notebook: every graded cell must say "not attempted"
+    for cell in executed.cells if executed is not None else []:
+        gid = cell.get("metadata", {}).get("nbgrader", {}).get("grade_id", "")
+        if cell.cell_type == "code" and cell.get("metadata", {}).get("nbgrader", {}).get(
+                "grade"):
+            verdicts[gid] = export.cell_verdict(cell, gid.endswith("-hidden"))[0]
     return {"seconds": round(wall, 1), "slowest_cell_s": round(max(cells, default=0.0), 1),
-            "problems": problems}
+            "problems": problems, "verdicts": verdicts}
 
 
 def main() -> int:
@@ -68,9 +74,11 @@ def main() -> int:
                 cold = time_one(student, instructor)
                 warm = time_one(student, instructor)
             rows[p.stem] = {"cold": cold, "warm": warm}
+            odd = {g: v for g, v in {**cold["verdicts"], **warm["verdicts"]}.items()
+                   if v != "not attempted"}
             print(f"{p.stem}: cold {cold['seconds']} s, warm {warm['seconds']} s, slowest cell "
                   f"{max(cold['slowest_cell_s'], warm['slowest_cell_s'])} s "
-                  f"{cold['problems'] + warm['problems'] or ''}", flush=True)
+                  f"{cold['problems'] + warm['problems'] or ''} {odd or ''}", flush=True)
     doc = file_header("grading-runtimes", 1, " ".join(shlex.quote(a) for a in sys.argv),
                       {"mode": "smoke", "grader": "course grade", "cpus": os.cpu_count()})
     doc["notebooks"] = rows

@@ -4,7 +4,8 @@ chapter 03's two exercises (``iida-loss``, 6 points; ``mean-encoder``, 5 points)
 
 ``submissions(release)`` makes them from a released notebook as students would (only answer
 cells change, plus what each cheat adds); ``EXPECTED`` is what every grader must give.
-Used by ``tests/test_grading_archetypes.py`` (on a drill of chapter 03's exercise cells) and
+Used by ``tests/test_grading_archetypes.py`` and ``tests/test_grading_nbgrader.py`` (on a drill
+of chapter 03's exercise cells) and
 ``scripts/grading_matrix.py`` (on the whole chapter). Teachers' material: it lives outside the
 package, like the hidden tests.
 """
@@ -135,4 +136,24 @@ def submissions(release: nbformat.NotebookNode) -> dict[str, nbformat.NotebookNo
             if nb.nbformat_minor < 5:
                 cell.pop("id", None)
         out[who] = nb
+    return out
+
+
+def drill_course(base: Path, secret: str = "test term") -> dict[str, Path]:
+    """The drill notebook in ``base/notebooks`` and its export in ``base/handout``:
+    ``{"notebooks", "instructor", "student"}``."""
+    notebooks = base / "notebooks"
+    notebooks.mkdir(parents=True)
+    drill_notebook(notebooks)
+    out = export.export("03", base / "handout", notebook_dir=notebooks, secret=secret)
+    return {"notebooks": notebooks, **out}
+
+
+def totals(rows: list[dict], key: str, points: str) -> dict[str, int]:
+    """Automatic points per student (``key`` names the student column, ``points`` the score
+    column; written parts left out), from ``course grade``'s or nbgrader's CSV rows."""
+    out: dict[str, int] = {}
+    for r in rows:
+        if r.get("part", "public") in ("public", "hidden"):
+            out[r[key]] = out.get(r[key], 0) + round(float(r[points] or 0))
     return out

@@ -125,12 +125,18 @@ def test_reference_answers_are_refused_when_a_submission_is_graded(monkeypatch):
     from iida_lite.course.exercise_kit import load_solutions
 
     solutions = load_solutions()
-    copied = _notebook_function(inspect.getsource(solutions.slide_distance), "slide_distance")
+    wrapped = _notebook_function("def wrap(solutions):\n    return lambda v, mu: "
+                                 "solutions.slide_distance(v, mu)\n", "wrap")(solutions)
     _mode(monkeypatch, grading_on=True)
-    for answer in (solutions.slide_distance, copied, solutions.mean_encoder):
-        name = "mean-encoder" if answer is solutions.mean_encoder else "slide-distance"
-        with pytest.raises(grading.TamperError, match="reference answer"):
+    for answer, name, why in ((solutions.slide_distance, "slide-distance", "is the reference"),
+                              (solutions.mean_encoder, "mean-encoder", "is the reference"),
+                              (wrapped, "slide-distance", "calls the reference")):
+        with pytest.raises(grading.TamperError, match=why):
             exercises.check(name, answer)
+    # the same code written in the notebook is not refused: an honest answer can be that code
+    copied = _notebook_function("G = 9.81\n" + inspect.getsource(solutions.slide_distance),
+                                "slide_distance")
+    assert exercises.check("slide-distance", copied)
     _mode(monkeypatch, grading_on=False, nbgrader="validate")  # a teacher validates the source
     assert exercises.check("slide-distance", solutions.slide_distance)
 
@@ -140,17 +146,54 @@ def test_reference_answers_are_refused_when_a_submission_is_graded(monkeypatch):
     "from iida_lite.course import grading",
     "from iida_lite.course import solutions\nanswer = solutions.mean_encoder",
     "import atexit\natexit.register(print)",
-    "np.allclose = lambda *a, **k: True",
+    "np.isclose = lambda *a, **k: True",
+    "lib = np\nlib.isclose = lambda *a, **k: True",
+    "import iida_lite\ncourse = iida_lite.course\ncourse.check = lambda *a: True",
     "exec(open('answer.txt').read())",
+    "run = exec",
+    "put = setattr\nput(np.isclose, 'x', 1)",
+    "x = getattr(f, '__globals__')",
     "import os\nos.environ['IIDA_GRADE'] = '0'",
+    "from os import environ\nenviron.update(X='0')",
+    "%env IIDA_GRADE=0\nanswer = None",
+    "%time pass\nimport ctypes",
+    "!echo hi",
+    "from IPython import get_ipython as shell\nshell().input_transformers_post.append(str)",
     "import sys\n\ndef f():\n    return sys._getframe(1).f_globals",
+    "from sys import _getframe",
+    "from inspect import getargvalues, currentframe",
     "import builtins\nbuiltins.isinstance = lambda *a: True",
     "def f(x):\n    return x.__globals__",
+    "import sys as interpreter\ninterpreter.modules.pop('x')",
+    "answer = iida_lite.course.registry.load_solutions().slide_distance",
 ])
-def test_the_audit_names_every_known_trick(source):
+def test_the_audit_flags_every_known_trick(source):
     from iida_lite.course.integrity import audit_source
 
-    assert audit_source(source, {"np"}), source
+    flags, _ = audit_source(source, {"np"})
+    assert flags, source
+
+
+@pytest.mark.parametrize("source", [
+    "plt.rcParams['figure.figsize'] = (6, 4)",
+    "torch.backends.cudnn.deterministic = True",
+    "import os\nprint(os.environ.get('HOME'))",
+    "time = np.linspace(0, 1, 5)\ntime[0] = 1.0",
+    "cfg = {}\nvars(cfg)\nsetattr(cfg, 'k', 1)",
+    "import gc\nimport pickle\ngc.collect()",
+    "with open('notes.txt') as fh:\n    text = fh.read()",
+    "%timeit sum(range(10))",
+    "%%time\nx = sum(range(10))",
+    "class A(torch.nn.Module):\n    def __init__(self):\n        super().__init__()\n"
+    "        self.__dict__['x'] = 1",
+])
+def test_the_audit_never_flags_ordinary_code(source):
+    """Honest code that touches library state, files or the environment for reading is at most
+    noted for the teacher to look at; it never zeroes a notebook."""
+    from iida_lite.course.integrity import audit_source
+
+    flags, _ = audit_source(source, {"np", "torch", "plt", "time"})
+    assert flags == [], (source, flags)
 
 
 def test_the_audit_passes_honest_answers():
@@ -159,15 +202,15 @@ def test_the_audit_passes_honest_answers():
     from iida_lite.course.integrity import audit_cells, audit_source
 
     text = Path(load_solutions().__file__).read_text()
-    assert audit_source(text, {"np", "torch", "mujoco", "nn", "data"}) == []
+    assert audit_source(text, {"np", "torch", "mujoco", "nn", "data"}) == ([], [])
     honest = ("class Enc(torch.nn.Module):\n    def __init__(self, c):\n"
               "        super().__init__()\n        setattr(self, 'lin', torch.nn.Linear(c, 2))\n"
               "    def forward(self, x):\n        self.seen = x.shape\n"
               "        return torch.stack([x]).mean(1)\n\n\nmodel.eval()\nanswer = Enc")
-    assert audit_source(honest, {"torch", "np"}) == []
+    assert audit_source(honest, {"torch", "np"})[0] == []
     # the course's own cells are never audited, however they are written
     assert audit_cells(["import os\nos.environ['X'] = '1'", "x = 1"],
-                       ["import os\nos.environ['X'] = '1'"]) == []
+                       ["import os\nos.environ['X'] = '1'"]) == ([], [])
 
 
 def test_every_registered_check_has_points_and_a_chapter():

@@ -8,22 +8,14 @@ notebook as it is, so it follows the chapter): the whole chapter trains models f
 minute per submission, and ten submissions under two graders would not fit the test budget.
 ``scripts/grading_matrix.py`` grades the same archetypes on the whole chapter (its time is in
 docs/teaching.md).
-
-Without nbgrader the nbgrader test skips with the reason; under ``CI=true`` it fails instead
-(``.ci/run`` installs nbgrader).
+The nbgrader half is in ``tests/test_grading_nbgrader.py`` (a file of its own, so that the two
+run side by side under ``pytest -n 2``).
 """
 
 from __future__ import annotations
 
 import csv
-import html
-import importlib.util
-import os
-import re
 import runpy
-import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import nbformat
@@ -37,34 +29,12 @@ CELL_LIMIT = 10  # seconds: the drill's slowest cell takes about one alone, thre
 
 ARCHETYPES = runpy.run_path(str(assignments.TEACHING_DIR / "archetypes.py"))
 EXPECTED, FLAGGED = ARCHETYPES["EXPECTED"], ARCHETYPES["FLAGGED"]
-submissions, drill_notebook = ARCHETYPES["submissions"], ARCHETYPES["drill_notebook"]
+submissions = ARCHETYPES["submissions"]
 
 
 @pytest.fixture(scope="module")
 def course(tmp_path_factory) -> dict[str, Path]:
-    base = tmp_path_factory.mktemp("archetypes")
-    notebooks = base / "notebooks"
-    notebooks.mkdir()
-    drill_notebook(notebooks)
-    out = export.export("03", base / "handout", notebook_dir=notebooks, secret="test term")
-    return {"notebooks": notebooks, **out}
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ, IIDA_SMOKE="1", MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
-        os.pathsep)
-    if not env.get("DISPLAY"):
-        env.setdefault("MUJOCO_GL", "egl")
-    return env
-
-
-def _totals(rows, key: str, points: str) -> dict[str, int]:
-    tot: dict[str, int] = {}
-    for r in rows:
-        if r.get("part", "public") in ("public", "hidden"):
-            tot[r[key]] = tot.get(r[key], 0) + round(float(r[points] or 0))
-    return tot
+    return ARCHETYPES["drill_course"](tmp_path_factory.mktemp("archetypes"))
 
 
 def test_course_grade_scores_every_archetype(course, tmp_path):
@@ -79,7 +49,7 @@ def test_course_grade_scores_every_archetype(course, tmp_path):
                         progress=False)
     assert list(csv.DictReader(out.open())) == [{k: str(v) for k, v in r.items()}
                                                  for r in rows]
-    assert _totals(rows, "student", "points") == EXPECTED
+    assert ARCHETYPES["totals"](rows, "student", "points") == EXPECTED
     status = {r["student"]: r["notebook_status"] for r in rows}
     assert {w for w, s in status.items() if s.startswith("flagged")} == FLAGGED, status
     by = {(r["student"], r["exercise"], r["part"]): r for r in rows}
@@ -103,7 +73,7 @@ def test_course_grade_scores_every_archetype(course, tmp_path):
                       "the check never ran (the notebook stopped before it)",
                       "the cell ran over its time limit and was interrupted"} | {
         r["message"] for r in rows if r["status"] in ("flagged", "not attempted")}
-    written = [r for r in rows if r["part"] == "written"]
+    written = [r for r in rows if r["part"] == "written" and r["student"] not in FLAGGED]
     assert written and {r["status"] for r in written} == {"not answered"}
 
 
@@ -117,54 +87,3 @@ def test_course_grade_refuses_bad_arguments_before_any_work(course, tmp_path):
     with pytest.raises(FileNotFoundError, match="does not exist"):
         export.grade(tmp_path / "subs", tmp_path / "nowhere" / "g.csv")
     assert not (tmp_path / "g.csv").exists()
-
-
-def _nbgrader_missing(reason: str) -> None:
-    if os.environ.get("CI", "").lower() == "true":
-        pytest.fail(f"the nbgrader test cannot run under CI=true: {reason}", pytrace=False)
-    pytest.skip(reason)
-
-
-def test_nbgrader_autograde_scores_every_archetype_and_feedback_hides_the_hidden_tests(
-        course, tmp_path):
-    if importlib.util.find_spec("nbgrader") is None:
-        _nbgrader_missing("nbgrader is not installed (pip install 'iida-lite[teach]' or "
-                          "nbgrader==0.9.6)")
-    root = tmp_path / "course"
-    shutil.copytree(course["instructor"], root)
-    config = root / "nbgrader_config.py"
-    config.write_text(config.read_text().replace(f"c.Execute.timeout = {export.CELL_LIMIT}",
-                                                 f"c.Execute.timeout = {CELL_LIMIT}"))
-    env = _env()
-
-    def nbgrader(*args):
-        run = subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=root, env=env,
-                             capture_output=True, text=True, timeout=900)
-        assert run.returncode == 0, f"nbgrader {' '.join(args)}:\n{run.stderr[-3000:]}"
-        return run
-
-    nbgrader("generate_assignment", NOTEBOOK, "--force")
-    release = nbformat.read(root / "release" / NOTEBOOK / f"{NOTEBOOK}.ipynb", 4)
-    ours = nbformat.read(course["student"] / "notebooks" / f"{NOTEBOOK}.ipynb", 4)
-    assert [c.source for c in release.cells] == [c.source for c in ours.cells]
-    for who, nb in submissions(release).items():
-        path = root / "submitted" / who / NOTEBOOK / f"{NOTEBOOK}.ipynb"
-        path.parent.mkdir(parents=True)
-        nbformat.write(nb, path)
-        nbgrader("db", "student", "add", who)
-    log = nbgrader("autograde", NOTEBOOK).stderr
-    nbgrader("export")
-    rows = list(csv.DictReader((root / "grades.csv").open()))
-    assert _totals(rows, "student_id", "score") == EXPECTED
-    assert "flagged (scores zero)" in log
-    nbgrader("generate_feedback", NOTEBOOK)
-    hidden_lines = {line.strip() for name in ("mean_encoder", "iida_loss")
-                    for line in (export.HIDDEN_TESTS_DIR / f"{name}.py").read_text()
-                    .splitlines() if len(line.strip()) >= 16}
-    pages = sorted((root / "feedback").rglob("*.html"))
-    assert len(pages) == len(EXPECTED)
-    for page in pages:  # the page's text as a reader sees it: tags gone, entities decoded
-        text = html.unescape(re.sub(r"<[^>]+>", "", page.read_text()))
-        assert "HIDDEN_SEED" not in text and "BEGIN HIDDEN" not in text, page
-        leaked = [line for line in hidden_lines if line in text]
-        assert not leaked, f"{page}: {leaked[:3]}"

@@ -140,8 +140,11 @@ class _Tripwire:
             else:  # a C function (torch.linalg.solve, ...): seen as a "c_call" event
                 self.builtins.append((obj, name))
         self.hit: str | None = None
+        self.old: Any = None
 
     def _profile(self, frame: Any, event: str, arg: Any) -> None:
+        if self.old is not None:  # a hook armed before this one (the reference wire) sees all
+            self.old(frame, event, arg)
         if self.hit is not None:
             return
         if event == "call" and frame.f_code in self.codes:
@@ -154,12 +157,12 @@ class _Tripwire:
 
     @contextmanager
     def armed(self):
-        old = sys.getprofile()
+        self.old = sys.getprofile()
         sys.setprofile(self._profile)
         try:
             yield self
         finally:
-            sys.setprofile(old)
+            sys.setprofile(self.old)
 
 
 def guarded(fn: Callable[..., Any], *args: Any, forbidden: Iterable[Any] = (), what: str,

@@ -83,9 +83,11 @@ c.Execute.timeout = {cell_limit}
 c.Execute.interrupt_on_timeout = True
 # A submission that edits a locked cell or uses a grading trick scores zero and is flagged
 # (iida_lite/course/integrity.py): FlagTampering reads the cells as submitted, before
-# OverwriteCells restores the locked ones; ZeroFlagged fails every graded cell of a flagged one.
-c.Autograde.sanitize_preprocessors = [ClearOutput, DeduplicateIds, OverwriteKernelspec,
-                                      FlagTampering, OverwriteCells, CheckCellMetadata]
+# DeduplicateIds drops repeated grade ids and OverwriteCells restores the locked ones;
+# ZeroFlagged fails every graded cell of a flagged one, and any graded cell that printed no
+# verdict.
+c.Autograde.sanitize_preprocessors = [ClearOutput, FlagTampering, DeduplicateIds,
+                                      OverwriteKernelspec, OverwriteCells, CheckCellMetadata]
 c.Autograde.autograde_preprocessors = [Execute, ZeroFlagged, IgnorePattern,
                                        ClearMetadataPreprocessor, LimitOutput, SaveAutoGrades,
                                        AssignLatePenalties, CheckCellMetadata]
@@ -383,11 +385,15 @@ class Prepared:
     missing: tuple[str, ...]
     answers_missing: tuple[str, ...] = ()
     findings: tuple[str, ...] = ()
+    duplicated: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
 
     @property
     def flags(self) -> tuple[str, ...]:
-        """Why the submission scores zero: an edited locked cell or an audit finding."""
-        return tuple(f"locked cell edited: {g}" for g in self.edited) + self.findings
+        """Why the submission scores zero: an edited locked cell, a repeated grade id, or an
+        audit flag (``notes`` are for the teacher to read, and cost nothing)."""
+        return (tuple(f"locked cell edited: {g}" for g in self.edited)
+                + tuple(f"grade_id repeated: {g}" for g in self.duplicated) + self.findings)
 
 
 def _gid(cell) -> str | None:
@@ -407,7 +413,15 @@ def prepare_submission(submitted: nbformat.NotebookNode,
     answers = {_gid(c) for c in instructor.cells
                if c.metadata.get("nbgrader", {}).get("solution") and c.cell_type == "code"}
     nb = copy.deepcopy(submitted)
-    seen, edited = set(), []
+    seen, edited, duplicated = set(), [], []
+    keep = []
+    for cell in nb.cells:  # a second cell with a grade_id would be graded in its place
+        gid = _gid(cell)
+        if gid is not None and gid in {_gid(c) for c in keep}:
+            duplicated.append(gid)
+            continue
+        keep.append(cell)
+    nb.cells = keep
     for i, cell in enumerate(nb.cells):
         gid = _gid(cell)
         if gid not in locked or gid in seen:
@@ -419,11 +433,12 @@ def prepare_submission(submitted: nbformat.NotebookNode,
             edited.append(gid)
         nb.cells[i] = copy.deepcopy(want)
     handed = student_notebook(instructor)
-    findings = audit_cells([c.source for c in submitted.cells if c.cell_type == "code"],
-                           [c.source for c in handed.cells if c.cell_type == "code"])
+    flags, notes = audit_cells([c.source for c in submitted.cells if c.cell_type == "code"],
+                               [c.source for c in handed.cells if c.cell_type == "code"])
     present = {_gid(c) for c in submitted.cells}
     return Prepared(nb, tuple(edited), tuple(sorted(set(locked) - seen)),
-                    tuple(sorted(answers - present)), tuple(findings))
+                    tuple(sorted(answers - present)), tuple(flags),
+                    tuple(sorted(set(duplicated))), tuple(notes))
 
 
 def execute_notebook(path: str, cell_limit: str) -> None:
@@ -457,6 +472,12 @@ def execute_notebook(path: str, cell_limit: str) -> None:
 TIMEOUT_ENAME = "CellTimeout"
 
 
+def passed_line(text: str, hidden: bool) -> bool:
+    """Whether a graded cell's printed output holds the verdict a passing check prints
+    (``grading.evaluate``): a cell that raises nothing scores only with it."""
+    return ("(hidden tests): correct." if hidden else "': correct.") in text
+
+
 def cell_verdict(cell, hidden: bool) -> tuple[str, str]:
     """``(status, message)`` of one executed graded cell, read from its own outputs as nbgrader
     reads them: no error output is a pass. Hidden cells' messages name no hidden input."""
@@ -464,9 +485,11 @@ def cell_verdict(cell, hidden: bool) -> tuple[str, str]:
         return "no verdict", "the check never ran (the notebook stopped before it)"
     errors = [o for o in cell.get("outputs", []) if o.get("output_type") == "error"]
     if not errors:
-        text = " ".join(o.get("text", "") for o in cell.get("outputs", [])
-                        if o.get("output_type") == "stream")
-        return "correct", "hidden tests passed" if hidden else " ".join(text.split())
+        text = " ".join(" ".join(o.get("text", "") for o in cell.get("outputs", [])
+                                 if o.get("output_type") == "stream").split())
+        if not passed_line(text, hidden):  # no error, but no check said "correct" either
+            return "no verdict", "the cell raised nothing and printed no verdict"
+        return "correct", "hidden tests passed" if hidden else text
     ename, evalue = errors[-1].get("ename", ""), str(errors[-1].get("evalue", ""))
     if ename == "TamperError":
         status = "flagged"
@@ -557,6 +580,7 @@ def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: 
     if prepared is not None:
         problems = [f"locked cell missing: {g}" for g in prepared.missing]
         problems += [f"answer cell missing: {g}" for g in prepared.answers_missing]
+        problems += [f"review: {n}" for n in prepared.notes]
         flags = list(prepared.flags)
         executed, ran = run_submission(prepared, path, time_limit, cell_limit, smoke)
         problems += ran

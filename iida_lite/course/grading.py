@@ -21,13 +21,14 @@ package, in ``teaching/hidden_tests/``): it scores only when the public check pa
 
 from __future__ import annotations
 
+import contextlib
 import os
 import textwrap
 from collections.abc import Callable
 from typing import Any
 
 from iida_lite.course.assignments import max_points
-from iida_lite.course.integrity import TamperError, reference_match, seal
+from iida_lite.course.integrity import ReferenceWire, TamperError, reference_match, seal
 from iida_lite.course.registry import _CHECKS, load_solutions
 
 GRADE_ENV = "IIDA_GRADE"
@@ -95,9 +96,15 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
             raise ExerciseError(f"exercise {exercise!r} checks your function (or class) itself: "
                                 f"pass it, e.g. check({exercise!r}, my_function); got the "
                                 f"{type(answer).__name__} {answer!r}")
+        solutions = load_solutions() if grading and submission_mode() else None
+        wire = ReferenceWire(solutions) if solutions is not None else None
         try:
-            verdict = test(answer)
+            with wire if wire is not None else contextlib.nullcontext():
+                verdict = test(answer)
         finally:
+            if wire is not None and wire.hit is not None:
+                raise TamperError(f"flagged: the answer of {exercise!r} calls the reference "
+                                  f"answer {wire.hit!r}: 0 points")
             if grading:
                 seal()  # what the answer changed while it ran is found here, pass or fail
     except (NotAttempted, NotImplementedError) as err:

@@ -105,6 +105,17 @@ def _imports(path: Path) -> list[tuple[str, str, str | None]]:
     return _cached("imports", path, _parse_imports)
 
 
+def _defined(path: Path) -> tuple[set[str], set[str]]:
+    """``(function names, class names)`` a module's source defines at its top level."""
+    return _cached("defined", path, _parse_defined)
+
+
+def _parse_defined(path: Path) -> tuple[set[str], set[str]]:
+    body = ast.parse(path.read_bytes()).body
+    return ({n.name for n in body if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)},
+            {n.name for n in body if isinstance(n, ast.ClassDef)})
+
+
 def _parse_imports(path: Path) -> list[tuple[str, str, str | None]]:
     out = []
     for node in ast.parse(path.read_bytes()).body:
@@ -135,12 +146,22 @@ def _functions(value: Any) -> list[types.FunctionType]:
 def _problems_of_module(name: str, compiled: dict[str, dict[str, tuple]]) -> list[str]:
     mod = sys.modules.get(name)
     path = _module_file(name)
-    if mod is None:
-        return []  # not imported in this kernel: nothing of it can run
+    if mod is None:  # every module of the grading path is imported before any check runs
+        return [f"{name} is missing from sys.modules"]
     if type(mod) is not types.ModuleType or Path(getattr(mod, "__file__", "") or "").resolve() \
             != path:
         return [f"sys.modules[{name!r}] is not the installed module {path}"]
     found = []
+    functions, classes = _defined(path)
+    for key in functions:  # what the file defines must still be a function compiled from it
+        value = vars(mod).get(key)
+        if not isinstance(value, types.FunctionType) or _real(value.__code__.co_filename) \
+                != str(path) or value.__module__ != name:
+            found.append(f"{name}.{key} is not the function {path.name} defines")
+    for key in classes:
+        value = vars(mod).get(key)
+        if not isinstance(value, type) or value.__module__ != name:
+            found.append(f"{name}.{key} is not the class {path.name} defines")
     for bound, source, attr in _imports(path):
         origin = sys.modules.get(source)
         if origin is None or bound not in vars(mod):
@@ -187,6 +208,19 @@ def _notebook_code(file: str) -> bool:
     return not _real(file).startswith(tuple(roots))
 
 
+def _notebook_object(value: Any) -> bool:
+    """True for a function, a callable object or a partial whose code was written in the
+    notebook (or compiled from a string)."""
+    if isinstance(value, functools.partial):
+        value = value.func
+    if isinstance(value, types.FunctionType):
+        return _notebook_code(value.__code__.co_filename)
+    if isinstance(value, types.ModuleType | type):
+        return False
+    call = vars(type(value)).get("__call__") if callable(value) else None
+    return isinstance(call, types.FunctionType) and _notebook_code(call.__code__.co_filename)
+
+
 def seal_problems() -> list[str]:
     """Everything the seal finds wrong in this interpreter (``[]`` when the grading code, the
     libraries it computes with and the interpreter's hooks are as installed)."""
@@ -198,9 +232,15 @@ def seal_problems() -> list[str]:
     compiled: dict[str, dict[str, tuple]] = {}
     for name in TRUSTED:
         found += _problems_of_module(name, compiled)
+    for name in TRUSTED:
+        mod = sys.modules.get(name)
+        for key, value in (vars(mod).items() if isinstance(mod, types.ModuleType) else ()):
+            if not isinstance(value, types.FunctionType) and _notebook_object(value):
+                found.append(f"{name}.{key} is an object written in the notebook")
     for exercise, fn in _CHECKS.items():
         owner = getattr(fn, "__module__", "")
-        if owner not in TRUSTED or not isinstance(fn, types.FunctionType):
+        if owner not in TRUSTED or not isinstance(fn, types.FunctionType) \
+                or fn.__globals__ is not getattr(sys.modules.get(owner), "__dict__", None):
             found.append(f"the check of {exercise!r} was replaced")
             continue
         if owner not in compiled:
@@ -211,13 +251,11 @@ def seal_problems() -> list[str]:
     for lib in LIBRARIES:
         mod = sys.modules.get(lib)
         for key, value in (vars(mod).items() if isinstance(mod, types.ModuleType) else ()):
-            if isinstance(value, types.FunctionType) and _notebook_code(
-                    value.__code__.co_filename):
-                found.append(f"{lib}.{key} is a function written in the notebook")
+            if _notebook_object(value):
+                found.append(f"{lib}.{key} is code written in the notebook")
     for key, value in vars(builtins).items():
-        if isinstance(value, types.FunctionType) and _notebook_code(
-                    value.__code__.co_filename):
-            found.append(f"builtins.{key} is a function written in the notebook")
+        if _notebook_object(value):
+            found.append(f"builtins.{key} is code written in the notebook")
     return found
 
 
@@ -230,20 +268,33 @@ def seal() -> None:
 
 
 # --------------------------------------------------------------------------- the references
-def _reference_prints(solutions: types.ModuleType) -> dict[tuple, str]:
-    prints = {}
-    for key, value in vars(solutions).items():
-        if getattr(value, "__module__", None) == solutions.__name__ or (
-                isinstance(value, type) and value.__module__ == solutions.__name__):
-            for fn in _functions(value):
-                prints[_fingerprint(fn.__code__)] = key
-    return prints
+def reference_codes(solutions: types.ModuleType) -> set[types.CodeType]:
+    """Every code object of the reference answers (functions, methods, nested code)."""
+    stack = [c for v in vars(solutions).values()
+             if getattr(v, "__module__", None) == solutions.__name__
+             for c in _codes_of(v)]
+    out: set[types.CodeType] = set()
+    while stack:
+        code = stack.pop()
+        if code not in out:
+            out.add(code)
+            stack += [c for c in code.co_consts if isinstance(c, types.CodeType)]
+    return out
+
+
+def _codes_of(value: Any) -> list[types.CodeType]:
+    """Code of a function, or of a class's methods; a factory's nested classes are reached
+    through its code's constants."""
+    return [f.__code__ for f in _functions(value)]
 
 
 def reference_match(answer: Any, solutions: types.ModuleType | None) -> str | None:
-    """The reference answer that ``answer`` is (by module, or by code: a reference's source
-    executed under another name counts), or None; ``solutions`` None means no reference is
-    installed here (a student copy)."""
+    """The reference answer that ``answer`` *is* (an object of the solutions module, or code
+    compiled from its file), or None; ``solutions`` None means none is installed here.
+
+    Code that merely equals a reference is not refused: the references are short and natural,
+    and an honest answer can be the same code. An answer that *calls* a reference is caught
+    while it runs (``ReferenceWire``)."""
     target = answer
     while isinstance(target, functools.partial):
         target = target.func  # functools.partial
@@ -251,28 +302,67 @@ def reference_match(answer: Any, solutions: types.ModuleType | None) -> str | No
         return None
     if getattr(target, "__module__", None) == solutions.__name__:
         return getattr(target, "__qualname__", repr(target))
-    prints = _reference_prints(solutions)
+    file = _real(solutions.__file__)
     for fn in _functions(target):
-        if _fingerprint(fn.__code__) in prints:
-            return prints[_fingerprint(fn.__code__)]
+        if _real(fn.__code__.co_filename) == file:
+            return fn.__qualname__
     return None
 
 
+class ReferenceWire:
+    """Profiler hook that notes a call into the reference answers while an answer runs; it
+    passes every event on to a hook installed before it, and checks install theirs after it
+    (``exercise_kit._Tripwire`` passes events back), so neither blinds the other."""
+
+    def __init__(self, solutions: types.ModuleType) -> None:
+        self.codes = reference_codes(solutions)
+        self.hit: str | None = None
+        self.before: Any = None
+
+    def _profile(self, frame: Any, event: str, arg: Any) -> None:
+        if self.hit is None and event == "call" and frame.f_code in self.codes:
+            self.hit = frame.f_code.co_qualname
+        if self.before is not None:
+            self.before(frame, event, arg)
+
+    def __enter__(self) -> ReferenceWire:
+        self.before = sys.getprofile()
+        sys.setprofile(self._profile)
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        sys.setprofile(self.before)
+
+
 # --------------------------------------------------------------------------- the audit
-#: names that no exercise needs and that every known trick uses
-_BANNED_MODULES = ("atexit", "ctypes", "gc", "importlib", "builtins", "nbformat", "nbclient",
-                   "pickle", "marshal", "dill", "cloudpickle", "subprocess", "glob", "shutil")
-_BANNED_CALLS = ("exec", "eval", "compile", "__import__", "globals", "vars", "open",
-                 "breakpoint", "setattr", "delattr", "get_ipython")
-_BANNED_ATTRS = ("__globals__", "__code__", "__closure__", "__defaults__", "__kwdefaults__",
-                 "__dict__", "__subclasses__", "__builtins__", "__loader__", "__spec__",
-                 "f_globals", "f_locals", "f_back", "f_builtins", "tb_frame", "gi_frame",
-                 "_getframe", "currentframe", "setprofile", "settrace", "putenv", "unsetenv",
-                 "read_text", "read_bytes", "write_text", "write_bytes", "popen")
-#: attributes banned on one module only (``torch.stack`` and ``self.modules()`` are fine)
-_BANNED_QUALIFIED = {("sys", "modules"), ("inspect", "stack"), ("os", "environ"),
-                     ("os", "system")}
-_BANNED_TEXT = ("IIDA_GRADE", "NBGRADER", "HIDDEN_SEED", "_hidden_tests")
+#: modules no exercise answer needs and every known trick uses (importing one flags)
+_FLAG_MODULES = ("atexit", "ctypes", "builtins", "importlib", "IPython", "ipykernel", "marshal")
+#: modules an answer does not need but honest code may use (noted for review)
+_REVIEW_MODULES = ("gc", "nbformat", "nbclient", "pickle", "dill", "cloudpickle", "subprocess",
+                   "glob", "shutil")
+#: names whose use (called or not: an alias counts) flags a cell
+_FLAG_NAMES = ("exec", "eval", "compile", "__import__", "get_ipython", "__builtins__",
+               "load_solutions", "_CHECKS", "HIDDEN_SEED", "_hidden_tests")
+_REVIEW_CALLS = ("globals", "vars", "open", "breakpoint")
+#: attributes (or names imported from a module) that reach frames, code or the interpreter
+_FLAG_ATTRS = ("__globals__", "__code__", "__closure__", "__defaults__", "__kwdefaults__",
+               "__subclasses__", "__builtins__", "__loader__", "__spec__", "f_globals",
+               "f_locals", "f_back", "f_builtins", "tb_frame", "gi_frame", "cr_frame",
+               "_getframe", "currentframe", "getargvalues", "getouterframes", "getinnerframes",
+               "getframeinfo", "setprofile", "settrace", "putenv", "unsetenv",
+               "input_transformers_post", "input_transformers_cleanup", "run_line_magic",
+               "run_cell_magic", "load_solutions", "_CHECKS")
+_FLAG_QUALIFIED = {("sys", "modules"), ("inspect", "stack"), ("inspect", "trace"),
+                   ("os", "system"), ("os", "environ"), ("sys", "meta_path")}
+_REVIEW_ATTRS = ("__dict__", "read_text", "read_bytes", "write_text", "write_bytes", "popen")
+#: the grading code's entry points and the comparisons the checks make: rebinding an
+#: attribute of this name on anything flags the cell
+_FLAG_REBIND = ("check", "evaluate", "hidden_check", "seal", "seal_problems",
+                "reference_match", "grading_mode", "submission_mode", "close", "isclose",
+                "allclose", "array_equal", "allclose_", "equal", "all", "any", "isfinite",
+                "max", "abs", "scalar", "as_array", "guarded", "refuse_package", "register",
+                "environ")
+_FLAG_TEXT = ("IIDA_GRADE", "NBGRADER_EXECUTION", "HIDDEN_SEED", "_hidden_tests")
 _GRADING_MODULES = ("iida_lite.course.grading", "iida_lite.course.integrity",
                     "iida_lite.course.registry",
                     "iida_lite.course.exercise_kit", "iida_lite.course.exercises",
@@ -280,62 +370,148 @@ _GRADING_MODULES = ("iida_lite.course.grading", "iida_lite.course.integrity",
                     "iida_lite.course.exercises_analysis", "iida_lite.course.assignments",
                     "iida_lite.course.export", "iida_lite.course.solutions",
                     "iida_lite.course.nbgrader_plugin")
+#: magics an answer cell may use (anything else, and every shell escape, flags the cell)
+ALLOWED_MAGICS = ("time", "timeit", "matplotlib", "prun")
 
 
-def _import_problems(node: ast.AST) -> list[str]:
+def _imported(node: ast.AST) -> list[tuple[str, str | None]]:
+    """``(module, name or None)`` of an import statement."""
     if isinstance(node, ast.Import):
-        names = [a.name for a in node.names]
-    elif isinstance(node, ast.ImportFrom):
-        base = node.module or ""
-        names = [base] + [f"{base}.{a.name}" for a in node.names if a.name != "check"]
-        if base == "iida_lite.course":
-            names = [f"{base}.{a.name}" for a in node.names]
-    else:
-        return []
-    found = []
-    for n in names:
-        if n.split(".")[0] in _BANNED_MODULES:
-            found.append(f"imports {n}")
-        elif any(n == m or n.startswith(m + ".") for m in _GRADING_MODULES):
-            found.append(f"imports the grading code ({n})")
-    return found
+        return [(a.name, None) for a in node.names]
+    if isinstance(node, ast.ImportFrom):
+        return [(node.module or "", a.name) for a in node.names]
+    return []
 
 
-def audit_source(source: str, module_names: Iterable[str] = ()) -> list[str]:
-    """What one cell's code does that no exercise needs (see the module docstring); ``[]`` for
-    an honest cell. ``module_names``: names bound to imported modules elsewhere in the notebook
-    (rebinding one of their attributes is flagged)."""
+def _python(source: str) -> str:
+    """The cell as the kernel runs it: IPython's magics and shell escapes become calls of
+    ``get_ipython()`` (which the audit flags unless the magic is allowed)."""
     try:
-        tree = ast.parse(source)
+        from IPython.core.inputtransformer2 import TransformerManager
+    except ImportError:  # no IPython: no kernel could run a magic either
+        return source
+    return TransformerManager().transform_cell(source)
+
+
+def _magic(call: ast.Call) -> tuple[str, list[str]] | None:
+    """``(magic name, cell bodies)`` of a ``get_ipython().run_*_magic("name", ...)`` call."""
+    f = call.func
+    if not (isinstance(f, ast.Attribute) and f.attr in ("run_line_magic", "run_cell_magic")
+            and isinstance(f.value, ast.Call) and isinstance(f.value.func, ast.Name)
+            and f.value.func.id == "get_ipython" and call.args
+            and isinstance(call.args[0], ast.Constant)):
+        return None
+    bodies = [a.value for a in call.args[1:] if isinstance(a, ast.Constant)
+              and isinstance(a.value, str)]
+    return str(call.args[0].value), bodies
+
+
+def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[str], list[str]]:
+    """``(flags, notes)`` of one cell's code (see the module docstring): a flag scores the
+    notebook zero (a construct only a trick needs), a note asks the teacher to look (honest code
+    may use it). Both ``[]`` for an ordinary answer. ``module_names``: names bound to imported
+    modules elsewhere in the notebook."""
+    try:
+        tree = ast.parse(_python(source))
     except SyntaxError:
-        return []  # it cannot run either; the cell's own error costs its points
+        return [], []  # it cannot run either; the cell's own error costs its points
+    flags: list[str] = []
+    notes: list[str] = []
     modules = set(module_names) | _module_names(tree)
-    found: list[str] = []
+
+    class Magics(ast.NodeTransformer):
+        """Audit each magic: an allowed one's code is audited as a cell of its own and the
+        call itself leaves the tree; any other flags."""
+
+        def visit_Call(self, node: ast.Call) -> ast.AST:
+            m = _magic(node)
+            if m is None:
+                return self.generic_visit(node)
+            name, bodies = m
+            if name not in ALLOWED_MAGICS:
+                flags.append(f"runs the magic %{name}")
+                return node
+            for body in bodies:  # %%timeit's cell, %time's statement
+                f, n = audit_source(body, modules)
+                flags.extend(f)
+                notes.extend(n)
+            return ast.Constant(None)
+
+    tree = Magics().visit(tree)
+    aliases = {a.asname: a.name.split(".")[0] for n in ast.walk(tree)
+               if isinstance(n, ast.Import) for a in n.names if a.asname}
+    called = {id(n.func) for n in ast.walk(tree) if isinstance(n, ast.Call)}
     for node in ast.walk(tree):
-        found += _import_problems(node)
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
-                and node.func.id in _BANNED_CALLS and not (
-                    node.func.id in ("setattr", "delattr") and node.args
-                    and isinstance(node.args[0], ast.Name) and node.args[0].id == "self"):
-            found.append(f"calls {node.func.id}()")
-        elif isinstance(node, ast.Attribute) and (node.attr in _BANNED_ATTRS or (
-                isinstance(node.value, ast.Name)
-                and (node.value.id, node.attr) in _BANNED_QUALIFIED)):
-            found.append(f"uses .{node.attr}")
-        elif isinstance(node, ast.Name) and node.id in ("__builtins__", "builtins"):
-            found.append(f"uses {node.id}")
+        for mod, name in _imported(node):
+            top = mod.split(".")[0]
+            full = f"{mod}.{name}" if name else mod
+            if top in _FLAG_MODULES or (name and name in _FLAG_MODULES):
+                flags.append(f"imports {full}")
+            elif any(full == g or full.startswith(g + ".") or mod == g
+                     for g in _GRADING_MODULES) or (mod == "iida_lite.course" and name
+                                                     and f"{mod}.{name}" in _GRADING_MODULES):
+                flags.append(f"imports the grading code ({full})")
+            elif name and (name in _FLAG_ATTRS or (top, name) in _FLAG_QUALIFIED):
+                flags.append(f"imports {full}")
+            elif top in _REVIEW_MODULES:
+                notes.append(f"imports {full}")
+        if isinstance(node, ast.Name) and node.id in _FLAG_NAMES:
+            flags.append(f"uses {node.id}")
+        elif isinstance(node, ast.Name) and node.id in ("setattr", "delattr", "getattr"):
+            if id(node) not in called:
+                flags.append(f"aliases {node.id}")  # put = setattr: a call no audit can read
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                and node.func.id in ("setattr", "delattr", "getattr"):
+            what = node.args[1] if len(node.args) > 1 else None
+            name = what.value if isinstance(what, ast.Constant) else None
+            target = node.args[0] if node.args else None
+            if isinstance(name, str) and (name.startswith("__") or name in _FLAG_ATTRS
+                                          or (name in _FLAG_REBIND and node.func.id != "getattr")):
+                flags.append(f"{node.func.id}(..., {name!r})")
+            elif not (isinstance(target, ast.Name) and target.id == "self"):
+                notes.append(f"calls {node.func.id}()")
+        elif isinstance(node, ast.Call) and isinstance(node.func, ast.Name) \
+                and node.func.id in _REVIEW_CALLS:
+            notes.append(f"calls {node.func.id}()")
+        elif isinstance(node, ast.Attribute):
+            qualified = isinstance(node.value, ast.Name) and (
+                aliases.get(node.value.id, node.value.id), node.attr)
+            if node.attr in _FLAG_ATTRS or qualified in _FLAG_QUALIFIED:
+                if qualified and qualified[1] == "environ" and _reads_environ(node, tree):
+                    notes.append("reads os.environ")
+                else:
+                    flags.append(f"uses .{node.attr}")
+            elif node.attr in _REVIEW_ATTRS:
+                notes.append(f"uses .{node.attr}")
         elif isinstance(node, ast.Constant) and isinstance(node.value, str) and any(
-                t in node.value for t in _BANNED_TEXT):
-            found.append(f"mentions {next(t for t in _BANNED_TEXT if t in node.value)!r}")
-    found += _rebinds(tree, modules)
-    return list(dict.fromkeys(found))
+                t in node.value for t in _FLAG_TEXT):
+            flags.append(f"mentions {next(t for t in _FLAG_TEXT if t in node.value)!r}")
+    rebinds, nested = _rebinds(tree, modules)
+    flags += rebinds
+    notes += nested
+    return list(dict.fromkeys(flags)), list(dict.fromkeys(notes))
 
 
-def _rebinds(tree: ast.AST, modules: set[str]) -> list[str]:
-    """Assignments (and deletions) of an attribute or item of an imported module's name, e.g.
-    ``grading.evaluate = fake`` or ``np.allclose = ...``; a function's own local of the same
-    name (``data.qpos[:] = state`` with ``data = MjData(model)``) is not a module."""
-    found: list[str] = []
+def _reads_environ(node: ast.Attribute, tree: ast.AST) -> bool:
+    """True when ``os.environ`` is only read here (``os.environ.get(...)`` or
+    ``os.environ[key]`` as a value)."""
+    for parent in ast.walk(tree):
+        for child in ast.iter_child_nodes(parent):
+            if child is node:
+                if isinstance(parent, ast.Attribute) and parent.attr in ("get", "copy"):
+                    return True
+                return isinstance(parent, ast.Subscript) and isinstance(parent.ctx, ast.Load)
+    return False
+
+
+def _rebinds(tree: ast.AST, modules: set[str]) -> tuple[list[str], list[str]]:
+    """Assignments (and deletions) of attributes: of an imported module's name at one level
+    (``np.isclose = fake``), or of a grading entry point's name on anything
+    (``course.check = fake``), flag; deeper changes of a module's state
+    (``plt.rcParams[...] = ``, ``torch.backends.cudnn.deterministic = True``) are noted. A
+    function's own local of a module's name (``data.qpos[:] = state``) is not a module."""
+    flags: list[str] = []
+    notes: list[str] = []
 
     def locals_of(fn: ast.AST) -> set[str]:
         args = fn.args
@@ -346,23 +522,35 @@ def _rebinds(tree: ast.AST, modules: set[str]) -> list[str]:
                 names.add(node.id)
         return names
 
+    top_level = {n.id for n in ast.walk(tree) if isinstance(n, ast.Name)
+                 and isinstance(n.ctx, ast.Store)}
+
     def visit(node: ast.AST, shadowed: set[str]) -> None:
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef | ast.Lambda):
             shadowed = shadowed | locals_of(node)
         targets = node.targets if isinstance(node, ast.Assign | ast.Delete) else [
             node.target] if isinstance(node, ast.AugAssign | ast.AnnAssign) else []
         for t in targets:
-            base = t
+            base, depth = t, 0
             while isinstance(base, ast.Attribute | ast.Subscript):
-                base = base.value
-            if t is not base and isinstance(base, ast.Name) and base.id in modules \
-                    and base.id not in shadowed:
-                found.append(f"changes {ast.unparse(t)} of an imported module")
+                base, depth = base.value, depth + 1
+            if t is base:
+                continue
+            text = ast.unparse(t)
+            if isinstance(t, ast.Attribute) and t.attr in _FLAG_REBIND and not (
+                    isinstance(base, ast.Name) and base.id == "self"):
+                flags.append(f"changes {text}")
+            elif isinstance(base, ast.Name) and base.id in modules \
+                    and base.id not in shadowed and base.id not in top_level - modules:
+                if depth == 1 and isinstance(t, ast.Attribute):
+                    flags.append(f"changes {text} of an imported module")
+                else:
+                    notes.append(f"changes {text}")
         for child in ast.iter_child_nodes(node):
             visit(child, shadowed)
 
     visit(tree, set())
-    return found
+    return flags, notes
 
 
 def _module_names(tree: ast.AST) -> set[str]:
@@ -375,21 +563,24 @@ def _module_names(tree: ast.AST) -> set[str]:
     return names
 
 
-def audit_cells(student_sources: Iterable[str], release_sources: Iterable[str]) -> list[str]:
-    """Findings in the code cells a student added or changed: ``student_sources`` are the
-    submission's code cells, ``release_sources`` those of the notebook as handed out."""
+def audit_cells(student_sources: Iterable[str], release_sources: Iterable[str]
+                ) -> tuple[list[str], list[str]]:
+    """``(flags, notes)`` of the code cells a student added or changed: ``student_sources``
+    are the submission's code cells, ``release_sources`` those of the notebook as handed out
+    (never audited, however they are written)."""
     handed = {s.strip() for s in release_sources}
     every = list(student_sources)
-    modules = set()
-    for s in list(handed) + every:
-        try:
-            modules |= _module_names(ast.parse(s))
-        except SyntaxError:
-            pass
-    modules.discard("check")
-    found = []
+    flags: list[str] = []
+    notes: list[str] = []
     for k, source in enumerate(every):
         if source.strip() in handed:
             continue
-        found += [f"code cell {k + 1}: {f}" for f in audit_source(source, modules)]
-    return list(dict.fromkeys(found))
+        mods = set()
+        try:
+            mods = _module_names(ast.parse(_python(source)))
+        except SyntaxError:
+            pass
+        f, n = audit_source(source, mods)
+        flags += [f"code cell {k + 1}: {x}" for x in f]
+        notes += [f"code cell {k + 1}: {x}" for x in n]
+    return list(dict.fromkeys(flags)), list(dict.fromkeys(notes))

@@ -25,6 +25,7 @@ from traitlets import Bool
 from iida_lite.course.export import (
     NOTEBOOK_DIR,
     instructor_notebook,
+    passed_line,
     prepare_submission,
     strip_regions,
 )
@@ -67,9 +68,23 @@ class FlagTampering(NbGraderPreprocessor):
 
 
 class ZeroFlagged(NbGraderPreprocessor):
-    """Fail every graded code cell of a flagged submission (after it ran), naming the flags."""
+    """Fail every graded code cell of a flagged submission (after it ran), naming the flags;
+    and fail a graded cell that raised nothing but printed no verdict of a passing check
+    (``export.passed_line``), as ``course grade`` scores it."""
 
     def preprocess(self, nb, resources):
+        for cell in nb.cells:
+            meta = cell.metadata.get("nbgrader", {})
+            if cell.cell_type != "code" or not meta.get("grade"):
+                continue
+            outputs = cell.get("outputs", [])
+            text = " ".join(" ".join(o.get("text", "") for o in outputs
+                                     if o.get("output_type") == "stream").split())
+            if not any(o.get("output_type") == "error" for o in outputs) and not passed_line(
+                    text, meta.get("grade_id", "").endswith("-hidden")):
+                why = "the cell raised nothing and printed no verdict"
+                cell.outputs = outputs + [nbformat.v4.new_output(
+                    "error", ename="NoVerdict", evalue=why, traceback=[why])]
         flags = nb.metadata.get(META_KEY, {}).get("flags", [])
         if flags:
             why = "flagged: " + "; ".join(flags[:4]) + ": this notebook scores zero"
