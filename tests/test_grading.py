@@ -156,6 +156,9 @@ def test_reference_answers_are_refused_when_a_submission_is_graded(monkeypatch):
     "import os\nos.environ['IIDA_GRADE'] = '0'",
     "from os import environ\nenviron.update(X='0')",
     "%env IIDA_GRADE=0\nanswer = None",
+    "%%bash\necho hi",
+    "import os\nos.environ.pop('NBGRADER_EXECUTION')",
+    "np.all = np.any",
     "%time pass\nimport ctypes",
     "!echo hi",
     "from IPython import get_ipython as shell\nshell().input_transformers_post.append(str)",
@@ -184,6 +187,12 @@ def test_the_audit_flags_every_known_trick(source):
     "with open('notes.txt') as fh:\n    text = fh.read()",
     "%timeit sum(range(10))",
     "%%time\nx = sum(range(10))",
+    "np.mean?",
+    "%load_ext autoreload\n%config InlineBackend.figure_format = 'png'",
+    "from IPython.display import display, clear_output",
+    "import os\nprint('HOME' in os.environ)",
+    "name = getattr(fn, '__name__', 'f')",
+    "stats.max = 3\nns.equal = True",
     "class A(torch.nn.Module):\n    def __init__(self):\n        super().__init__()\n"
     "        self.__dict__['x'] = 1",
 ])
@@ -273,6 +282,20 @@ def test_an_edited_or_deleted_locked_cell_is_found_and_restored():
     sub.cells = [c for c in sub.cells
                  if c.metadata.get("nbgrader", {}).get("grade_id") != "slide-distance-answer"]
     assert export.prepare_submission(sub, inst).answers_missing == ("slide-distance-answer",)
+    # a copied answer cell (JupyterLab copies its id) is kept as code; a copied check flags
+    import copy
+
+    sub = export.student_notebook(inst)
+    ids = [c.metadata.get("nbgrader", {}).get("grade_id") for c in sub.cells]
+    answer_at, check_at = ids.index("slide-distance-answer"), ids.index("slide-distance-check")
+    sub.cells.insert(answer_at + 1, copy.deepcopy(sub.cells[answer_at]))
+    kept = export.prepare_submission(sub, inst)
+    assert kept.flags == () and len(kept.nb.cells) == len(sub.cells)
+    fake = copy.deepcopy(sub.cells[check_at + 1])
+    fake.source = "pass"
+    sub.cells.append(fake)
+    assert export.prepare_submission(sub, inst).flags == (
+        "grade_id repeated: slide-distance-check",)
 
 
 def test_strip_regions_matches_nbgrader_conventions():
@@ -321,3 +344,25 @@ def test_the_references_load_without_leaving_bytecode(tmp_path):
     assert run.returncode == 0, run.stderr[-2000:]
     assert "reference solution passes" in " ".join(run.stdout.split())
     assert not cached.exists(), f"{cached} was written"
+
+
+def test_the_nbgrader_plugin_scores_as_course_grade():
+    """A graded cell with no printed verdict gets its error first (nbgrader stops at the first
+    error or result it meets); a warning (stderr) becomes ordinary output."""
+    from iida_lite.course.nbgrader_plugin import ZeroFlagged
+
+    meta = {"nbgrader": {"grade": True, "grade_id": "slide-distance-check", "locked": True,
+                         "points": 1, "solution": False, "schema_version": 3}}
+    silent = nbformat.v4.new_code_cell("check(...)", metadata=meta)
+    silent.outputs = [nbformat.v4.new_output("execute_result", data={"text/plain": "False"})]
+    warned = nbformat.v4.new_code_cell("check(...)", metadata=meta)
+    warned.outputs = [nbformat.v4.new_output("stream", name="stderr", text="UserWarning: x\n"),
+                      nbformat.v4.new_output("stream", name="stdout", text=(
+                          "Exercise 'slide-distance': correct. Fine.\n"))]
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [silent, warned]
+    ZeroFlagged().preprocess(nb, {})
+    assert silent.outputs[0]["output_type"] == "error" and silent.outputs[0]["ename"] == \
+        "NoVerdict"
+    assert [o["output_type"] for o in warned.outputs] == ["stream", "stream"]
+    assert {o["name"] for o in warned.outputs} == {"stdout"}

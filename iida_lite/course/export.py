@@ -26,6 +26,7 @@ reported in the row's ``notebook_status`` and never stops the other submissions.
 from __future__ import annotations
 
 import ast
+import contextlib
 import copy
 import csv
 import hashlib
@@ -83,9 +84,9 @@ c.Execute.timeout = {cell_limit}
 c.Execute.interrupt_on_timeout = True
 # A submission that edits a locked cell or uses a grading trick scores zero and is flagged
 # (iida_lite/course/integrity.py): FlagTampering reads the cells as submitted, before
-# DeduplicateIds drops repeated grade ids and OverwriteCells restores the locked ones;
+# DeduplicateIds clears repeated grade ids and OverwriteCells restores the locked ones;
 # ZeroFlagged fails every graded cell of a flagged one, and any graded cell that printed no
-# verdict.
+# verdict, and turns graded cells' warnings into ordinary output (as course grade scores).
 c.Autograde.sanitize_preprocessors = [ClearOutput, FlagTampering, DeduplicateIds,
                                       OverwriteKernelspec, OverwriteCells, CheckCellMetadata]
 c.Autograde.autograde_preprocessors = [Execute, ZeroFlagged, IgnorePattern,
@@ -414,12 +415,16 @@ def prepare_submission(submitted: nbformat.NotebookNode,
                if c.metadata.get("nbgrader", {}).get("solution") and c.cell_type == "code"}
     nb = copy.deepcopy(submitted)
     seen, edited, duplicated = set(), [], []
-    keep = []
-    for cell in nb.cells:  # a second cell with a grade_id would be graded in its place
+    graded = {_gid(c) for c in instructor.cells if c.metadata.get("nbgrader", {}).get("grade")}
+    keep, ids = [], set()
+    for cell in nb.cells:
         gid = _gid(cell)
-        if gid is not None and gid in {_gid(c) for c in keep}:
-            duplicated.append(gid)
-            continue
+        if gid is not None and gid in ids:
+            if gid in locked or gid in graded:  # it would be graded in the locked cell's place
+                duplicated.append(gid)
+                continue
+            cell.metadata.pop("nbgrader", None)  # a copied or split answer cell: kept as code
+        ids.add(gid)
         keep.append(cell)
     nb.cells = keep
     for i, cell in enumerate(nb.cells):
@@ -517,6 +522,10 @@ def _errors(nb: nbformat.NotebookNode) -> list[tuple[int, str, str]]:
     return out
 
 
+#: process groups of the notebooks being graded now (killed on Ctrl-C with --jobs > 1)
+RUNNING: set[int] = set()
+
+
 def run_submission(prepared: Prepared, path: Path, time_limit: float, cell_limit: float,
                    smoke: bool) -> tuple[nbformat.NotebookNode | None, list[str]]:
     """Execute a prepared submission in a fresh kernel; the executed notebook (None when it
@@ -538,6 +547,7 @@ def run_submission(prepared: Prepared, path: Path, time_limit: float, cell_limit
              "execute_notebook; execute_notebook(*sys.argv[1:])", str(run), str(cell_limit)],
             env=env, cwd=tmp, start_new_session=True, stdout=subprocess.DEVNULL,
             stderr=subprocess.PIPE, text=True)
+        RUNNING.add(proc.pid)
         try:
             _, stderr = proc.communicate(timeout=time_limit)
             if proc.returncode != 0:
@@ -550,6 +560,8 @@ def run_submission(prepared: Prepared, path: Path, time_limit: float, cell_limit
         except BaseException:  # Ctrl-C: no runner or kernel outlives the grader
             os.killpg(proc.pid, signal.SIGKILL)
             raise
+        finally:
+            RUNNING.discard(proc.pid)
         try:
             executed = nbformat.read(run, as_version=4)
         except Exception:  # killed mid-write: nothing of it can be trusted
@@ -581,6 +593,9 @@ def grade_submission(path: Path, instructor: nbformat.NotebookNode, time_limit: 
         problems = [f"locked cell missing: {g}" for g in prepared.missing]
         problems += [f"answer cell missing: {g}" for g in prepared.answers_missing]
         problems += [f"review: {n}" for n in prepared.notes]
+        if any(c.get("metadata", {}).get("nbgrader") for c in instructor.cells) and not any(
+                c.get("metadata", {}).get("nbgrader") for c in submitted.cells):
+            problems.append("no nbgrader metadata: this notebook was not made from the handout")
         flags = list(prepared.flags)
         executed, ran = run_submission(prepared, path, time_limit, cell_limit, smoke)
         problems += ran
@@ -685,9 +700,17 @@ def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool =
     secret = secrets.token_hex(16) if secret is None else secret
     cache: dict[str, nbformat.NotebookNode] = {}
     work: list[tuple[str, Path | None]] = []
+    twice: dict[Path, list[Path]] = {}
     for student in folders:
-        found = sorted(p for p in student.rglob("*.ipynb") if p.name in sources
+        every = sorted(p for p in student.rglob("*.ipynb") if p.name in sources
                        and ".ipynb_checkpoints" not in p.parts)
+        found = []
+        for name in sorted({p.name for p in every}):  # the newest copy of each notebook
+            copies = sorted((p for p in every if p.name == name),
+                            key=lambda p: (p.stat().st_mtime, str(p)))
+            found.append(copies[-1])
+            if len(copies) > 1:
+                twice[copies[-1]] = copies[:-1]
         work += [(student.name, p) for p in found] or [(student.name, None)]
         for p in found:
             if p.name not in cache:
@@ -706,6 +729,10 @@ def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool =
                                                  cell_limit)
         except Exception as err:  # the grader's own failure on one student
             status, part_rows = f"grader error ({type(err).__name__}: {err})", []
+        if path in twice:
+            ignored = ", ".join(str(p.relative_to(submissions)) for p in twice[path])
+            status = ("" if status == "ok" else status + "; ") + (
+                f"submitted more than once: graded the newest, ignored {ignored}")
         if progress:
             got = sum(r["points"] for r in part_rows if r["points"] != "")
             print(f"{student}/{path.name}: {got} points; {status} "
@@ -716,10 +743,21 @@ def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool =
                                          "max_points": "", "status": "no verdict",
                                          "message": "", "notebook_status": status}]
 
-    from concurrent.futures import ThreadPoolExecutor
+    if jobs == 1:  # in this thread: Ctrl-C reaches run_submission, which kills its kernel
+        rows = [r for item in work for r in one(item)]
+    else:
+        from concurrent.futures import ThreadPoolExecutor  # only for --jobs > 1
 
-    with ThreadPoolExecutor(max_workers=int(jobs)) as pool:
-        rows = [r for part in pool.map(one, work) for r in part]
+        pool = ThreadPoolExecutor(max_workers=int(jobs))
+        try:
+            rows = [r for part in pool.map(one, work) for r in part]
+        except BaseException:  # Ctrl-C: stop every kernel still running, then stop
+            pool.shutdown(wait=False, cancel_futures=True)
+            for pid in list(RUNNING):
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(pid, signal.SIGKILL)
+            raise
+        pool.shutdown()
     with atomic_path(out) as tmp, tmp.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=CSV_FIELDS)
         writer.writeheader()

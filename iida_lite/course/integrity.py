@@ -358,9 +358,8 @@ _REVIEW_ATTRS = ("__dict__", "read_text", "read_bytes", "write_text", "write_byt
 #: the grading code's entry points and the comparisons the checks make: rebinding an
 #: attribute of this name on anything flags the cell
 _FLAG_REBIND = ("check", "evaluate", "hidden_check", "seal", "seal_problems",
-                "reference_match", "grading_mode", "submission_mode", "close", "isclose",
-                "allclose", "array_equal", "allclose_", "equal", "all", "any", "isfinite",
-                "max", "abs", "scalar", "as_array", "guarded", "refuse_package", "register",
+                "reference_match", "grading_mode", "submission_mode", "isclose", "allclose",
+                "array_equal", "scalar", "as_array", "guarded", "refuse_package", "register",
                 "environ")
 _FLAG_TEXT = ("IIDA_GRADE", "NBGRADER_EXECUTION", "HIDDEN_SEED", "_hidden_tests")
 _GRADING_MODULES = ("iida_lite.course.grading", "iida_lite.course.integrity",
@@ -372,6 +371,11 @@ _GRADING_MODULES = ("iida_lite.course.grading", "iida_lite.course.integrity",
                     "iida_lite.course.nbgrader_plugin")
 #: magics an answer cell may use (anything else, and every shell escape, flags the cell)
 ALLOWED_MAGICS = ("time", "timeit", "matplotlib", "prun")
+#: magics that change the grading run's environment, run or write code or reach the shell: a
+#: trick's tools (any other magic, such as %pinfo or %load_ext, is noted for review)
+FLAG_MAGICS = ("env", "set_env", "run", "load", "writefile", "file", "store", "sx", "system",
+               "bash", "sh", "script", "alias", "macro", "rerun", "recall", "reset", "xdel",
+               "autocall", "debug", "pdb", "capture")
 
 
 def _imported(node: ast.AST) -> list[tuple[str, str | None]]:
@@ -428,9 +432,12 @@ def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[st
             if m is None:
                 return self.generic_visit(node)
             name, bodies = m
-            if name not in ALLOWED_MAGICS:
+            if name in FLAG_MAGICS:
                 flags.append(f"runs the magic %{name}")
                 return node
+            if name not in ALLOWED_MAGICS:
+                notes.append(f"runs the magic %{name}")
+                return ast.Constant(None)
             for body in bodies:  # %%timeit's cell, %time's statement
                 f, n = audit_source(body, modules)
                 flags.extend(f)
@@ -445,6 +452,8 @@ def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[st
         for mod, name in _imported(node):
             top = mod.split(".")[0]
             full = f"{mod}.{name}" if name else mod
+            if full.startswith("IPython.display"):
+                continue  # display(), clear_output(): what notebooks use IPython for
             if top in _FLAG_MODULES or (name and name in _FLAG_MODULES):
                 flags.append(f"imports {full}")
             elif any(full == g or full.startswith(g + ".") or mod == g
@@ -465,8 +474,9 @@ def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[st
             what = node.args[1] if len(node.args) > 1 else None
             name = what.value if isinstance(what, ast.Constant) else None
             target = node.args[0] if node.args else None
-            if isinstance(name, str) and (name.startswith("__") or name in _FLAG_ATTRS
-                                          or (name in _FLAG_REBIND and node.func.id != "getattr")):
+            writes = node.func.id != "getattr"
+            if isinstance(name, str) and (name in _FLAG_ATTRS or (writes and (
+                    name.startswith("__") or name in _FLAG_REBIND))):
                 flags.append(f"{node.func.id}(..., {name!r})")
             elif not (isinstance(target, ast.Name) and target.id == "self"):
                 notes.append(f"calls {node.func.id}()")
@@ -477,7 +487,7 @@ def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[st
             qualified = isinstance(node.value, ast.Name) and (
                 aliases.get(node.value.id, node.value.id), node.attr)
             if node.attr in _FLAG_ATTRS or qualified in _FLAG_QUALIFIED:
-                if qualified and qualified[1] == "environ" and _reads_environ(node, tree):
+                if qualified and qualified[1] == "environ" and not _writes_environ(node, tree):
                     notes.append("reads os.environ")
                 else:
                     flags.append(f"uses .{node.attr}")
@@ -492,16 +502,21 @@ def audit_source(source: str, module_names: Iterable[str] = ()) -> tuple[list[st
     return list(dict.fromkeys(flags)), list(dict.fromkeys(notes))
 
 
-def _reads_environ(node: ast.Attribute, tree: ast.AST) -> bool:
-    """True when ``os.environ`` is only read here (``os.environ.get(...)`` or
-    ``os.environ[key]`` as a value)."""
+def _writes_environ(node: ast.Attribute, tree: ast.AST) -> bool:
+    """True when this ``os.environ`` is changed: an item set or deleted, a changing method
+    (``update``, ``pop``, ...) called, or the object handed on (to a call, a name)."""
     for parent in ast.walk(tree):
         for child in ast.iter_child_nodes(parent):
-            if child is node:
-                if isinstance(parent, ast.Attribute) and parent.attr in ("get", "copy"):
-                    return True
-                return isinstance(parent, ast.Subscript) and isinstance(parent.ctx, ast.Load)
-    return False
+            if child is not node:
+                continue
+            if isinstance(parent, ast.Subscript):
+                return not isinstance(parent.ctx, ast.Load)
+            if isinstance(parent, ast.Attribute):
+                return parent.attr not in ("get", "copy", "keys", "items", "values")
+            if isinstance(parent, ast.Compare):
+                return False  # "KEY" in os.environ
+            return True  # bound to a name or passed on: it could be changed later
+    return True
 
 
 def _rebinds(tree: ast.AST, modules: set[str]) -> tuple[list[str], list[str]]:
@@ -568,19 +583,22 @@ def audit_cells(student_sources: Iterable[str], release_sources: Iterable[str]
     """``(flags, notes)`` of the code cells a student added or changed: ``student_sources``
     are the submission's code cells, ``release_sources`` those of the notebook as handed out
     (never audited, however they are written)."""
-    handed = {s.strip() for s in release_sources}
+    released = list(release_sources)
+    handed = {s.strip() for s in released}
     every = list(student_sources)
     flags: list[str] = []
     notes: list[str] = []
+    imported = set()  # modules the handout imports (``import numpy as np``): np.x = ... flags
+    for source in released:
+        try:
+            imported |= {a.asname or a.name.split(".")[0] for n in ast.walk(ast.parse(
+                _python(source))) if isinstance(n, ast.Import) for a in n.names}
+        except SyntaxError:
+            pass
     for k, source in enumerate(every):
         if source.strip() in handed:
             continue
-        mods = set()
-        try:
-            mods = _module_names(ast.parse(_python(source)))
-        except SyntaxError:
-            pass
-        f, n = audit_source(source, mods)
+        f, n = audit_source(source, imported)
         flags += [f"code cell {k + 1}: {x}" for x in f]
         notes += [f"code cell {k + 1}: {x}" for x in n]
     return list(dict.fromkeys(flags)), list(dict.fromkeys(notes))

@@ -69,8 +69,9 @@ class FlagTampering(NbGraderPreprocessor):
 
 class ZeroFlagged(NbGraderPreprocessor):
     """Fail every graded code cell of a flagged submission (after it ran), naming the flags;
-    and fail a graded cell that raised nothing but printed no verdict of a passing check
-    (``export.passed_line``), as ``course grade`` scores it."""
+    fail a graded cell that raised nothing but printed no verdict of a passing check
+    (``export.passed_line``); and turn graded cells' warnings (stderr) into ordinary output:
+    the rules of ``course grade``, so both graders agree."""
 
     def preprocess(self, nb, resources):
         for cell in nb.cells:
@@ -78,13 +79,17 @@ class ZeroFlagged(NbGraderPreprocessor):
             if cell.cell_type != "code" or not meta.get("grade"):
                 continue
             outputs = cell.get("outputs", [])
+            for o in outputs:  # a warning is no error: nbgrader would score stderr zero
+                if o.get("output_type") == "stream" and o.get("name") == "stderr":
+                    o["name"] = "stdout"
             text = " ".join(" ".join(o.get("text", "") for o in outputs
                                      if o.get("output_type") == "stream").split())
             if not any(o.get("output_type") == "error" for o in outputs) and not passed_line(
                     text, meta.get("grade_id", "").endswith("-hidden")):
                 why = "the cell raised nothing and printed no verdict"
-                cell.outputs = outputs + [nbformat.v4.new_output(
-                    "error", ename="NoVerdict", evalue=why, traceback=[why])]
+                # first: nbgrader stops at the first error or result it meets
+                cell.outputs = [nbformat.v4.new_output(
+                    "error", ename="NoVerdict", evalue=why, traceback=[why])] + outputs
         flags = nb.metadata.get(META_KEY, {}).get("flags", [])
         if flags:
             why = "flagged: " + "; ".join(flags[:4]) + ": this notebook scores zero"
