@@ -117,30 +117,36 @@ class LinearPointEncoder(nn.Module):
 
 
 # ---------------------------------------------------------------------- 03 IIDA's loss
-def _loss_raw_units(g, f, norm, s, a, s_next, context):
-    z = g(norm.context(context)).mean(dim=1)
+def _loss(g, f, norm, s, a, s_next, context, *, encode="normalised", pool="mean",
+          units="normalised"):
+    """IIDA's loss with one mistake chosen by keyword (each default is the right choice):
+    ``encode`` "raw" feeds the encoder raw points, "with_query" leaks the query's own transition
+    into the context; ``pool`` "sum" sums the points; ``units`` "metres" scores the prediction
+    in raw units."""
+    if encode == "with_query":
+        context = torch.cat([context, torch.cat([s, a, s_next], dim=-1)[:, None]], dim=1)
+    points = g(context if encode == "raw" else norm.context(context))
+    z = points.sum(dim=1) if pool == "sum" else points.mean(dim=1)
     y = f(torch.cat([norm.states(s), norm.actions(a), z], dim=-1))
-    pred = s + norm.d_mean + norm.d_std * y  # the prediction in metres
-    return torch.mean((pred - s_next) ** 2)
+    if units == "metres":
+        return torch.mean((s + norm.d_mean + norm.d_std * y - s_next) ** 2)
+    return torch.mean((y - norm.target(s, s_next)) ** 2)
+
+
+def _loss_raw_units(g, f, norm, s, a, s_next, context):
+    return _loss(g, f, norm, s, a, s_next, context, units="metres")
 
 
 def _loss_raw_context(g, f, norm, s, a, s_next, context):
-    z = g(context).mean(dim=1)  # the encoder sees raw points
-    y = f(torch.cat([norm.states(s), norm.actions(a), z], dim=-1))
-    return torch.mean((y - norm.target(s, s_next)) ** 2)
+    return _loss(g, f, norm, s, a, s_next, context, encode="raw")
 
 
 def _loss_sum_pool(g, f, norm, s, a, s_next, context):
-    z = g(norm.context(context)).sum(dim=1)
-    y = f(torch.cat([norm.states(s), norm.actions(a), z], dim=-1))
-    return torch.mean((y - norm.target(s, s_next)) ** 2)
+    return _loss(g, f, norm, s, a, s_next, context, pool="sum")
 
 
 def _loss_query_in_context(g, f, norm, s, a, s_next, context):
-    own = torch.cat([s, a, s_next], dim=-1)[:, None]  # the query's own transition leaks in
-    z = g(norm.context(torch.cat([context, own], dim=1))).mean(dim=1)
-    y = f(torch.cat([norm.states(s), norm.actions(a), z], dim=-1))
-    return torch.mean((y - norm.target(s, s_next)) ** 2)
+    return _loss(g, f, norm, s, a, s_next, context, encode="with_query")
 
 
 # ---------------------------------------------------------------------- 04 order spread

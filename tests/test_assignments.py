@@ -10,7 +10,6 @@ Whole submissions are graded through ``course grade`` and nbgrader in
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -20,6 +19,7 @@ import pytest
 
 from iida_lite.course import assignments, export
 from iida_lite.course.exercises import _CHECKS
+from tests.kernels import kernel_env
 
 ROOT = Path(__file__).resolve().parent.parent
 CHAPTER, NOTEBOOK, EXERCISE = "00", "00_welcome", "slide-distance"
@@ -71,15 +71,6 @@ def test_the_hard_coded_answer_passes_the_public_check_only():
         hidden["hidden_test"](space["answer"])
 
 
-def _env() -> dict[str, str]:
-    env = dict(os.environ, IIDA_SMOKE="1", MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
-        os.pathsep)
-    if not env.get("DISPLAY"):
-        env.setdefault("MUJOCO_GL", "egl")
-    return env
-
-
 def _sources(paths) -> str:
     return "\n".join(c.source for p in paths for c in nbformat.read(p, 4).cells)
 
@@ -123,7 +114,7 @@ def test_the_student_version_holds_no_reference(exported):
 def test_an_untouched_student_copy_runs_without_the_solutions_module(exported):
     """Executed with the student package first on the path: no solutions module there."""
     nb_path = exported / "student" / "notebooks" / f"{NOTEBOOK}.ipynb"
-    env = _env()
+    env = kernel_env()
     env["PYTHONPATH"] = str(exported / "student")
     code = ("import sys, nbformat, nbclient; nb = nbformat.read(sys.argv[1], 4); "
             "nbclient.NotebookClient(nb, timeout=300, kernel_name='python3').execute(); "

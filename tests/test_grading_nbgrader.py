@@ -24,20 +24,12 @@ import nbformat
 import pytest
 
 from iida_lite.course import assignments, export
+from tests.kernels import kernel_env
 
 ROOT = Path(__file__).resolve().parent.parent
 ARCHETYPES = runpy.run_path(str(assignments.TEACHING_DIR / "archetypes.py"))
 NOTEBOOK = ARCHETYPES["DRILL"]
 CELL_LIMIT = 10  # seconds, as in tests/test_grading_archetypes.py
-
-
-def _env() -> dict[str, str]:
-    env = dict(os.environ, IIDA_SMOKE="1", MPLBACKEND="Agg", OMP_NUM_THREADS="1")
-    env["PYTHONPATH"] = os.pathsep.join([str(ROOT), env.get("PYTHONPATH", "")]).rstrip(
-        os.pathsep)
-    if not env.get("DISPLAY"):
-        env.setdefault("MUJOCO_GL", "egl")
-    return env
 
 
 def _nbgrader_missing(reason: str) -> None:
@@ -57,7 +49,7 @@ def test_nbgrader_autograde_scores_every_archetype_and_feedback_hides_the_hidden
     config = root / "nbgrader_config.py"
     config.write_text(config.read_text().replace(f"c.Execute.timeout = {export.CELL_LIMIT}",
                                                  f"c.Execute.timeout = {CELL_LIMIT}"))
-    env = _env()
+    env = kernel_env()
 
     def nbgrader(*args):
         run = subprocess.run([sys.executable, "-m", "nbgrader", *args], cwd=root, env=env,
