@@ -65,7 +65,8 @@ def test_nbgrader_autograde_scores_every_archetype_and_feedback_hides_the_hidden
         path = root / "submitted" / who / NOTEBOOK / f"{NOTEBOOK}.ipynb"
         path.parent.mkdir(parents=True)
         nbformat.write(nb, path)
-        nbgrader("db", "student", "add", who)
+    # no `nbgrader db student add`: autograde adds a student it has not met
+    # (Autograde.create_student, True by default), which saves one nbgrader start per student
     log = nbgrader("autograde", NOTEBOOK).stderr
     nbgrader("export")
     rows = list(csv.DictReader((root / "grades.csv").open()))
