@@ -66,7 +66,8 @@ def table1_config(args: argparse.Namespace):
     return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
                             scale=args.scale, n_context=args.n_context, steps=args.steps,
                             device=args.device, overrides=_parse_overrides(args.override),
-                            edits=args.edits, select_on=args.select, variant=args.variant)
+                            edits=args.edits, select_on=args.select, variant=args.variant,
+                            policy=args.policy)
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -77,6 +78,8 @@ def _table1(args: argparse.Namespace) -> int:
     cfg = table1_config(args)
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
+    if args.policy != "linear":
+        stem += f"-{args.policy}-policy"
     out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
     command = args.command_line
     settings = launch_settings(args)  # bad launcher flags fail here, before any work
@@ -575,6 +578,10 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--variant", default="",
                        help="label of a control experiment (its own table block), e.g. "
                             "dr-imaml-budget")
+        p.add_argument("--policy", choices=["linear", "sac"], default="linear",
+                       help="bodies: the behaviour policy of the data: 'linear' (the standing "
+                            "policy of the shipped rows) or 'sac' (data/policies/<body>-sac.npz"
+                            "; its own table block)")
         p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
                        help="copy the runs of an older all-slides-selected file that the at-rest "
                             "rule cannot change (every val and test slide at rest) instead of "

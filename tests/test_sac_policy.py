@@ -2,6 +2,7 @@
 Humanoid-v5, a tiny resumable SAC run and its export, the ``MLPPolicy`` file's checks, and
 ``collect_paths`` with an MLP policy."""
 
+import hashlib
 import json
 
 import mujoco
@@ -312,3 +313,56 @@ def test_the_policy_command_trains_resumes_and_exports(sac_run, tmp_path, capsys
     assert policy.info["command"] == "python -m iida_lite " + " ".join(argv)
     assert policy.info["curve"] == sac_run["second"]["curve"]
     assert policy.info["run"]["resumes"] == 2  # the copy was resumed once more
+
+
+def test_the_humanoid_data_can_come_from_the_shipped_sac_actor():
+    """``MultiStepConfig.policy="sac"`` rolls the paths out with the shipped SAC actor: other
+    actions from the same seeds, a cache key and recipe of their own (the actor file's hash),
+    while the default keeps the standing policy and the keys of the data made before the field
+    existed. An unknown policy is refused before any work."""
+    import dataclasses
+
+    from iida_lite.data.multi_step import MultiStepConfig, split_paths
+
+    base = MultiStepConfig.smoke("humanoid", 0)
+    sac = base.with_policy("sac")
+    assert "policy" not in base.identity() and sac.identity()["policy"] == "sac"
+    assert dataclasses.replace(base, policy="linear").key("train") == base.key("train")
+    assert sac.key("train") != base.key("train")
+    sha = hashlib.sha256(pol.policy_path("humanoid", "sac").read_bytes()).hexdigest()
+    assert sac.recipe("train")["policy_sha256"] == sha != base.recipe("train")["policy_sha256"]
+    linear_paths, sac_paths = split_paths(base, "val"), split_paths(sac, "val")
+    assert linear_paths.states.shape[1] == sac_paths.states.shape[1]
+    np.testing.assert_array_equal(linear_paths.states[0], sac_paths.states[0])  # same start
+    assert not np.allclose(linear_paths.actions[:20], sac_paths.actions[:20])
+    again = split_paths(sac, "val")
+    np.testing.assert_array_equal(again.actions, sac_paths.actions)  # same seed, same paths
+    with pytest.raises(ValueError, match="unknown policy 'ppo'; allowed"):
+        base.with_policy("ppo")
+
+
+def test_a_table1_run_on_sac_data_is_a_block_of_its_own():
+    """``table1 --policy sac``: the configuration carries the policy to the data, the rows form
+    their own block (variant ``sac-policy``) with a file of their own, the shipped files (no
+    ``policy`` field) keep their blocks and settings, and a single-step task refuses it."""
+    from iida_lite.__main__ import build_parser, table1_config
+    from iida_lite.experiments.results import block_key, same_settings
+    from iida_lite.experiments.scales import ExperimentConfig
+
+    args = build_parser().parse_args(["table1", "--task", "humanoid", "--scale", "cpu",
+                                      "--methods", "dr", "--policy", "sac"])
+    cfg = table1_config(args)
+    assert cfg.policy == "sac" and cfg.to_json()["policy"] == "sac"
+    standing = ExperimentConfig(task="humanoid", scale="cpu", methods=("dr",))
+    old = {k: v for k, v in standing.to_json().items() if k != "policy"}  # a shipped file
+    assert same_settings(old, standing.to_json())
+    assert not same_settings(old, cfg.to_json())
+    assert block_key({"config": cfg.to_json(), "runs": []})[-1] == "sac-policy"
+    assert block_key({"config": old, "runs": []}) == block_key(
+        {"config": standing.to_json(), "runs": []})
+    assert block_key({"config": {**cfg.to_json(), "variant": "seeds10"}, "runs": []})[-1] == (
+        "seeds10-sac-policy")
+    with pytest.raises(ValueError, match="policy='sac' applies to the multi-step bodies"):
+        ExperimentConfig(task="slide_puck", scale="cpu", policy="sac")
+    with pytest.raises(ValueError, match="policy"):
+        ExperimentConfig(task="humanoid", scale="cpu", policy="ppo")

@@ -36,6 +36,7 @@ from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import FORMAT_VERSION, ContextDataset, load_or_build
 from iida_lite.data.policies import (
     ACTION_NOISE,
+    POLICY_VARIANTS,
     Paths,
     collect_paths,
     coverage,
@@ -87,6 +88,9 @@ class MultiStepConfig:
             their stale inertia, ``envs.original_edits``; only to measure what they did).
         train_envs: environments of the training split only (None: ``envs_per_split``): the
             training-environment sweep keeps the paths and the other splits and varies this.
+        policy: the behaviour policy that runs the paths, a key of ``POLICY_VARIANTS``:
+            ``"linear"`` (the standing ARS/LQR policy of every shipped dataset) or ``"sac"``
+            (the Soft Actor-Critic actor, ``data/policies/<body>-sac.npz``).
     """
 
     body: str = "hopper"
@@ -99,9 +103,12 @@ class MultiStepConfig:
     train_fraction: float = 0.8
     edits: str = "mjspec"
     train_envs: int | None = None
+    policy: str = "linear"
 
     def __post_init__(self) -> None:
         family = get_body(self.body)  # unknown names raise KeyError listing the allowed ones
+        if self.policy not in POLICY_VARIANTS:
+            raise ValueError(f"unknown policy {self.policy!r}; allowed: {list(POLICY_VARIANTS)}")
         if self.edits not in EDITS:
             raise ValueError(f"unknown edits {self.edits!r}; allowed: {list(EDITS)}")
         if self.edits == "original" and self.body not in SUPPORTED:
@@ -167,6 +174,9 @@ class MultiStepConfig:
     def with_edits(self, edits: str) -> MultiStepConfig:
         return replace(self, edits=edits)
 
+    def with_policy(self, policy: str) -> MultiStepConfig:
+        return replace(self, policy=policy)
+
     def identity(self) -> dict:
         """The fields that identify the data (cache keys, ``meta["config"]``): all of them,
         except ``edits`` at its default, so data made before the field existed keep their
@@ -176,6 +186,8 @@ class MultiStepConfig:
             del cfg["edits"]
         if cfg["train_envs"] is None:  # likewise: the keys of data made before it existed
             del cfg["train_envs"]
+        if cfg["policy"] == "linear":  # and the policy (the file's hash is in the key too)
+            del cfg["policy"]
         return cfg
 
     def envs(self, split: str) -> int:
@@ -201,7 +213,7 @@ class MultiStepConfig:
         ribbon split and the edits. Shipped checkpoints are found by these recipes
         (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
         family = get_body(self.body)
-        path = policy_path(self.body)
+        path = policy_path(self.body, self.policy)
         policy = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
         return {"kind": "multi_step", "body": self.body, "body_version": family.version,
                 "body_revision": family.revision, "space": family.space.digest(),
@@ -214,7 +226,7 @@ class MultiStepConfig:
     def key(self, split: str) -> str:
         """Cache key of one split: changes with the configuration, the policy file, the dataset
         format and the package version."""
-        path = policy_path(self.body)
+        path = policy_path(self.body, self.policy)
         policy_hash = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
         fields = {"cfg": self.identity(), "split": split, "format": FORMAT_VERSION,
                   "version": __version__, "policy": policy_hash}
@@ -244,7 +256,8 @@ def split_paths(config: MultiStepConfig, split: str, nthread: int | None = None)
     """The behaviour paths of one split (nominal body), reproducible from the config."""
     family = get_body(config.body)
     path_seed, _ = _seeds(config, split)
-    return collect_paths(family, load_policy(config.body), config.n_paths(split), path_seed,
+    return collect_paths(family, load_policy(config.body, config.policy), config.n_paths(split),
+                         path_seed,
                          max_steps=config.max_steps, action_noise=config.action_noise,
                          nthread=nthread)
 
@@ -285,7 +298,7 @@ def build_split(config: MultiStepConfig, split: str, progress: bool = False,
         frame_skip=family.frame_skip, dt=family.dt,
         path_lengths=paths.lengths.tolist(), terminated=paths.terminated.tolist(),
         coverage={k: v for k, v in cov.items() if not k.startswith("state_")},
-        policy_command=load_policy(config.body).info.get("command", ""),
+        policy_command=load_policy(config.body, config.policy).info.get("command", ""),
         collect_seconds=round(t1 - t0, 3), relabel_seconds=round(t2 - t1, 3),
         config=config.identity())
 

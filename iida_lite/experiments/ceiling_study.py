@@ -105,7 +105,8 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
             if str(seed) in entry["seeds"] or ("dr", seed) not in table:
                 continue
             t0 = time.perf_counter()
-            data = task_datasets(exp.task, exp.scale, seed, progress, exp.edits)
+            data = task_datasets(exp.task, exp.scale, seed, progress, exp.edits,
+                                 policy=exp.policy)
             cfg = exp.train_config("dr", seed, data["val"]).replace(progress=progress)
             trained = train_method("dr", data["train"], data["val"], cfg, seed,
                                    exp.method_overrides("dr"), cache=True)

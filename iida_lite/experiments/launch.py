@@ -253,10 +253,14 @@ def longest_first(jobs: Sequence[Job]) -> list[Job]:
 def _datasets(config: ExperimentConfig, seed: int) -> dict[str, Any]:
     """The job's datasets, built under a lock shared by every job of the (task, scale, seed):
     the first builds and caches them, the others wait and load."""
-    lock = cache_dir() / "locks" / f"data-{config.task}-{config.scale}-{config.edits}-{seed}"
+    name = f"data-{config.task}-{config.scale}-{config.edits}-{seed}"
+    if config.policy != "linear":
+        name += f"-{config.policy}"
+    lock = cache_dir() / "locks" / name
     lock.parent.mkdir(parents=True, exist_ok=True)
     with locked(lock):
-        return task_datasets(config.task, config.scale, seed, False, config.edits)
+        return task_datasets(config.task, config.scale, seed, False, config.edits,
+                             policy=config.policy)
 
 
 def run_job(job: Job) -> dict[str, Any]:

@@ -68,6 +68,7 @@ _CONFIG_OPTIONAL: dict[str, tuple[Any, str]] = {
     "edits": (lambda v: isinstance(v, str), "an edits name (str)"),
     "select_on": (lambda v: v is None or isinstance(v, str), "a subset name (str) or null"),
     "variant": (lambda v: isinstance(v, str), "a label (str)"),
+    "policy": (lambda v: isinstance(v, str), "a behaviour-policy name (str)"),
 }
 
 
@@ -220,7 +221,7 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
 def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     """True when two experiment configs differ at most in their methods and seeds."""
     def strip(c: dict[str, Any]) -> dict[str, Any]:
-        c = {"edits": "mjspec", "variant": "", **c}  # files written before the fields existed
+        c = {"edits": "mjspec", "variant": "", "policy": "linear", **c}  # older files lack them
         if c.get("select_on") is None:  # files before the field: the old rule, "all"
             c["select_on"] = ("all" if "select_on" not in c else
                               ExperimentConfig(task=c["task"], scale=c["scale"]).selection)
@@ -525,12 +526,17 @@ def selection_rule(res: dict[str, Any]) -> str:
 
 def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     """(task, scale label, edits, selection rule, variant): files that share it form one
-    table block."""
+    table block. Data from another behaviour policy than the standing one (``config["policy"]``)
+    is a variant of its own: ``"<variant>-<policy>-policy"`` (``"sac-policy"`` alone)."""
     if "block" in res:  # a merged block keeps the key of its files
         return tuple(res["block"])
     config = res["config"]
+    variant = str(config.get("variant", ""))
+    policy = config.get("policy", "linear")
+    if policy != "linear":
+        variant = "-".join(filter(None, (variant, f"{policy}-policy")))
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
-            selection_rule(res), str(config.get("variant", "")))
+            selection_rule(res), variant)
 
 
 def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -21,6 +21,7 @@ from iida_lite.checks import (
     widths,
 )
 from iida_lite.data.multi_step import EDITS
+from iida_lite.data.policies import POLICY_VARIANTS
 from iida_lite.envs.registry import ALL_TASKS, BODIES
 from iida_lite.experiments import paper
 from iida_lite.models.registry import MODEL_REGISTRY, model_fields
@@ -115,6 +116,10 @@ class ExperimentConfig:
             the rule of the files made before the change.
         variant: a label for a control experiment (e.g. ``"dr-imaml-budget"``: DR with
             iMAML's network and step count); a non-empty variant is its own table block.
+        policy: multi-step bodies only: the behaviour policy of the data
+            (``MultiStepConfig.policy``): ``"linear"`` (the standing policy of the shipped
+            rows) or ``"sac"`` (the Soft Actor-Critic actor); a non-default policy is its own
+            table block (``results.block_key``).
     """
 
     task: str = "slide_puck"
@@ -128,6 +133,7 @@ class ExperimentConfig:
     edits: str = "mjspec"
     select_on: str | None = None
     variant: str = ""
+    policy: str = "linear"
 
     def __post_init__(self) -> None:
         choice("scale", self.scale, SCALES)
@@ -137,6 +143,10 @@ class ExperimentConfig:
         choice("edits", self.edits, EDITS)
         if self.edits != "mjspec" and self.task not in BODIES:
             raise ValueError(f"edits={self.edits!r} applies to the multi-step bodies, not "
+                             f"{self.task!r}")
+        choice("policy", self.policy, POLICY_VARIANTS)
+        if self.policy != "linear" and self.task not in BODIES:
+            raise ValueError(f"policy={self.policy!r} applies to the multi-step bodies, not "
                              f"{self.task!r}")
         if not isinstance(self.variant, str) or not all(
                 c.isalnum() or c in "-_." for c in self.variant):

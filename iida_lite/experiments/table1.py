@@ -88,7 +88,8 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         done = {(r["method"], r["seed"]) for r in res["runs"]}
         if all((m, seed) in done for m in config.methods):
             continue
-        data = task_datasets(config.task, config.scale, seed, progress, config.edits)
+        data = task_datasets(config.task, config.scale, seed, progress, config.edits,
+                            policy=config.policy)
         facts = dataset_facts(data)
         for method in config.methods:
             if path.exists():  # another process may have finished it meanwhile
@@ -265,20 +266,23 @@ def dataset_facts(data: dict[str, Any]) -> dict[str, Any]:
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,
-                  edits: str = "mjspec", splits: tuple[str, ...] | None = None
-                  ) -> dict[str, Any]:
+                  edits: str = "mjspec", splits: tuple[str, ...] | None = None,
+                  policy: str = "linear") -> dict[str, Any]:
     """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
-    ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` as in
-    ``ExperimentConfig``. ``splits`` (single-step tasks only): build just these, with the same
-    content as in the whole set (each split draws from its own seed), e.g. ``("test",)`` to
-    evaluate a shipped model without simulating its training set."""
+    ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` and
+    ``policy`` (bodies only) as in ``ExperimentConfig``. ``splits`` (single-step tasks only):
+    build just these, with the same content as in the whole set (each split draws from its
+    own seed), e.g. ``("test",)`` to evaluate a shipped model without simulating its training
+    set."""
     if splits is not None and (task in ROBOT_TASKS or task in BODIES):
         raise ValueError(f"splits= applies to the single-step tasks; {task!r} builds all splits")
     if task in ROBOT_TASKS:  # one shipped collection; the seed is the training seed only
         return {split: log_to_dataset(ROBOT_LOG, splits=[split]) for split in SPLITS}
     if task in BODIES:
-        cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits)
+        cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits).with_policy(policy)
         return build_multistep(cfg, progress=progress)
+    if policy != "linear":
+        raise ValueError(f"policy={policy!r} applies to the multi-step bodies, not {task!r}")
 
     cfg = DatasetConfig.for_mode(task, scale == "smoke", seed)
     if splits is not None:
