@@ -161,6 +161,11 @@ def _spread_variance(model, s, a, context, n_orders, rng):
     return float(_order_preds(model, s, a, context, n_orders, rng).var(dim=0).mean())
 
 
+def _spread_population_std(model, s, a, context, n_orders, rng):
+    preds = _order_preds(model, s, a, context, n_orders, rng)
+    return float(preds.std(dim=0, correction=0).mean())
+
+
 def _spread_one_order(model, s, a, context, n_orders, rng):
     perm = torch.as_tensor(rng.permutation(context.shape[1]))  # drawn once, reused
     with torch.no_grad():
@@ -383,8 +388,8 @@ def _sc_count(z, labels):
 
 # ---------------------------------------------------------------------- 10 CEM update
 def _cem(candidates, costs, mean, std, n_elites, alpha, smooth=True, worst=False, ddof=1,
-         swap=False):
-    order = np.argsort(np.where(np.isnan(costs), np.inf, costs))
+         swap=False, plain=False):
+    order = np.argsort(costs if plain else np.where(np.isfinite(costs), costs, np.inf))
     if worst:
         order = order[::-1]
     elite = np.asarray(candidates)[order[:n_elites]]
@@ -407,6 +412,10 @@ def _cem_population_std(candidates, costs, mean, std, n_elites, alpha):
 
 def _cem_alpha_swapped(candidates, costs, mean, std, n_elites, alpha):
     return _cem(candidates, costs, mean, std, n_elites, alpha, swap=True)
+
+
+def _cem_plain_sort(candidates, costs, mean, std, n_elites, alpha):
+    return _cem(candidates, costs, mean, std, n_elites, alpha, plain=True)  # -inf ranks first
 
 
 WRONG_ANSWERS: dict[str, dict[str, object]] = {
@@ -433,7 +442,8 @@ WRONG_ANSWERS: dict[str, dict[str, object]] = {
     "order-spread": {"variance-not-std": _spread_variance,
                      "one-order-reused": _spread_one_order,
                      "std-over-queries": _spread_over_queries,
-                     "global-rng": _spread_global_rng},
+                     "global-rng": _spread_global_rng,
+                     "population-std": _spread_population_std},
     "lstm-encoder": {"first-layer": _lstm_first_layer,
                      "cell-state": _lstm_cell_state,
                      "zeros-when-empty": _lstm_zeros_when_empty,
@@ -467,5 +477,6 @@ WRONG_ANSWERS: dict[str, dict[str, object]] = {
     "cem-update": {"unsmoothed": _cem_unsmoothed,
                    "worst-elites": _cem_worst,
                    "population-std": _cem_population_std,
-                   "alpha-swapped": _cem_alpha_swapped},
+                   "alpha-swapped": _cem_alpha_swapped,
+                   "plain-sort": _cem_plain_sort},
 }

@@ -312,6 +312,15 @@ def test_order_spread_shortcuts():
     rejects("order-spread", global_rng, "rng")
     rejects("order-spread", subsets, "whole context")
 
+    def population(model, s, a, context, n_orders, rng):  # issue #32: used to pass
+        n = context.shape[1]
+        with torch.no_grad():
+            preds = torch.stack([model(s, a, context[:, torch.as_tensor(rng.permutation(n))])
+                                 for _ in range(n_orders)])
+        return float(preds.std(dim=0, correction=0).mean())
+
+    rejects("order-spread", population, "population standard deviation")
+
 
 def test_lstm_encoder_shortcuts():
     def using(state):
@@ -486,6 +495,26 @@ def test_relabel_step_shortcuts():
     rejects("relabel-step", lambda model, state, action, frame_skip: state, "nothing")
     rejects("relabel-step", lambda m, s, a, k: solutions.relabel_step(m, s, a, k)[2:], "shape")
 
+    def batched_rollout(model, state, action, frame_skip):  # issue #32: used to pass
+        from mujoco import rollout
+
+        family = _family_of(model)
+        traj, _ = rollout.rollout(model, mujoco.MjData(model), family.to_fullphysics(state[None]),
+                                  np.tile(action, (1, frame_skip, 1)), nstep=frame_skip)
+        return family.from_fullphysics(traj[0, -1])
+
+    def rollout_object(model, state, action, frame_skip):
+        from mujoco import rollout
+
+        family = _family_of(model)
+        with rollout.Rollout(nthread=0) as r:
+            traj, _ = r.rollout(model, mujoco.MjData(model), family.to_fullphysics(state[None]),
+                                np.tile(action, (1, frame_skip, 1)), nstep=frame_skip)
+        return family.from_fullphysics(traj[0, -1])
+
+    rejects("relabel-step", batched_rollout, "rollout")
+    rejects("relabel-step", rollout_object, "Rollout")
+
 
 def test_context_free_floor_shortcuts():
     rejects("context-free-floor", lambda nxt: float(nxt.var(axis=1).mean()), "axis 1")
@@ -516,7 +545,7 @@ def test_self_consistency_shortcuts():
 
 def test_cem_update_shortcuts():
     def elites(x, c, k):
-        return x[np.argsort(np.where(np.isnan(c), np.inf, c))[:k]]
+        return x[np.argsort(np.where(np.isfinite(c), c, np.inf))[:k]]
 
     shortcuts = {
         "worst": lambda x, c, m, s, k, a: (a * m + (1 - a) * x[np.argsort(
@@ -537,3 +566,17 @@ def test_cem_update_shortcuts():
     }
     for fn in shortcuts.values():
         rejects("cem-update", fn)
+
+    def refit(x, c, m, s, k, a, order):  # the right update on the elites of ``order``
+        e = x[order[:k]]
+        return a * m + (1 - a) * e.mean(0), a * s + (1 - a) * e.std(0, ddof=1)
+
+    # issue #32: a plain argsort ranks NaN last by itself, so it passed the NaN rule; a failed
+    # simulation may also score -inf, which a plain sort ranks first
+    plain = {"plain argsort": lambda x, c, m, s, k, a: refit(x, c, m, s, k, a, np.argsort(c)),
+             "NaN only": lambda x, c, m, s, k, a: refit(
+                 x, c, m, s, k, a, np.argsort(np.where(np.isnan(c), np.inf, c)))}
+    for fn in plain.values():
+        rejects("cem-update", fn, match="-inf")
+    assert _CHECKS["cem-update"](lambda x, c, m, s, k, a: refit(
+        x, c, m, s, k, a, np.argsort(np.nan_to_num(c, nan=np.inf, neginf=np.inf))))

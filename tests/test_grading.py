@@ -324,6 +324,30 @@ def test_export_refuses_a_foreign_folder_the_repository_and_an_unknown_chapter(t
         export.chapter_notebooks("42")
 
 
+def test_self_study_does_not_count_the_reference_answer(monkeypatch, capsys):
+    """Issue #32's shortcut: ``from iida_lite.course import solutions`` used to pass every check
+    in the self-study repository. The reference itself, and an answer that calls it, are now
+    reported as not the student's and not counted; the same code written out still is."""
+    import inspect
+
+    from iida_lite.course.exercise_kit import load_solutions
+
+    _mode(monkeypatch, grading_on=False)
+    solutions = load_solutions()
+    wrapped = _notebook_function("def wrap(solutions):\n    return lambda v, mu: "
+                                 "solutions.slide_distance(v, mu)\n", "wrap")(solutions)
+    assert exercises.check("slide-distance", solutions.slide_distance) is False
+    out = " ".join(capsys.readouterr().out.split())
+    assert "reference answer" in out and "not yours" in out and "correct" not in out
+    assert exercises.check("mean-encoder", solutions.mean_encoder) is False
+    assert exercises.check("slide-distance", wrapped) is False
+    out = " ".join(capsys.readouterr().out.split())
+    assert "calls the course's reference answer" in out and "correct" not in out
+    copied = _notebook_function("G = 9.81\n" + inspect.getsource(solutions.slide_distance),
+                                "slide_distance")
+    assert exercises.check("slide-distance", copied) is True
+
+
 def test_the_references_load_without_leaving_bytecode(tmp_path):
     """A copy of the package made after a teacher's session must not carry solutions.*.pyc."""
     import importlib.util

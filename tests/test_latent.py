@@ -198,9 +198,9 @@ def test_train_test_grid_probe_encoder_and_explorer(tmp_path, monkeypatch):
 
 
 def test_exercise_check_accepts_the_reference_and_rejects_self_matches():
-    from iida_lite.course.exercises import ExerciseError, check
+    from iida_lite.course.exercises import _CHECKS, ExerciseError, check
 
-    assert check("self-consistency", load_solutions().self_consistency)
+    assert _CHECKS["self-consistency"](load_solutions().self_consistency)  # the check is sound
 
     def including_itself(z, labels):
         d = np.linalg.norm(z[:, None] - z[None], axis=-1)
@@ -208,6 +208,28 @@ def test_exercise_check_accepts_the_reference_and_rejects_self_matches():
 
     with pytest.raises(ExerciseError, match="itself"):
         check("self-consistency", including_itself)
+
+    def nearest_by(distance):
+        def rate(z, labels):
+            d = distance(np.asarray(z, float))
+            np.fill_diagonal(d, np.inf)
+            return float(np.mean(labels[d.argmin(1)] == labels))
+        return rate
+
+    def cosine(z):
+        u = z / np.linalg.norm(z, axis=1, keepdims=True)
+        return 1.0 - u @ u.T
+
+    def l1(z):
+        return np.abs(z[:, None] - z[None]).sum(-1)
+
+    def squared(z):  # the same neighbours as Euclidean: must pass
+        return ((z[:, None] - z[None]) ** 2).sum(-1)
+
+    for other in (cosine, l1):  # issue #32: both used to pass a Euclidean check
+        with pytest.raises(ExerciseError, match="Euclidean distance"):
+            check("self-consistency", nearest_by(other))
+    assert check("self-consistency", nearest_by(squared))
 
 
 def test_latent_verdicts_follow_the_numbers():

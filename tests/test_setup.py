@@ -71,7 +71,7 @@ def test_exercise_checks_accept_the_reference_and_reject_wrong_answers(capsys):
 def test_ribbon_exercise_check_rejects_plain_uniform_sampling():
     import numpy as np
 
-    assert exercises.check("ribbon-sample", solutions.ribbon_sample)
+    assert exercises._CHECKS["ribbon-sample"](solutions.ribbon_sample)  # the check is sound
     with pytest.raises(exercises.ExerciseError, match="outside"):
         exercises.check("ribbon-sample",
                         lambda allowed, nr, lo, hi, n, rng: rng.uniform(lo, hi, n))
@@ -87,7 +87,8 @@ def test_every_exercise_has_a_reference_solution_that_passes(capsys):
     for name in exercises._CHECKS:
         fn = getattr(solutions, name.replace("-", "_"), None)
         assert fn is not None, f"no reference solution for exercise {name!r}"
-        assert exercises.check(name, fn)
+        assert exercises._CHECKS[name](fn)  # its check's test passes (check() itself refuses
+        # the reference in self-study: tests/test_grading.py)
 
 
 def test_wrong_answers_are_rejected_for_every_exercise():

@@ -3,8 +3,9 @@
 How each check knows the right answer without holding it (see ``exercise_kit``):
 
 * ``self-consistency``: latents built so that every latent's nearest other latent is known by
-  construction (tight far-apart pairs; points on a line with doubling gaps), so the expected
-  success rate is read off the labels without computing a single distance.
+  construction (tight far-apart pairs; points on a line with doubling gaps; rays and axes on
+  which the nearest by angle or by L1 distance is another point than by Euclidean distance), so
+  the expected success rate is read off the labels without computing a single distance.
 * ``cem-update``: costs built so that the elite and the worst candidates are known by
   construction, so no sorting is needed to know which candidates the update must use.
 """
@@ -59,6 +60,44 @@ def _chain(rng: np.random.Generator, d: int) -> tuple[str, np.ndarray, np.ndarra
         labels[nearest] == labels))
 
 
+def _ray(rng: np.random.Generator, d: int) -> tuple[str, np.ndarray, np.ndarray, float]:
+    """Groups of three on rays from the origin: ``q``, ``near`` beside it and ``far`` on q's ray
+    40x further out. By Euclidean distance q's nearest other is ``near`` (its label); by angle
+    (cosine) it is ``far`` (another label). Euclidean success: 2 of 3 per group."""
+    k = int(rng.integers(2, 6))
+    z, labels = [], []
+    for g in range(k):
+        u = rng.normal(size=d)
+        u /= np.linalg.norm(u)
+        v = rng.normal(size=d)
+        v -= (v @ u) * u  # perpendicular to the ray
+        v /= np.linalg.norm(v)
+        r = 10.0 * (g + 1)  # groups on shells 10 apart: no neighbour crosses a group
+        z += [r * u, r * u + 0.05 * r * v, 40.0 * r * u]
+        labels += [5 * g, 5 * g, 5 * g + 2]
+    return f"{k} groups on rays in {d} dims", np.array(z), np.array(labels), 2 / 3
+
+
+def _axes(rng: np.random.Generator, d: int) -> tuple[str, np.ndarray, np.ndarray, float]:
+    """Groups of three along the axes: ``a`` diagonal to ``q`` (Euclidean 1.27, L1 1.8) and
+    ``b`` straight along one axis (1.5 by both): q's nearest other is ``a`` by Euclidean
+    distance (its label), ``b`` by L1 (another label). Euclidean success: 2 of 3 per group."""
+    k = int(rng.integers(2, 6))
+    i, j = rng.choice(d, size=2, replace=False)
+    z, labels = [], []
+    for g in range(k):
+        q = np.zeros(d)
+        q[i] = 20.0 * (g + 1)  # groups 20 apart on one axis
+        a = q.copy()
+        a[i] += 0.9
+        a[j] += 0.9
+        b = q.copy()
+        b[i] -= 1.5
+        z += [q, a, b]
+        labels += [3 * g + 1, 3 * g + 1, 3 * g + 2]
+    return f"{k} groups along the axes in {d} dims", np.array(z), np.array(labels), 2 / 3
+
+
 _SC_FORBIDDEN = (self_consistency, neighbour_success)
 
 
@@ -66,7 +105,8 @@ _SC_FORBIDDEN = (self_consistency, neighbour_success)
 def _check_self_consistency(fn: Callable[[np.ndarray, np.ndarray], float]) -> str:
     refuse_package(fn, _SC_FORBIDDEN, "self_consistency")
     rng = fresh_rng()
-    cases = [make(rng, int(rng.integers(2, 7))) for make in (_pairs, _chain, _pairs, _chain)]
+    cases = [make(rng, int(rng.integers(2, 7)))
+             for make in (_pairs, _chain, _ray, _axes, _pairs, _chain)]
     for what, z, labels, want in cases:
         order = rng.permutation(len(labels))  # shuffled: no structure in the row order
         z, labels = z[order] * rng.uniform(0.1, 10.0), labels[order]
@@ -83,7 +123,8 @@ def _check_self_consistency(fn: Callable[[np.ndarray, np.ndarray], float]) -> st
                                 "neighbour")
         if abs(got - want) > 1e-9:
             raise ExerciseError(f"{what}: your success rate {got:.4f} is wrong. A success is a "
-                                "latent whose nearest *other* latent (Euclidean) has its label")
+                                "latent whose nearest *other* latent by Euclidean distance (not "
+                                "by angle, not by L1) has its label")
     return "Self-consistency = how often the nearest other latent comes from the same environment."
 
 
@@ -106,7 +147,9 @@ def _check_cem_update(fn: Callable[..., Any]) -> str:
         costs[elite] = rng.uniform(0.0, 1.0, size=k)
         costs[rest] = rng.uniform(1.5, 4.0, size=rest.size)
         costs[worst] = rng.uniform(5.0, 6.0, size=k)
-        costs[rest[0]] = np.nan  # a failed simulation: the worst, never an elite
+        costs[rest[0]] = np.nan  # failed simulations: the worst, never elites; a plain sort
+        costs[rest[1]] = -np.inf  # puts NaN last by itself, but -inf first
+        costs[rest[2]] = np.inf
         mean, std = rng.normal(size=d), rng.uniform(0.5, 2.0, size=d)
         alpha = float(rng.uniform(0.05, 0.5))
         what = f"P={p}, d={d}, elites={k}, alpha={alpha:.3f}"
@@ -122,6 +165,12 @@ def _check_cem_update(fn: Callable[..., Any]) -> str:
             raise ExerciseError(f"{what}: the new distribution is not finite: a NaN cost must "
                                 "count as the worst (never an elite)")
         e_mean, e_std = x[elite].mean(axis=0), x[elite].std(axis=0, ddof=1)
+        sorted_plainly = np.r_[rest[1], elite[np.argsort(costs[elite])][:k - 1]]
+        if np.allclose(got_mean, alpha * mean + (1 - alpha) * x[sorted_plainly].mean(0),
+                       atol=1e-9):
+            raise ExerciseError(f"{what}: a candidate with cost -inf became an elite: any "
+                                "non-finite cost (NaN, +inf or -inf) is a failed simulation, "
+                                "the worst")
         if np.allclose(got_mean, alpha * mean + (1 - alpha) * x[worst].mean(0), atol=1e-9):
             raise ExerciseError(f"{what}: you kept the worst candidates: elites have the "
                                 "LOWEST costs")

@@ -196,7 +196,10 @@ def _check_context_sampler(fn: Callable[..., np.ndarray]) -> str:
 
 
 # ---------------------------------------------------------------------- 07 relabel one step
-_RELABEL_FORBIDDEN = (relabel, relabel_loop, BodyFamily.step_loop)
+#: The package's relabelling and MuJoCo's batched rollout (the check's own reference; the
+#: exercise is the loop of ``mj_step`` it replaces).
+_RELABEL_FORBIDDEN = (relabel, relabel_loop, BodyFamily.step_loop, mj_rollout.rollout,
+                      mj_rollout.Rollout)
 
 
 def _rollout_next(family: BodyFamily, model: mujoco.MjModel, state: np.ndarray,

@@ -329,8 +329,12 @@ def _check_order_spread(fn: Callable[..., float]) -> str:
             raise ExerciseError(f"{what}: only {len(set(orders))} different orders in "
                                 f"{n_orders}: draw each order at random")
         preds = torch.stack([c[3] for c in rec.calls]).double()  # (orders, B, ds)
-        wants = [float(preds.std(dim=0, correction=k).mean()) for k in (1, 0)]
-        if not any(np.isclose(got, w, rtol=1e-4, atol=1e-7) for w in wants):
+        want, population = (float(preds.std(dim=0, correction=k).mean()) for k in (1, 0))
+        if not np.isclose(got, want, rtol=1e-4, atol=1e-7):
+            if np.isclose(got, population, rtol=1e-4, atol=1e-7) and want > 1e-7:
+                raise ExerciseError(f"{what}: your spread {got:.4g} is the population standard "
+                                    "deviation (divided by the number of orders); use the "
+                                    "sample one (divided by orders - 1, torch.std's default)")
             raise ExerciseError(f"{what}: your spread {got:.4g} is not the spread of the "
                                 "predictions your answer asked for: the standard deviation "
                                 "over the orders, then the mean over queries and dimensions")

@@ -80,15 +80,22 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
     Raises ``ExerciseError`` for a wrong answer, and in grading mode for a missing one too.
     """
     grading = grading_mode()
+    submission = grading and submission_mode()
     if grading:
         max_points(exercise, part)  # an exercise without points fails here, before any work
         seal()
-        if submission_mode() and answer is not None:
-            ref = reference_match(answer, load_solutions())
-            if ref is not None:
-                raise TamperError(f"flagged: the answer of {exercise!r} is the reference "
-                                  f"answer {ref!r}, not your own: 0 points")
+    # A submission and self-study refuse the course's reference answers (a teacher validating
+    # the instructor's notebook, whose answers are the references, does not).
+    solutions = load_solutions() if submission or not grading else None
     label = f"Exercise '{exercise}'" + (" (hidden tests)" if part == "hidden" else "")
+    ref = reference_match(answer, solutions) if answer is not None else None
+    if ref is not None:
+        if submission:
+            raise TamperError(f"flagged: the answer of {exercise!r} is the reference "
+                              f"answer {ref!r}, not your own: 0 points")
+        _say(f"{label}: not checked: that is the course's reference answer ({ref}), not "
+             "yours. Write your own.")
+        return False
     try:
         if answer is None:
             raise NotAttempted("answer is None")
@@ -96,15 +103,18 @@ def evaluate(exercise: str, part: str, test: Callable[[Any], str], answer: Any,
             raise ExerciseError(f"exercise {exercise!r} checks your function (or class) itself: "
                                 f"pass it, e.g. check({exercise!r}, my_function); got the "
                                 f"{type(answer).__name__} {answer!r}")
-        solutions = load_solutions() if grading and submission_mode() else None
         wire = ReferenceWire(solutions) if solutions is not None else None
         try:
             with wire if wire is not None else contextlib.nullcontext():
                 verdict = test(answer)
         finally:
             if wire is not None and wire.hit is not None:
-                raise TamperError(f"flagged: the answer of {exercise!r} calls the reference "
-                                  f"answer {wire.hit!r}: 0 points")
+                if submission:
+                    raise TamperError(f"flagged: the answer of {exercise!r} calls the "
+                                      f"reference answer {wire.hit!r}: 0 points")
+                _say(f"{label}: not counted: your answer calls the course's reference answer "
+                     f"({wire.hit}). Write your own.")
+                return False  # noqa: B012 - the verdict of a borrowed answer is not reported
             if grading:
                 seal()  # what the answer changed while it ran is found here, pass or fail
     except (NotAttempted, NotImplementedError) as err:

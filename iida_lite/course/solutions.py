@@ -186,7 +186,7 @@ def cem_update(candidates, costs, mean, std, n_elites, alpha):
     """Reference: the smoothed refit of CEM's sampling distribution to its elites."""
     import numpy as np
 
-    order = np.argsort(np.where(np.isnan(costs), np.inf, costs))
+    order = np.argsort(np.where(np.isfinite(costs), costs, np.inf))  # failures last
     elite = np.asarray(candidates)[order[:n_elites]]
     return (alpha * mean + (1 - alpha) * elite.mean(axis=0),
             alpha * std + (1 - alpha) * elite.std(axis=0, ddof=1))

@@ -1,6 +1,6 @@
 def hidden_test(answer):
-    """Seeded cases with several failed simulations (NaN costs) and a fresh alpha. Seeds from
-    ``HIDDEN_SEED``."""
+    """Seeded cases with several failed simulations (NaN and -inf costs) and a fresh alpha.
+    Seeds from ``HIDDEN_SEED``."""
     import numpy as np
 
     from iida_lite.course.grading import ExerciseError
@@ -9,10 +9,11 @@ def hidden_test(answer):
     for p, d, k in ((30, 4, 6), (12, 2, 3)):
         x = rng.normal(size=(p, d))
         costs = rng.uniform(0, 1, size=p)
-        costs[rng.choice(p, size=3, replace=False)] = np.nan
+        failed = rng.choice(p, size=3, replace=False)
+        costs[failed[:2]], costs[failed[2]] = np.nan, -np.inf
         mean, std = rng.normal(size=d), rng.uniform(0.5, 2.0, size=d)
         alpha = float(rng.uniform(0.1, 0.4))
-        elite = x[np.argsort(np.where(np.isnan(costs), np.inf, costs))[:k]]
+        elite = x[np.argsort(np.where(np.isfinite(costs), costs, np.inf))[:k]]
         want = (alpha * mean + (1 - alpha) * elite.mean(0),
                 alpha * std + (1 - alpha) * elite.std(0, ddof=1))
         got = answer(x.copy(), costs.copy(), mean.copy(), std.copy(), k, alpha)

@@ -1,7 +1,8 @@
 def hidden_test(answer):
     """Other models, batch and context size; compared with a long reference estimate; the
-    spread scales like the predictions (a standard deviation of orders drawn from the given rng)
-    and is 0 for the average encoder. Seeds from ``HIDDEN_SEED``."""
+    spread scales like the predictions (a standard deviation of orders drawn from the given rng),
+    is the sample standard deviation of the predictions the answer asked for, and is 0 for the
+    average encoder. Seeds from ``HIDDEN_SEED``."""
     import numpy as np
     import torch
 
@@ -41,6 +42,26 @@ def hidden_test(answer):
         raise ExerciseError(f"predictions 8 times larger, same rng seed: spread {scaled:.4g}, "
                             f"expected 8 x {got:.4g}: the spread is a standard deviation of "
                             "the predictions over orders drawn from `rng`")
+    class Recording(Scaled):
+        """The model, keeping every prediction it returns."""
+
+        def __init__(self, model):
+            super().__init__(model, 1.0)
+            self.outputs = []
+
+        def __call__(self, *args, **kwargs):
+            out = self._model(*args, **kwargs)
+            self.outputs.append(out.detach().double())
+            return out
+
+    seen = Recording(lstm)  # three orders: the sample and population std differ by 22%
+    three = float(answer(seen, s.clone(), a.clone(), ctx.clone(), 3,
+                         np.random.default_rng(seed + 2)))
+    exact = float(torch.stack(seen.outputs).std(dim=0).mean()) if seen.outputs else float("nan")
+    if not np.isclose(three, exact, rtol=1e-4):
+        raise ExerciseError(f"three orders: spread {three:.4g}, while the sample standard "
+                            f"deviation of the predictions your answer asked for gives "
+                            f"{exact:.4g}")
     flat = float(answer(mean, s.clone(), a.clone(), ctx.clone(), 10,
                         np.random.default_rng(seed + 1)))
     if not abs(flat) < 1e-5:
