@@ -25,7 +25,7 @@ def game(tmp_path_factory):
                            scale="smoke", steps=150, device="cpu")
     model = train_method("iida-mean", data["train"], data["val"],
                          exp.train_config("iida-mean", 0).replace(progress=False), 0).model
-    g = SlideGame(model, data, "green_cup", seed=0)
+    g = SlideGame(model, data, "green_cup", seed=0, method="iida-mean")
     yield g
     g.close()
     mp.undo()
@@ -51,10 +51,31 @@ def test_a_round_executes_both_actions_from_the_same_start(game):
     lo, hi = game.velocity_range(rnd.you[0])
     assert lo <= rnd.you[1] <= hi
     assert all(np.isfinite(m) for m in rnd.misses_cm)
-    assert "you miss by" in game.score() and "19 cm" in game.score()
+    assert "1 round(s) of yours: you miss by" in game.score() and "19 cm" in game.score()
+    assert "IIDA (average) by" in game.score()  # the encoder it plays, by name
     assert len(game.context) == 4 and not set(game.context_idx) & set(game.goal_idx)
     with pytest.raises(ValueError, match="finite"):
         game.play(float("nan"), 0.5)
+
+
+def test_a_scripted_round_is_a_demo_that_is_not_counted_as_yours(game):
+    """Issue #32: the widget's scripted round used to count as the student's."""
+    n_yours = sum(not r.demo for r in game.rounds)
+    demo = game.scripted_round()
+    assert demo.demo and sum(not r.demo for r in game.rounds) == n_yours
+    you, iida = demo.misses_cm
+    assert f"demo round (the context slides' mean action, not yours) missed by {you:.1f}" in (
+        game.score())
+    fresh = SlideGame(game.model, game.datasets, "green_cup", seed=0, method="iida-mean")
+    try:
+        fresh.scripted_round()
+        assert fresh.score().startswith("no round of yours yet; the demo round")
+    finally:
+        fresh.close()
+    with pytest.raises(ValueError, match="unknown method 'iida-typo'"):
+        SlideGame(game.model, game.datasets, "green_cup", method="iida-typo")
+    with pytest.raises(TypeError, match="method"):
+        SlideGame(game.model, game.datasets, "green_cup")  # say which model plays
 
 
 def test_the_widget_plays_on_click_and_the_fallback_draws_a_scripted_round(game):

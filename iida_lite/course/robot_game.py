@@ -6,10 +6,11 @@ unseen test object (arrows from start to end, with the action of each), picks a 
 velocity, and the simulated arm executes it; then IIDA picks its action with CEM from the same
 four slides and the arm executes that from the same start. A round scores the two misses.
 
-``SlideGame(model, datasets)`` holds the object, its context and the goals; ``play(angle,
-velocity)`` runs one round; ``draw(ax)`` draws the table; ``widget()`` returns ipywidgets
-controls with one figure that redraws after every round, or, without a front end
-(``interactive=False`` or no ipywidgets), plays one scripted round and draws it.
+``SlideGame(model, datasets, method=...)`` holds the object, its context and the goals;
+``play(angle, velocity)`` runs one round; ``draw(ax)`` draws the table; ``widget()`` returns
+ipywidgets controls with one figure that redraws after every round, or, without a front end
+(``interactive=False`` or no ipywidgets), plays one scripted demo round (not counted as the
+student's) and draws it.
 """
 
 from __future__ import annotations
@@ -23,18 +24,20 @@ import numpy as np
 from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
 from iida_lite.experiments.table1 import ROBOT_LOG
+from iida_lite.models.registry import MODEL_REGISTRY
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_model
 from iida_lite.robot.catalogue import TABLE_BOUNDS
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
-from iida_lite.style import method_color
+from iida_lite.style import method_color, method_label
 
 
 @dataclass
 class Round:
     """One round: the true start both slides began from, the goal, both actions and where the
-    object stopped (m)."""
+    object stopped (m); ``demo`` marks a scripted round (the mean action of the context slides),
+    which is not the student's and does not count in the student's score."""
 
     start: np.ndarray
     goal: np.ndarray
@@ -42,6 +45,7 @@ class Round:
     you_end: np.ndarray
     iida: tuple[float, float]
     iida_end: np.ndarray
+    demo: bool = False
 
     @property
     def misses_cm(self) -> tuple[float, float]:
@@ -56,6 +60,9 @@ class SlideGame:
     Args:
         model: a trained IIDA model (or any Table I model) of ``robot_slide``.
         datasets: ``{"train", "val", "test"}`` of ``robot_slide`` (``task_datasets``).
+        method: keyword, required: the registry name of ``model``, named in the score and on
+            the table (the paper's people played against IIDA with the transformer encoder,
+            ``"iida-transformer"``: chapter 10 plays that one too).
         object_name: a test object (default: the first of the paper's human comparison).
         n_context: context slides shown to both players (the paper's robot: 4).
         seed: draws the context and the arm's noise.
@@ -65,12 +72,15 @@ class SlideGame:
     model: Any
     datasets: dict[str, ContextDataset]
     object_name: str = "green_cup"
+    method: str = field(kw_only=True)
     n_context: int = 4
     seed: int = 0
     use_camera: bool = False
     rounds: list[Round] = field(default_factory=list)
 
     def __post_init__(self) -> None:
+        if self.method not in MODEL_REGISTRY:
+            raise ValueError(f"unknown method {self.method!r}; allowed: {sorted(MODEL_REGISTRY)}")
         test = self.datasets["test"]
         names = list(test.meta["object_names"])
         if self.object_name not in names:
@@ -114,10 +124,11 @@ class SlideGame:
         result = self.robot.slide(self.robot.limits.clip(action))
         return np.asarray(result.meta.get("true_end_xy", result.end_xy), float)
 
-    def play(self, angle: float, velocity: float) -> Round:
+    def play(self, angle: float, velocity: float, *, demo: bool = False) -> Round:
         """One round: your ``(angle rad, velocity m/s)`` (clipped into the object's limits),
         then IIDA's CEM choice; both slide the object from the same true start (placed once,
-        with the preset's placement noise), and IIDA plans from the camera's look at it."""
+        with the preset's placement noise), and IIDA plans from the camera's look at it.
+        ``demo``: a scripted round, kept out of your score."""
         if not (math.isfinite(angle) and math.isfinite(velocity)):
             raise ValueError(f"angle and velocity must be finite; got {angle}, {velocity}")
         start, goal = self.next_goal
@@ -130,18 +141,32 @@ class SlideGame:
                                self.planner, seed=len(self.rounds))
         iida = (float(plan.actions[0, 0]), float(plan.actions[0, 1]))
         iida_end = self._execute(true_start, iida)
-        rnd = Round(true_start, goal, (you.angle, you.velocity), you_end, iida, iida_end)
+        rnd = Round(true_start, goal, (you.angle, you.velocity), you_end, iida, iida_end, demo)
         self.rounds.append(rnd)
         return rnd
 
+    @property
+    def label(self) -> str:
+        """The opponent's name: ``"IIDA (<encoder>)"`` for a context model, else its label."""
+        return method_label(self.method)
+
     def score(self) -> str:
-        """Mean misses so far, and the paper's people and IIDA for this object."""
-        if not self.rounds:
-            return "no round played yet"
-        you, iida = np.mean([r.misses_cm for r in self.rounds], axis=0)
+        """Mean misses over *your* rounds (scripted demo rounds apart), and the paper's people
+        and IIDA for this object."""
+        yours = [r for r in self.rounds if not r.demo]
+        demos = [r for r in self.rounds if r.demo]
+        if yours:
+            you, iida = np.mean([r.misses_cm for r in yours], axis=0)
+            text = (f"after {len(yours)} round(s) of yours: you miss by {you:.1f} cm on "
+                    f"average, {self.label} by {iida:.1f} cm (success radius "
+                    f"{100 * paper.SUCCESS_RADIUS_M:.0f} cm)")
+        else:
+            text = "no round of yours yet"
+        if demos:
+            you, iida = demos[-1].misses_cm
+            text += (f"; the demo round (the context slides' mean action, not yours) missed by "
+                     f"{you:.1f} cm, {self.label} by {iida:.1f} cm")
         ref = paper.HUMAN_VS_IIDA_CM.get(self.object_name)
-        text = (f"after {len(self.rounds)} round(s): you miss by {you:.1f} cm on average, IIDA "
-                f"by {iida:.1f} cm (success radius {100 * paper.SUCCESS_RADIUS_M:.0f} cm)")
         if ref:
             text += (f"; the paper's people on the real {self.object_name}: {ref['humans']:.0f} "
                      f"cm, IIDA (transformer): {ref['iida-transformer']:.1f} cm")
@@ -170,18 +195,20 @@ class SlideGame:
         if self.rounds:
             r = self.rounds[-1]
             you, iida = r.misses_cm
-            ax.plot(*r.you_end, "o", color="#E69F00", ms=8, label=f"you: {you:.1f} cm")
-            ax.plot(*r.iida_end, "o", color=method_color("iida-transformer"), ms=8,
-                    label=f"IIDA: {iida:.1f} cm")
+            who = "demo (mean context action)" if r.demo else "you"
+            ax.plot(*r.you_end, "o", color="#E69F00", ms=8, label=f"{who}: {you:.1f} cm")
+            ax.plot(*r.iida_end, "o", color=method_color(self.method), ms=8,
+                    label=f"{self.label}: {iida:.1f} cm")
         ax.set(xlim=(x0 - 0.02, x1 + 0.02), ylim=(y0 - 0.02, y1 + 0.02), aspect="equal",
                xlabel="x [m]", ylabel="y [m]",
                title=f"{self.object_name}: four slides seen (grey), reach the goal")
         ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
 
     def scripted_round(self) -> Round:
-        """A round without a student: the mean action of the four context slides."""
+        """A demo round without a student (not in the student's score): the mean action of
+        the four context slides."""
         angle, velocity = self.context[:, 2].mean(), self.context[:, 3].mean()
-        return self.play(float(angle), float(velocity))
+        return self.play(float(angle), float(velocity), demo=True)
 
     def figure(self) -> Any:
         """A new figure of the table (closed for pyplot: display it yourself)."""
