@@ -1,10 +1,12 @@
 """"You versus IIDA": slide an unseen object to a goal, knowing only four of its slides.
 
-The paper asked three people to slide objects after 30 s of play; their misses were 19, 69 and
-38 cm where IIDA's were 8.5, 10 and 14 cm. Here the student sees the four context slides of an
-unseen test object (arrows from start to end, with the action of each), picks a push angle and a
-velocity, and the simulated arm executes it; then IIDA picks its action with CEM from the same
-four slides and the arm executes that from the same start. A round scores the two misses.
+The paper asked three volunteers to slide three objects to five goals each after 30 s of play;
+per object (green_cup, tupperware_8oz, cup_o_noodles) the people missed by 19, 69 and 38 cm on
+average, IIDA (transformer) by 8.5, 10 and 14 cm. Here the student sees the four context slides
+of an unseen test object (arrows from start to end, with the action of each), picks a push
+angle and a velocity, and the simulated arm executes it; then IIDA picks its action with CEM
+from the same four slides and the arm executes that from the same start. A round scores the
+two misses.
 
 ``SlideGame(model, datasets, method=...)`` holds the object, its context and the goals;
 ``play(angle, velocity)`` runs one round; ``draw(ax)`` draws the table; ``widget()`` returns
@@ -168,8 +170,9 @@ class SlideGame:
                      f"{you:.1f} cm, {self.label} by {iida:.1f} cm")
         ref = paper.HUMAN_VS_IIDA_CM.get(self.object_name)
         if ref:
-            text += (f"; the paper's people on the real {self.object_name}: {ref['humans']:.0f} "
-                     f"cm, IIDA (transformer): {ref['iida-transformer']:.1f} cm")
+            text += (f"; on the real {self.object_name} the paper's three people missed by "
+                     f"{ref['humans']:.0f} cm on average, IIDA (transformer) by "
+                     f"{ref['iida-transformer']:.1f} cm")
         return text
 
     # ------------------------------------------------------------------ drawing
