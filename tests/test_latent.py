@@ -248,3 +248,28 @@ def test_latent_verdicts_follow_the_numbers():
     assert "at no N" in none
     (probe,) = probe_verdicts({"a": {"mass": 0.05, "mu": 0.8}}, {"a": {"mass": 0.0, "mu": 0.1}})
     assert "above the floor (R² margin > 0.2): mu; not: mass" in probe
+
+
+def test_an_embedding_of_forty_environments_draws_each_one_apart():
+    """Issue #32: 40 environments on a 20-colour palette used to share colours; now every group
+    has its own (colour, marker) pair, and the colour bar says how to read the markers."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import to_hex
+
+    from iida_lite.analysis.latent_plots import plot_embedding
+
+    labels = np.repeat(np.arange(40) * 3 + 1, 5)
+    xy = np.random.default_rng(0).normal(size=(labels.size, 2))
+    fig, ax = plt.subplots()
+    plot_embedding(ax, xy, labels, "environment")
+    seen = set()
+    for coll in ax.collections:
+        marker = coll.get_paths()[0].vertices.round(3).tobytes()
+        for face in coll.to_rgba(coll.get_array()):  # the colours the colour map gives
+            seen.add((to_hex(face, keep_alpha=False), marker))
+    assert len(seen) == 40
+    assert "marker" in fig.axes[-1].get_ylabel()
+    plt.close(fig)

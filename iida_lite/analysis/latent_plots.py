@@ -29,12 +29,19 @@ def plot_embedding(ax: Axes, xy: np.ndarray, colour_values: Any, label: str,
         from matplotlib.colors import BoundaryNorm, ListedColormap
 
         groups, idx = np.unique(c, return_inverse=True)
-        k = min(len(groups), 20)  # 20 distinct colours, then they repeat
+        k = min(len(groups), 20)  # 20 distinct colours; each further 20 groups a new marker
         cmap = ListedColormap([matplotlib.colormaps["tab20"](i) for i in range(k)])
-        sc = ax.scatter(xy[:, 0], xy[:, 1], c=idx % k, cmap=cmap,
-                        norm=BoundaryNorm(np.arange(k + 1) - 0.5, k), s=12, alpha=0.85,
-                        linewidths=0)
-        more = "" if len(groups) <= k else f", colours repeat after {k}"
+        norm = BoundaryNorm(np.arange(k + 1) - 0.5, k)
+        markers = "o^sDvP*X"
+        if len(groups) > k * len(markers):
+            raise ValueError(f"plot_embedding draws at most {k * len(markers)} groups apart "
+                             f"(20 colours x {len(markers)} markers); got {len(groups)}")
+        for m in range(int(np.ceil(len(groups) / k))):
+            pick = idx // k == m
+            sc = ax.scatter(xy[pick, 0], xy[pick, 1], c=idx[pick] % k, cmap=cmap, norm=norm,
+                            s=12, alpha=0.85, linewidths=0, marker=markers[m])
+        more = ("" if len(groups) <= k else
+                f"; marker {' '.join(markers[:m + 1])} for each {k} in turn")
         bar = ax.figure.colorbar(sc, ax=ax, label=f"{label} ({len(groups)}{more})",
                                  ticks=range(0, k, max(1, k // 10)))
         bar.ax.set_yticklabels([str(groups[i]) for i in range(0, k, max(1, k // 10))])
