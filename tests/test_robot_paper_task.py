@@ -283,3 +283,27 @@ def test_a_slide_does_not_depend_on_what_the_process_simulated_first():
     ends = [t.simulate_placed(params, s, a, None, nthread=1).next_states
             for t in (first_tilted, first_plain)]
     assert np.array_equal(*ends)
+
+
+def test_the_robot_latent_study_measures_a_random_init_floor(tmp_path, monkeypatch):
+    """Issue #32: chapter 10's self-consistency had no random-init floor. A smoke study writes
+    one per seed and size, in [0, 1], from an untrained copy of the first encoder, and the
+    figure draws it."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iida_lite.experiments import RobotLatentConfig, load_robot_latent, plot_robot_latent
+    from iida_lite.experiments.robot_latent import run_robot_latent
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    cfg = RobotLatentConfig(encoders=("iida-mean",), seeds=(0,), scale="smoke", sizes=(1, 4),
+                            n_sets=5, tsne_encoder="iida-mean", steps=50, device="cpu")
+    res = run_robot_latent(cfg, tmp_path / "study.json", progress=False)
+    floor = np.asarray(res["sc_floor"]["iida-mean"])
+    assert floor.shape == (1, 2) and np.all((0 <= floor) & (floor <= 1))
+    assert load_robot_latent(tmp_path / "study.json")["sc_floor"] == res["sc_floor"]
+    axes = plot_robot_latent(res)
+    assert any("random-init" in t.get_text() for t in axes[0].get_legend().get_texts())
+    plt.close("all")

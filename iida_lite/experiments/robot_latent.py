@@ -5,7 +5,10 @@ cache entries, nothing is retrained after a Table I run):
 
 * **Self-consistency against context size.** For every test object, its slides are subsampled
   20 times with ``N`` points each; each latent's nearest other latent should belong to the same
-  object (``analysis.self_consistency``; chance: about 1 / 10 with ten objects).
+  object (``analysis.self_consistency``; chance: about 1 / 10 with ten objects). Its floor is
+  the same score of a randomly initialised encoder of each seed (``random_init_like`` of the
+  first encoder): subsets of one object's few slides overlap, so even an untrained encoder
+  finds some neighbours, and only the margin above the floor is identification.
 * **t-SNE of test latents** (the transformer encoder of the first seed at the training size,
   ``N = 4``), with each latent's object and surface (table, cloth, foam), and of the *training*
   latents, coloured by whether the object slid on cloth (the appendix's figure).
@@ -22,7 +25,13 @@ from typing import Any
 
 import numpy as np
 
-from iida_lite.analysis.latent import chance_level, collect_latents, embed, self_consistency
+from iida_lite.analysis.latent import (
+    chance_level,
+    collect_latents,
+    embed,
+    random_init_like,
+    self_consistency,
+)
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
@@ -73,7 +82,8 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
                      progress: bool = True, command: str | None = None) -> dict[str, Any]:
     """Self-consistency of every encoder and seed at every size, and the t-SNE maps.
 
-    Returns ``{"sc": {encoder: [[score per size] per seed]}, "chance", "sizes", "tsne":
+    Returns ``{"sc": {encoder: [[score per size] per seed]}, "sc_floor": {encoder: [[score per
+    size] per seed]} (a random-init copy of the first encoder), "chance", "sizes", "tsne":
     {"test": {"xy", "object", "surface"}, "train": {"xy", "object", "surface"}}, ...}``."""
     if path is not None:
         path = Path(path)
@@ -83,6 +93,7 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
     data = task_datasets("robot_slide", config.scale, 0, progress)
     test, train = data["test"], data["train"]
     sc: dict[str, list[list[float]]] = {}
+    floor: dict[str, list[list[float]]] = {}
     tsne: dict[str, Any] = {}
     chance = None
     for enc in config.encoders:
@@ -96,6 +107,12 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
                 row.append(float(self_consistency(z, labels)))
                 chance = float(chance_level(labels))
             sc.setdefault(enc, []).append(row)
+            if enc == config.encoders[0]:
+                untrained = random_init_like(model, train, seed=seed)
+                floor.setdefault(enc, []).append([
+                    float(self_consistency(*collect_latents(untrained, test, n, config.n_sets,
+                                                            seed=seed)))
+                    for n in config.sizes])
             if enc == config.tsne_encoder and seed == config.seeds[0]:
                 for split, d in (("test", test), ("train", train)):
                     z, labels = collect_latents(model, d, exp.context_size, config.n_sets,
@@ -106,7 +123,8 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
                                    "surface": [surfaces[i] for i in labels]}
     res = {**file_header(ROBOT_LATENT_FORMAT, ROBOT_LATENT_VERSION, command,
                          config.to_json()),
-           "sizes": list(config.sizes), "sc": sc, "chance": chance, "tsne": tsne,
+           "sizes": list(config.sizes), "sc": sc, "sc_floor": floor, "chance": chance,
+           "tsne": tsne,
            "wall_time_s": round(time.perf_counter() - t0, 1)}
     if path is not None:
         write_json(path, res)
@@ -124,13 +142,16 @@ def plot_robot_latent(res: dict[str, Any], axes: Any = None) -> Any:
     import matplotlib.pyplot as plt
 
     if axes is None:
-        _, axes = plt.subplots(1, 3, figsize=(13, 3.8))
+        _, axes = plt.subplots(1, 3, figsize=(14, 4.2))
     ax = axes[0]
     for enc, rows in res["sc"].items():
         a = np.asarray(rows)
         mean = a.mean(axis=0)
         ax.errorbar(res["sizes"], mean, yerr=[mean - a.min(0), a.max(0) - mean], marker="o",
                     capsize=3, color=method_color(enc), label=method_label(enc))
+    for enc, rows in res.get("sc_floor", {}).items():  # files before the floor lack it
+        ax.plot(res["sizes"], np.asarray(rows).mean(axis=0), "k:", marker="x",
+                label=f"random-init {method_label(enc)} (overlap)")
     if res["chance"] is not None:
         ax.axhline(res["chance"], color="0.5", ls=":", label="chance")
     ax.set(xscale="log", xlabel="context points N (trained with 4)",
@@ -150,5 +171,5 @@ def plot_robot_latent(res: dict[str, Any], axes: Any = None) -> Any:
             m = np.array([v == g for v in part[key]])
             ax.scatter(*xy[m].T, s=10, color=cmap(k % cmap.N), label=g.replace("_", " "))
         ax.set(title=title, xticks=[], yticks=[], xlabel="t-SNE 1", ylabel="t-SNE 2")
-        ax.legend(fontsize=6, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
+        ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5), frameon=False)
     return axes
