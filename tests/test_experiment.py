@@ -56,3 +56,20 @@ def test_format_table_prints_no_spread_for_one_seed_and_rmse_in_cm_for_m2():
     assert "RMSE" not in format_table({"dr": np.array([1e-3])}, scale=1e-3)
     with pytest.raises(ValueError, match="m\\^2"):
         format_table({"dr": np.array([1e-3])}, unit="rad^2", rmse_cm=True)
+
+
+def test_a_control_block_names_its_variant_in_the_figure_title():
+    """Issue #32: chapter 06's two control panels had the same title."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iida_lite.experiments.results import load_results, plot_table
+    from iida_lite.paths import results_dir
+
+    res = load_results(results_dir() / "table1-slide_puck-cpu-dr-imaml-budget.json")
+    fig, ax = plt.subplots()
+    plot_table(ax, res)
+    assert ax.get_title().endswith(", dr-imaml-budget)"), ax.get_title()
+    plt.close(fig)
