@@ -65,10 +65,10 @@ def test_a_control_block_names_its_variant_in_the_figure_title():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from iida_lite.experiments.results import load_results, plot_table
-    from iida_lite.paths import results_dir
+    from iida_lite.experiments.results import load_results, plot_table, shipped_files
 
-    res = load_results(results_dir() / "table1-slide_puck-cpu-dr-imaml-budget.json")
+    (path,) = shipped_files("table1-slide_puck-cpu-dr-imaml-budget.json")
+    res = load_results(path)
     fig, ax = plt.subplots()
     plot_table(ax, res)
     assert ax.get_title().endswith(", dr-imaml-budget)"), ax.get_title()
