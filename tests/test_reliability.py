@@ -167,7 +167,7 @@ TABLE1_SCRIPT = textwrap.dedent("""
     import iida_lite.experiments.table1 as t
     from iida_lite.experiments import ExperimentConfig
     from tests.test_reliability import toy_data_of
-    t.task_datasets = lambda task, scale, seed, *a: toy_data_of(seed)
+    t.task_datasets = lambda task, scale, seed, *a, **k: toy_data_of(seed)
     cfg = ExperimentConfig(task="slide_puck", methods=("dr", "iida-mean"), seeds=(0, 1),
                            scale="smoke", steps=200, device="cpu")
     t.run_experiment(cfg, sys.argv[1], progress=False, cache=False)
