@@ -177,6 +177,12 @@ class MultiStepConfig:
     def with_policy(self, policy: str) -> MultiStepConfig:
         return replace(self, policy=policy)
 
+    def policy_sha256(self) -> str | None:
+        """sha256 of the behaviour-policy file of ``body`` and ``policy`` (None when missing):
+        the recipes and the cache keys carry it, so new weights make new data."""
+        path = policy_path(self.body, self.policy)
+        return hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+
     def identity(self) -> dict:
         """The fields that identify the data (cache keys, ``meta["config"]``): all of them,
         except ``edits`` at its default, so data made before the field existed keep their
@@ -213,8 +219,7 @@ class MultiStepConfig:
         ribbon split and the edits. Shipped checkpoints are found by these recipes
         (``train.cached.shipped_recipe``), not by the bytes a simulator build produced."""
         family = get_body(self.body)
-        path = policy_path(self.body, self.policy)
-        policy = hashlib.sha256(path.read_bytes()).hexdigest() if path.exists() else None
+        policy = self.policy_sha256()
         return {"kind": "multi_step", "body": self.body, "body_version": family.version,
                 "body_revision": family.revision, "space": family.space.digest(),
                 "policy_sha256": policy, "split": split,
@@ -226,10 +231,9 @@ class MultiStepConfig:
     def key(self, split: str) -> str:
         """Cache key of one split: changes with the configuration, the policy file, the dataset
         format and the package version."""
-        path = policy_path(self.body, self.policy)
-        policy_hash = hashlib.sha256(path.read_bytes()).hexdigest()[:16] if path.exists() else ""
+        policy = self.policy_sha256()
         fields = {"cfg": self.identity(), "split": split, "format": FORMAT_VERSION,
-                  "version": __version__, "policy": policy_hash}
+                  "version": __version__, "policy": policy[:16] if policy else ""}
         revision = get_body(self.body).revision  # e.g. Humanoid's foot axis
         if revision:
             fields["body_revision"] = revision
@@ -257,9 +261,8 @@ def split_paths(config: MultiStepConfig, split: str, nthread: int | None = None)
     family = get_body(config.body)
     path_seed, _ = _seeds(config, split)
     return collect_paths(family, load_policy(config.body, config.policy), config.n_paths(split),
-                         path_seed,
-                         max_steps=config.max_steps, action_noise=config.action_noise,
-                         nthread=nthread)
+                         path_seed, max_steps=config.max_steps,
+                         action_noise=config.action_noise, nthread=nthread)
 
 
 def split_params(config: MultiStepConfig, split: str) -> np.ndarray:
