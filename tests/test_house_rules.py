@@ -14,7 +14,8 @@ NOTEBOOKS = sorted((ROOT / "notebooks").glob("*.ipynb"))
 COURSE = ["00_welcome", "01_mdp_families", "02_context_datasets", "03_average_pooling",
           "04_rnn_encoder", "05_transformer_encoder", "06_baselines", "07_multistep_bodies",
           "08_multistep_models", "09_latent_analysis", "10_robot_sliding"]
-TEMPLATE = ["you will learn", "prerequisites", "expected cpu runtime", "your turn", "summary",
+TEMPLATE = ["you will learn", "prerequisites", "expected cpu runtime", "your turn",
+            "what happens if", "summary",
             "references"]
 
 
