@@ -11,6 +11,7 @@ from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import matplotlib as mpl
+import numpy as np
 
 from iida_lite.checks import UnknownNameError
 
@@ -169,3 +170,33 @@ def panel_grid(n: int, ncols: int = 2, panel_height: float = 3.8,
     for ax in flat[n:]:
         ax.remove()
     return fig, flat[:n]
+
+
+#: Tick multiples of a log axis, sparsest first: decades, then 1-2-5, then every integer.
+_LOG_SUBS = ((1.0,), (1.0, 2.0, 5.0), tuple(float(k) for k in range(1, 10)))
+
+
+def readable_log_axis(ax: Any, axis: str = "x", min_ticks: int = 2) -> None:
+    """Label a log ``axis`` ("x" or "y") of ``ax`` with at least ``min_ticks`` numbers.
+
+    Matplotlib labels only the powers of ten, so an axis spanning less than a decade or two
+    shows one number or none. This picks the sparsest of decades, 1-2-5 or 1-9 multiples that
+    puts ``min_ticks`` labelled ticks inside the current limits (call it after plotting; the
+    limits are kept), written plainly (``0.02``, ``1e-05``), and drops the minor ticks' labels."""
+    from matplotlib import ticker
+
+    if axis not in ("x", "y"):
+        raise ValueError(f"axis must be 'x' or 'y'; got {axis!r}")
+    target = ax.xaxis if axis == "x" else ax.yaxis
+    if target.get_scale() != "log":
+        raise ValueError(f"the {axis} axis is {target.get_scale()!r}, not 'log'")
+    lo, hi = sorted(ax.get_xlim() if axis == "x" else ax.get_ylim())
+    powers = np.arange(np.floor(np.log10(lo)), np.ceil(np.log10(hi)) + 1)
+    for subs in _LOG_SUBS:
+        ticks = [s * 10.0 ** p for p in powers for s in subs]
+        if sum(lo <= t <= hi for t in ticks) >= min_ticks:
+            break
+    target.set_major_locator(ticker.LogLocator(base=10, subs=subs))
+    target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
+    target.set_minor_formatter(ticker.NullFormatter())
+    (ax.set_xlim if axis == "x" else ax.set_ylim)(lo, hi)

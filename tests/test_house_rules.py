@@ -106,3 +106,44 @@ def test_notebook_imports_a_handful_of_package_modules(path):
     assert len(named) <= 5, f"{path.name} imports {len(named)} iida_lite modules: {sorted(named)}"
     internal = {m for m in named if m.count(".") >= 2}
     assert not internal, f"{path.name} imports internals {sorted(internal)}; import the room"
+
+
+#: Chapters whose research bookkeeping (per-seed differences, end-status counts, commands and
+#: notes of the shipped files, a study's full tables) sits in collapsed details cells (#32).
+BOOKKEEPING = ["06_baselines", "08_multistep_models", "09_latent_analysis", "10_robot_sliding"]
+#: Calls whose whole output is bookkeeping: only a details cell may make them.
+BOOKKEEPING_CALLS = ("render_details(", "render_study(", "block_details(")
+
+
+def is_details_cell(cell) -> bool:
+    return "details" in cell.get("metadata", {}).get("tags", [])
+
+
+@pytest.mark.parametrize("name", BOOKKEEPING)
+def test_bookkeeping_sits_in_collapsed_details_cells(name):
+    cells = load(ROOT / "notebooks" / f"{name}.ipynb")["cells"]
+    details = [i for i, c in enumerate(cells) if is_details_cell(c)]
+    assert details, f"{name} has no details cell"
+    for i in details:
+        cell = cells[i]
+        assert cell["cell_type"] == "code"
+        assert cell["metadata"].get("jupyter") == {"source_hidden": True,
+                                                   "outputs_hidden": True}, \
+            f"{name} cell {i}: a details cell opens collapsed"
+        above = cells[i - 1]
+        assert above["cell_type"] == "markdown" and above["source"].startswith("**Details**"), \
+            f"{name} cell {i}: a markdown line above a details cell says what it holds"
+
+
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.name)
+def test_main_text_prints_tables_without_their_bookkeeping(path):
+    for i, cell in enumerate(load(path)["cells"]):
+        if cell["cell_type"] != "code" or is_details_cell(cell):
+            continue
+        src = "".join(cell["source"])
+        for call in BOOKKEEPING_CALLS:
+            assert call not in src, f"{path.name} cell {i}: {call[:-1]} belongs in a details cell"
+        for line in src.splitlines():
+            if "render_table(" in line:
+                assert "details=False" in line, \
+                    f"{path.name} cell {i}: render_table in the main text needs details=False"

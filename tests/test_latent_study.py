@@ -55,6 +55,9 @@ def test_study_is_written_per_seed_and_resumed(tmp_path, monkeypatch, toy_data):
     assert len(calls) == n_calls and again["seeds"] == res["seeds"]  # nothing redone
     text = render_study(again)
     assert "self-consistency" in text and "4.5/4.4/3.9/3.8" in text and "grid" in text
+    assert "±" in text and "mean±std over seeds" in text
+    one = render_study({**again, "seeds": {"0": again["seeds"]["0"]}})
+    assert "±" not in one and "one seed" in one  # a std over one seed is no spread
     assert len(plot_study(again).axes) >= 3
     from iida_lite.style import apply_style
 

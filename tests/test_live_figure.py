@@ -47,3 +47,33 @@ def test_a_redraw_that_raises_says_so_and_reraises(capsys):
     with pytest.raises(ZeroDivisionError):
         slider.value = 1
     assert "redraw failed: ZeroDivisionError: on purpose" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("lo, hi, expect", [
+    (3e-3, 2e-2, ["0.005", "0.01", "0.02"]),  # under a decade: 1-2-5
+    (3e-3, 5e-3, ["0.003", "0.004", "0.005"]),  # a fraction of one: every integer multiple
+    (1e-4, 1e2, ["0.0001", "0.001", "0.01", "0.1", "1", "10", "100"]),  # wide: decades only
+])
+def test_a_short_log_axis_gets_more_than_one_number(lo, hi, expect):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iida_lite.course import readable_log_axis
+
+    fig, ax = plt.subplots()
+    ax.plot([lo, hi], [1, 2])
+    ax.set_xscale("log")
+    fig.canvas.draw()
+    before = [t.get_text() for t in ax.get_xticklabels() if lo <= t.get_position()[0] <= hi]
+    limits = ax.get_xlim()
+    readable_log_axis(ax)
+    fig.canvas.draw()
+    shown = [t.get_text() for t in ax.get_xticklabels()
+             if lo * 0.999 <= t.get_position()[0] <= hi * 1.001 and t.get_text()]
+    assert shown == expect and ax.get_xlim() == limits
+    if hi / lo < 10:
+        assert len([t for t in before if t]) < 2  # what matplotlib alone would label
+    with pytest.raises(ValueError, match="not 'log'"):
+        readable_log_axis(ax, "y")
+    plt.close(fig)

@@ -266,3 +266,24 @@ def test_tables_and_figures_list_methods_in_the_papers_order():
     plot_table(ax, res, log=True)
     assert ax.get_yscale() == "log" and not ax.patches  # no bars on a log axis
     plt.close(fig)
+
+
+def test_a_table_without_details_leaves_its_bookkeeping_to_render_details():
+    from iida_lite.experiments import render_details
+
+    runs = [{"method": m, "seed": s, "test_mse": v * (1 + s) * 1e-4}
+            for m, v in (("iida-mean", 1.0), ("dr", 4.0)) for s in (0, 1)]
+    res = {"config": {"task": "slide_puck", "scale": "cpu"}, "runs": runs,
+           "command": "python -m iida_lite table1 --task slide_puck", "note": "a test block",
+           "wall_time_s": 7200.0,
+           "data": {"0": {"status": {"train": {"ok": 9, "not_stopped": 1}}}}}
+    full, short, details = render_table(res), render_table(res, details=False), \
+        render_details(res)
+    assert short.splitlines() == full.splitlines()[:len(short.splitlines())]  # the same table
+    for bookkeeping in ("paired per-seed differences", "seed 0: train 1/10 not at rest"):
+        assert bookkeeping in full and bookkeeping not in short and bookkeeping in details
+    assert "best IIDA (iida-mean)" in short and "  dr " in short
+    assert short.splitlines()[0] == details.splitlines()[0]  # each names its block
+    assert "from: python -m iida_lite table1 --task slide_puck" in details
+    assert "note: a test block" in details and "2.0 h of training in all" in details
+    assert "  dr " not in details  # no second copy of the table

@@ -16,6 +16,7 @@ from iida_lite.style import (
     method_color,
     method_label,
     panel_grid,
+    readable_log_axis,
 )
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "method_label",
     "notebook_setup",
     "panel_grid",
+    "readable_log_axis",
     "smoke_mode",
 ]
 

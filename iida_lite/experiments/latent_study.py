@@ -321,8 +321,14 @@ def summary(res: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
 
 def render_study(res: dict[str, Any]) -> str:
     """The study as text: sweep (with the paper's robot sweep for shape), self-consistency,
-    probe and grid, mean ± std over seeds."""
+    probe and grid, mean ± std over seeds (the mean alone for one seed: a std over one seed is
+    no spread, and "±0.00" would read as a measured zero)."""
     cfg = res["config"]
+    one = len(res["seeds"]) == 1
+
+    def pm(m: float, d: float) -> str:
+        return f"{m:.2f}" if one else f"{m:.2f}±{d:.2f}"
+
     first = next(iter(res["seeds"].values()))
     s = summary(res)
     scale = paper.TABLE_I_SCALE[cfg["task"]]
@@ -333,15 +339,16 @@ def render_study(res: dict[str, Any]) -> str:
     lines = [f"latent study: {cfg['task']}, {cfg['scale']} scale, steps={cfg['steps']}, "
              f"seeds {sorted(int(k) for k in res['seeds'])},",
              f"  test set {first['test_set']['n_envs']} envs x {first['test_set']['per_env']}",
-             f"test MSE (x{scale:.0e}, mean±std over seeds) against test context size N",
+             f"test MSE (x{scale:.0e}, {'one seed' if one else 'mean±std over seeds'}) "
+             "against test context size N",
              f"  (trained at N={n_train}, or variable N):"]
-    lines += _columns("N", sizes, s["sweep"], lambda m, d: f"{m / scale:.2f}±{d / scale:.2f}")
+    lines += _columns("N", sizes, s["sweep"], lambda m, d: pm(m / scale, d / scale))
     lines.append("  paper (robot, trained N=4, x1e-3), N=2/4/8/16:")
     lines += [f"    {method_label(m):<22}" + "/".join(f"{v:.1f}" for v in paper.CONTEXT_SWEEP[m])
               for m in paper.IIDA]
     lines.append(f"self-consistency against N (chance {first['self_consistency']['chance']:.3f}"
                  "; paper: above chance, rising with N):")
-    lines += _columns("N", sc_sizes, s["sc"], lambda m, d: f"{m:.2f}±{d:.2f}")
+    lines += _columns("N", sc_sizes, s["sc"], pm)
     lines.append("linear probe z -> e, R^2 on held-out training environments (random-init "
                  "floor in brackets):")
     params = list(next(iter(s["probe"].values())))
@@ -349,7 +356,7 @@ def render_study(res: dict[str, Any]) -> str:
     lines.append(f"  {'parameter':<{width}}" + "".join(f"{_short(e):>21}" for e in s["probe"]))
     for p in params:
         lines.append(f"  {p:<{width}}" + "".join(
-            f"{s['probe'][e][p].mean():.2f}±{s['probe'][e][p].std():.2f} "
+            f"{pm(s['probe'][e][p].mean(), s['probe'][e][p].std())} "
             f"({s['probe_floor'][e][p].mean():+.2f})".rjust(21) for e in s["probe"]))
     g = res.get("grid")
     if g:

@@ -449,64 +449,111 @@ def _mean_std(v: np.ndarray) -> str:
     return f"{v.mean():>10.2f} ± {v.std():<6.2f}"
 
 
-def render_table(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
+def render_table(results: dict[str, Any] | Sequence[dict[str, Any]], *,
+                 details: bool = True) -> str:
     """Ours beside the paper's Table I, one block per task, in the paper's scale.
 
     Each block: mean ± std over seeds of the test MSE on all transitions and, where the file
-    records it, at rest; the paper's value; then, per method, the paired per-seed differences
-    against DR and against the best context-free baseline with how many seeds are lower (a
-    claim "as the paper" needs every seed to agree); then the end-status counts per seed."""
-    if isinstance(results, dict):
-        results = [results]
+    records it, at rest; the paper's value; the best IIDA model's reduction against the best
+    context-free baseline. With ``details`` (the default) each block goes on with what
+    ``block_details`` lists (the per-seed bookkeeping); ``details=False`` leaves it for
+    ``render_details`` to print elsewhere (a chapter's collapsed details cell)."""
     lines = []
-    for res in results:
-        task = res["config"]["task"]
-        check_runs(res["runs"], f"results of {task}")  # a NaN would print "nan% more error"
-        scale = paper.TABLE_I_SCALE[task]
-        mse = in_method_order(summarize(res))
-        rest = in_method_order(summarize(res, "at_rest"))
-        n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
-        edits = res["config"].get("edits", "mjspec")
-        select = selection_rule(res)
-        variant = res["config"].get("variant", "")
-        lines.append(f"{task} (test MSE x{scale:g}; ours: {block_key(res)[1]} scale, "
-                     f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
-                     f"{'' if edits == 'mjspec' else f', {edits} edits'}"
-                     f"{f', {variant}' if variant else ''})")
-        lines.append(f"  {'method':<18}{'ours, all':>18}{'ours, at rest':>18}{'seeds':>7}"
-                     f"{'paper':>18}")
-        for m, v in mse.items():
-            ref = paper.TABLE_I.get(task, {}).get(m)
-            ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
-            r = rest.get(m)
-            rest_s = "—" if r is None else _mean_std(r / scale).strip()
-            lines.append(f"  {m:<18}{_mean_std(v / scale)}{rest_s:>18}{len(v):>7}{ref_s:>18}")
-        if task in METRE_TASKS:  # an MSE in m^2 read as a distance
-            lines += textwrap.wrap("RMSE per coordinate, ours, all (cm): " + ", ".join(
-                f"{m} {np.mean(100 * np.sqrt(v)):.2f}" for m, v in mse.items()), 90,
-                initial_indent="  ", subsequent_indent="    ")
-        # only methods that finished every seed of the block: means over one set of seeds
-        red = best_reduction({m: v for m, v in mse.items() if len(v) == n_seeds})
-        if red:
-            lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
-                         f"{describe_change(red[2])} (paper: "
-                         f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}% less)")
-        for measure, table in (("all", mse), ("at rest", rest)):
-            refs = [x for x in dict.fromkeys(["dr", best_baseline(table)]) if x in table]
-            if not refs or len(table) < 2:
-                continue
-            lines.append(f"  paired per-seed differences, {measure} (x{scale:g}; method - "
-                         "reference, seed order):")
-            for m in table:
-                parts = []
-                for ref in refs:
-                    pair = None if m == ref else paired(res, m, ref, measure.replace(" ", "_"))
-                    if pair:
-                        parts.append(f"vs {ref} {_paired_text(pair, scale)}")
-                if parts:
-                    lines.append(f"    {m:<18}" + "; ".join(parts))
-        lines += status_lines(res)
+    for res in _blocks(results):
+        lines += _table_lines(res)
+        if details:
+            lines += block_details(res)
     return "\n".join(lines)
+
+
+def render_details(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
+    """The bookkeeping behind ``render_table(..., details=False)``, one block per task: its
+    heading line, ``block_details``, then the commands and notes of the files it was read
+    from and their training time (for a merged block, see ``merge_results``)."""
+    lines = []
+    for res in _blocks(results):
+        lines.append(_table_lines(res)[0])
+        lines += block_details(res)
+        for src in res.get("sources") or [{"command": res.get("command"),
+                                           "note": res.get("note")}]:
+            for label, text in (("from", src.get("command")), ("note", src.get("note"))):
+                if text:  # wrapped between words: JupyterLab would cut them anywhere
+                    lines += textwrap.wrap(f"{label}: {text}", 96, initial_indent="  ",
+                                           subsequent_indent="    ", break_long_words=False)
+        if res.get("wall_time_s"):
+            lines.append(f"  {res['wall_time_s'] / 3600:.1f} h of training in all")
+        lines.append("")
+    return "\n".join(lines).rstrip("\n")
+
+
+def _blocks(results: dict[str, Any] | Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """``results`` as a list of blocks, each checked for unfinished or NaN runs."""
+    blocks = [results] if isinstance(results, dict) else list(results)
+    for res in blocks:  # a NaN would print "nan% more error"
+        check_runs(res["runs"], f"results of {res['config']['task']}")
+    return blocks
+
+
+def _table_lines(res: dict[str, Any]) -> list[str]:
+    """The heading, one row per method beside the paper's, the RMSE per coordinate (tasks in
+    metres) and the best-IIDA reduction."""
+    task = res["config"]["task"]
+    scale = paper.TABLE_I_SCALE[task]
+    mse = in_method_order(summarize(res))
+    rest = in_method_order(summarize(res, "at_rest"))
+    n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
+    edits = res["config"].get("edits", "mjspec")
+    select = selection_rule(res)
+    variant = res["config"].get("variant", "")
+    lines = [f"{task} (test MSE x{scale:g}; ours: {block_key(res)[1]} scale, "
+             f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
+             f"{'' if edits == 'mjspec' else f', {edits} edits'}"
+             f"{f', {variant}' if variant else ''})",
+             f"  {'method':<18}{'ours, all':>18}{'ours, at rest':>18}{'seeds':>7}"
+             f"{'paper':>18}"]
+    for m, v in mse.items():
+        ref = paper.TABLE_I.get(task, {}).get(m)
+        ref_s = f"{ref[0]:.2f} ± {ref[1]:.2f}" if ref else "n/a"
+        r = rest.get(m)
+        rest_s = "—" if r is None else _mean_std(r / scale).strip()
+        lines.append(f"  {m:<18}{_mean_std(v / scale)}{rest_s:>18}{len(v):>7}{ref_s:>18}")
+    if task in METRE_TASKS:  # an MSE in m^2 read as a distance
+        lines += textwrap.wrap("RMSE per coordinate, ours, all (cm): " + ", ".join(
+            f"{m} {np.mean(100 * np.sqrt(v)):.2f}" for m, v in mse.items()), 90,
+            initial_indent="  ", subsequent_indent="    ")
+    # only methods that finished every seed of the block: means over one set of seeds
+    red = best_reduction({m: v for m, v in mse.items() if len(v) == n_seeds})
+    if red:
+        lines.append(f"  best IIDA ({red[0]}) vs best context-free ({red[1]}): "
+                     f"{describe_change(red[2])} (paper: "
+                     f"{100 * paper.REDUCTION.get(task, float('nan')):.0f}% less)")
+    return lines
+
+
+def block_details(res: dict[str, Any]) -> list[str]:
+    """A block's bookkeeping lines: per method, the paired per-seed differences against DR and
+    against the best context-free baseline with how many seeds are lower (a claim "as the
+    paper" needs every seed to agree); then the end-status counts per seed."""
+    task = res["config"]["task"]
+    scale = paper.TABLE_I_SCALE[task]
+    mse = in_method_order(summarize(res))
+    rest = in_method_order(summarize(res, "at_rest"))
+    lines = []
+    for measure, table in (("all", mse), ("at rest", rest)):
+        refs = [x for x in dict.fromkeys(["dr", best_baseline(table)]) if x in table]
+        if not refs or len(table) < 2:
+            continue
+        lines.append(f"  paired per-seed differences, {measure} (x{scale:g}; method - "
+                     "reference, seed order):")
+        for m in table:
+            parts = []
+            for ref in refs:
+                pair = None if m == ref else paired(res, m, ref, measure.replace(" ", "_"))
+                if pair:
+                    parts.append(f"vs {ref} {_paired_text(pair, scale)}")
+            if parts:
+                lines.append(f"    {m:<18}" + "; ".join(parts))
+    return lines + status_lines(res)
 
 
 def selection_rule(res: dict[str, Any]) -> str:
