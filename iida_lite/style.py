@@ -37,6 +37,12 @@ METHOD_LABELS: dict[str, str] = {
     "truth": "Simulator",
 }
 
+#: Column headers for tables a notebook prints (at most 11 characters: "IIDA (transformer)"
+#: would be cut or widen the table past the column).
+SHORT_LABELS: dict[str, str] = {"dr": "DR", "imaml": "iMAML", "explicit": "explicit ID",
+                                "iida-mean": "average", "iida-lstm": "LSTM",
+                                "iida-transformer": "transformer"}
+
 TASK_LABELS: dict[str, str] = {"slide_puck": "Slide Puck", "push_box": "Push Box",
                                "hopper": "Hopper", "swimmer": "Swimmer", "humanoid": "Humanoid",
                                "robot_slide": "Robot (simulated arm)"}
@@ -53,6 +59,11 @@ def method_color(name: str) -> str:
         return METHOD_COLORS[name]
     except KeyError:
         raise UnknownNameError(f"unknown method {name!r}; known: {sorted(METHOD_COLORS)}") from None
+
+
+def short_label(name: str) -> str:
+    """A method's column header (``SHORT_LABELS``), or the name itself (``"oracle"``)."""
+    return SHORT_LABELS.get(name, name)
 
 
 def method_label(name: str) -> str:

@@ -111,3 +111,28 @@ def test_replaying_a_logged_slide_with_its_own_object_gives_the_logged_end(tmp_p
     np.testing.assert_array_equal(rep["own_ends"], rep["true_ends"])
     np.testing.assert_array_equal(rep["ends"][0], rep["true_ends"])
     assert np.abs(rep["ends"][1] - rep["true_ends"]).max() > 1e-3
+
+
+def test_the_gain_figure_cuts_a_far_worse_method_at_its_floor_and_says_so():
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from iida_lite.experiments import plot_ceiling
+
+    summary = {"push_box/paper": {"ceiling": np.array([0.3, 0.3]),
+                                  "gain_share": {"imaml": np.array([-2.0, -4.0]),
+                                                 "iida-mean": np.array([0.5, 0.6])}}}
+    fig, ax = plt.subplots()
+    plot_ceiling(ax, summary)
+    assert ax.get_ylim()[0] >= -110  # the other bars keep their room
+    texts = [t.get_text() for t in ax.texts]
+    assert any("mean -300%" in t and "off the axis" in t for t in texts)
+    hatched = [p for p in ax.patches if p.get_hatch()]
+    assert len(hatched) == 1 and hatched[0].get_height() == -100
+    plt.close(fig)
+    fig, ax = plt.subplots()
+    plot_ceiling(ax, {"x/cpu": {"ceiling": np.array([0.3]),
+                                "gain_share": {"iida-mean": np.array([0.5])}}})
+    assert not ax.texts and not any(p.get_hatch() for p in ax.patches)  # nothing to cut
+    plt.close(fig)

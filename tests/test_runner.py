@@ -286,4 +286,5 @@ def test_a_table_without_details_leaves_its_bookkeeping_to_render_details():
     assert short.splitlines()[0] == details.splitlines()[0]  # each names its block
     assert "from: python -m iida_lite table1 --task slide_puck" in details
     assert "note: a test block" in details and "2.0 h of training in all" in details
+    assert "6 min of training" in render_details({**res, "wall_time_s": 340.0})
     assert "  dr " not in details  # no second copy of the table

@@ -17,6 +17,7 @@ from iida_lite.style import (
     method_label,
     panel_grid,
     readable_log_axis,
+    short_label,
 )
 
 __all__ = [
@@ -33,6 +34,7 @@ __all__ = [
     "notebook_setup",
     "panel_grid",
     "readable_log_axis",
+    "short_label",
     "smoke_mode",
 ]
 

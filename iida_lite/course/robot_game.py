@@ -177,18 +177,23 @@ class SlideGame:
 
     # ------------------------------------------------------------------ drawing
     def draw(self, ax: Any) -> None:
-        """The table: context slides (grey arrows), the goal with its 5 cm circle, and the last
-        round's two end positions."""
+        """The table: context slides (grey arrows, numbered, their actions listed beside the
+        table), the goal with its 5 cm circle, and the last round's two end positions."""
         import matplotlib.patches as mpatches
 
         x0, x1, y0, y1 = TABLE_BOUNDS
         ax.clear()
         ax.add_patch(mpatches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.6"))
-        for p in self.context:
+        seen = []  # numbered at the arrow tips, listed beside the table: no label overlaps
+        for k, p in enumerate(self.context, start=1):
             ax.annotate("", xy=p[4:6], xytext=p[0:2],
                         arrowprops={"arrowstyle": "->", "color": "0.55", "lw": 1.2})
-            ax.text(*p[4:6], f" {math.degrees(p[2]):.0f}°, {p[3]:.2f} m/s", fontsize=7,
-                    color="0.4")
+            ax.annotate(str(k), p[4:6], xytext=(3, 3), textcoords="offset points", fontsize=8,
+                        color="0.3", bbox={"boxstyle": "circle,pad=0.15", "fc": "white",
+                                           "ec": "0.6", "lw": 0.6})
+            seen.append(f"{k}: {math.degrees(p[2]):.0f}°, {p[3]:.2f} m/s")
+        ax.text(1.03, 0.42, "slides seen (angle, velocity)\n" + "\n".join(seen),
+                transform=ax.transAxes, fontsize=8, va="top", color="0.25")
         start, goal = (self.rounds[-1].start, self.rounds[-1].goal) if self.rounds else \
             self.next_goal
         ax.plot(*start, "s", color="k", ms=6, label="start")

@@ -218,25 +218,44 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
 
 
 def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
-                 labels: dict[str, str] | None = None) -> None:
+                 labels: dict[str, str] | None = None, floor_pct: float = -100.0) -> None:
     """Share of the possible gain, ``(DR - method) / (DR - oracle)`` in %, per (task, scale)
     and method: one dot per seed, a bar at the mean; 0% is DR, 100% the oracle (dashed).
-    Entries with under ``MIN_ROOM`` to gain are left out (named in a corner title)."""
+    Entries with under ``MIN_ROOM`` to gain are left out (named in a corner title). The axis
+    stops at ``floor_pct``: a bar or seed below it (a method far worse than DR, which would
+    squash every other bar) is cut there, hatched, with its mean written beside the cut, and
+    its seeds drawn as down-pointing triangles on the floor."""
     keys = [k for k in summary if 1 - summary[k]["ceiling"].mean() >= MIN_ROOM]
     skipped = [k for k in summary if k not in keys]
     if skipped:
         ax.set_title(f"not shown (under {100 * MIN_ROOM:.0f}% to gain): "
                      + ", ".join(skipped), fontsize=8, loc="right")
     width = 0.8 / len(METHOD_ORDER)
+    lowest = floor_pct
     for j, m in enumerate(METHOD_ORDER):
         for i, key in enumerate(keys):
             v = summary[key]["gain_share"].get(m)
             if v is None or not v.size:
                 continue
             x = i - 0.4 + (j + 0.5) * width
-            ax.bar(x, 100 * v.mean(), width * 0.9, color=method_color(m), alpha=0.55,
+            pct, mean = 100 * v, 100 * v.mean()
+            cut = mean < floor_pct
+            ax.bar(x, max(mean, floor_pct), width * 0.9, color=method_color(m), alpha=0.55,
+                   hatch="//" if cut else None,
                    label=METHOD_LABELS.get(m, m) if i == 0 else None)
-            ax.plot(np.full(v.size, x), 100 * v, "o", color=method_color(m), ms=3.5)
+            ax.plot(np.full((pct >= floor_pct).sum(), x), pct[pct >= floor_pct], "o",
+                    color=method_color(m), ms=3.5)
+            if (pct < floor_pct).any():
+                ax.plot(np.full((pct < floor_pct).sum(), x), np.full((pct < floor_pct).sum(),
+                        floor_pct), "v", color=method_color(m), ms=5)
+            if cut:
+                ax.annotate(f"mean {mean:.0f}%\n(off the axis)", (x, floor_pct),
+                            xytext=(0, 8), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=8,
+                            bbox={"facecolor": "white", "edgecolor": "none", "pad": 1})
+            lowest = min(lowest, float(pct.min()))
+    if lowest < floor_pct:
+        ax.set_ylim(bottom=floor_pct - 8)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.axhline(100.0, color="k", lw=0.8, ls="--")
     ax.set_xticks(range(len(keys)))

@@ -31,7 +31,7 @@ from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import selected_step
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.paths import DATA_DIR
-from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
+from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color, readable_log_axis
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
@@ -145,8 +145,14 @@ def k_lines(res: dict[str, Any]) -> list[str]:
 
 def plot_k_sweep(axes: Any, res: dict[str, Any]) -> None:
     """One panel per body (``axes``: a sequence): test MSE against K on log-log axes, a dot per
-    seed and a line through the means, one colour per method."""
+    seed (each method's dots nudged sideways so that they do not hide each other) and a line
+    through the means, one colour per method; ticks at the swept K; the legend under the
+    panels, off the data."""
+    from matplotlib import ticker
+
     table = k_table(res)
+    present = [m for m in KSWEEP_METHODS if any(m in per for per in table.values())]
+    nudge = {m: 1.06 ** (i - (len(present) - 1) / 2) for i, m in enumerate(present)}
     for ax, (body, per) in zip(np.ravel(axes), table.items(), strict=False):
         for m in KSWEEP_METHODS:
             if m not in per:
@@ -156,10 +162,17 @@ def plot_k_sweep(axes: Any, res: dict[str, Any]) -> None:
             ax.plot(ks, means, "-", color=method_color(m), label=METHOD_LABELS.get(m, m))
             for k in ks:
                 v = list(per[m][k].values())
-                ax.plot([k] * len(v), v, "o", color=method_color(m), ms=3.5, alpha=0.6)
+                ax.plot([k * nudge[m]] * len(v), v, "o", color=method_color(m), ms=3.5,
+                        alpha=0.6)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        all_ks = sorted({k for m in per for k in per[m]})
+        ax.set_xticks(all_ks, [str(k) for k in all_ks])
+        ax.xaxis.set_minor_locator(ticker.NullLocator())  # only the swept K, written plainly
+        readable_log_axis(ax, "y")
         ax.set_xlabel("training environments K")
         ax.set_ylabel("test MSE (squared state units)")
         ax.set_title(TASK_LABELS.get(body, body))
-    np.ravel(axes)[0].legend(frameon=False)
+    first = np.ravel(axes)[0]
+    first.figure.legend(*first.get_legend_handles_labels(), loc="outside lower center",
+                        ncols=len(present), frameon=False)

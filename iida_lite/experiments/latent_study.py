@@ -52,7 +52,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
-from iida_lite.style import method_label, panel_grid, variant_color
+from iida_lite.style import method_label, panel_grid, short_label, variant_color
 from iida_lite.train.cached import train_method
 
 
@@ -400,8 +400,7 @@ def _short(name: str) -> str:
     if name == "random-init":
         return "random init"
     base, _, variant = name.partition(" ")
-    short = method_label(base).removeprefix("IIDA (").removesuffix(")")
-    return f"{short} var. N" if variant else short
+    return f"{short_label(base)} var. N" if variant else short_label(base)
 
 
 def _columns(key: str, sizes: list[int], table: dict[str, np.ndarray], cell,

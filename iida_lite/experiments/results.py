@@ -35,7 +35,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import file_header, read_json, update_json
 from iida_lite.paths import DATA_DIR
-from iida_lite.style import method_color, method_label
+from iida_lite.style import method_color, method_label, readable_log_axis
 
 RESULTS_FORMAT = "iida-lite-results"
 RESULTS_VERSION = 2
@@ -481,9 +481,19 @@ def render_details(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
                     lines += textwrap.wrap(f"{label}: {text}", 96, initial_indent="  ",
                                            subsequent_indent="    ", break_long_words=False)
         if res.get("wall_time_s"):
-            lines.append(f"  {res['wall_time_s'] / 3600:.1f} h of training in all")
+            lines.append(f"  {_duration(res['wall_time_s'])} of training in all")
         lines.append("")
     return "\n".join(lines).rstrip("\n")
+
+
+def _duration(seconds: float) -> str:
+    """A training time as people say it: ``"40 s"``, ``"12 min"``, ``"2.5 h"`` (never ``"0.0 h"``
+    for a short run)."""
+    if seconds < 60:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _blocks(results: dict[str, Any] | Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -665,7 +675,6 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool 
         ax.hlines(means, x - 0.35, x + 0.35, colors=[method_color(n) for n in names], lw=3,
                   label="ours (mean)")
         ax.set_yscale("log")
-        ax.tick_params(axis="y", which="minor", labelleft=False)  # decades only: no clutter
     else:
         ax.bar(x, means, color=[method_color(n) for n in names], label="ours (mean)")
     dots = [(i, v / scale) for i, n in enumerate(names) for v in mse[n]]
@@ -687,3 +696,5 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool 
     ax.set_title(f"{task} ({res['config']['scale']} scale, {n_seeds} seed"
                  f"{'s' if n_seeds != 1 else ''}{extra})", pad=20)
     ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3)
+    if log:  # after everything is drawn: the limits are final
+        readable_log_axis(ax, "y")
