@@ -1,10 +1,11 @@
 """The package's rooms and the one direction of their imports (read from the source with ast).
 
-Rooms, lowest first: the helpers (``io``, ``checks``, ``paths``, ``modes``, ``style``, ``gl``)
-<- ``envs`` <- ``data`` <- ``models`` and ``robot`` <- ``train`` <- ``planning`` <- ``analysis`` <-
-``experiments`` <- ``course`` and the command line. A module may import its own room and the
-rooms below it, never a room above; ``robot`` never imports ``models`` or ``train``; model
-modules never import the model registry; and no chain of imports returns to where it started.
+Rooms, lowest first: the helpers (``io``, ``checks``, ``paths``, ``modes``, ``style``, ``gl``,
+``progress``) <- ``envs`` <- ``data`` <- ``models`` and ``robot`` <- ``train`` <- ``planning``
+<- ``analysis`` <- ``experiments`` <- ``course`` and the command line. A module may import its
+own room and the rooms below it, never a room above; ``robot`` never imports ``models`` or
+``train``; model modules never import the model registry; and no chain of imports returns to
+where it started.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ PKG = Path(__file__).resolve().parent.parent / "iida_lite"
 
 RANK = {"helpers": 0, "envs": 1, "data": 2, "models": 3, "robot": 3, "train": 4,
         "planning": 5, "analysis": 6, "experiments": 7, "course": 8, "cli": 9}
-HELPERS = {"io", "checks", "paths", "style", "gl", "modes"}
+HELPERS = {"io", "checks", "paths", "style", "gl", "modes", "progress"}
 
 
 def module_name(path: Path) -> str:

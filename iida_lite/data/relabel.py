@@ -33,6 +33,7 @@ import numpy as np
 from mujoco import rollout as mj_rollout
 
 from iida_lite.envs.bodies import BodyFamily, size_signature
+from iida_lite.progress import progress_bar
 
 
 def _check_inputs(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.ndarray,
@@ -96,13 +97,13 @@ def relabel(family: BodyFamily, models: Sequence[mujoco.MjModel], states: np.nda
     k = family.frame_skip
     total = n_env * m
 
-    from tqdm.auto import tqdm
 
     dt = np.array([mdl.opt.timestep for mdl in models])
     resets: list[tuple[int, int]] = []
     datas = [mujoco.MjData(models[0]) for _ in range(nthread)]
     runner = mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0)
-    bar = tqdm(total=total, desc=f"{family.name}: relabel", disable=not progress, leave=False)
+    bar = progress_bar(total=total, desc=f"{family.name}: relabel", disable=not progress,
+                       leave=False)
     try:
         for start in range(0, total, chunk_rows):
             rows = np.arange(start, min(start + chunk_rows, total))

@@ -56,6 +56,7 @@ from iida_lite.checks import count, float_array
 from iida_lite.envs.family import ParameterSpace
 from iida_lite.envs.render import render_frame
 from iida_lite.envs.scene import SpecTemplate, push_duration, trapezoid_speed
+from iida_lite.progress import progress_bar
 
 STATUS_OK = 0
 """The object came to rest after the push (or, for a fixed-time end, the push completed)."""
@@ -432,9 +433,8 @@ class SingleStepTask(abc.ABC):
         nq = model0.nq
         qv = 1 + nq  # offset of qvel in the FULLPHYSICS state
 
-        from tqdm.auto import tqdm
 
-        bar = tqdm(total=n, desc=f"{self.name}: pushes", disable=not progress, leave=False)
+        bar = progress_bar(total=n, desc=f"{self.name}: pushes", disable=not progress, leave=False)
         bar.update(int(overlap.sum()))
         datas = [mujoco.MjData(model0) for _ in range(nthread)]
         runner = mj_rollout.Rollout(nthread=nthread if nthread > 1 else 0)

@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 from scipy import stats
-from tqdm.auto import tqdm
 
 from iida_lite.experiments.table2 import slide_outcome, trial_start
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_simulator
+from iida_lite.progress import progress_bar
 from iida_lite.robot import catalogue as cat
 from iida_lite.robot.collect import CollectConfig, feasible_bounds, limits_from_bounds
 from iida_lite.robot.contract import SlideAction
@@ -122,7 +122,7 @@ def repeat_spread(config: NoiseFactsConfig, progress: bool = True) -> list[dict[
     out = []
     with robot:
         names = config.objects or [o.name for o in robot.catalogue.split("test")]
-        bar = tqdm(total=len(names) * config.actions_per_object, desc="repeat slides",
+        bar = progress_bar(total=len(names) * config.actions_per_object, desc="repeat slides",
                    disable=not progress, leave=False)
         for i, name in enumerate(names):
             robot.set_object(robot.object_named(name))
@@ -193,7 +193,7 @@ def oracle_study(config: NoiseFactsConfig, progress: bool = True) -> dict[str, A
                     goal_starts.append(np.asarray(res.meta["true_start_xy"]))
                     break
                 robot.reset_object(None)
-        for g, goal in enumerate(tqdm(goals, desc="oracle", disable=not progress,
+        for g, goal in enumerate(progress_bar(goals, desc="oracle", disable=not progress,
                                       leave=False)):
             robot.reseed(98, g)
             at, fresh = trial_start(robot, goal, goal_starts[g],

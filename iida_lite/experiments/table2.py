@@ -46,7 +46,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm.auto import tqdm
 
 from iida_lite.checks import ArgumentError, file, is_int, number
 from iida_lite.checks import seeds as check_seeds
@@ -64,6 +63,7 @@ from iida_lite.planning import (
     plan_with_model,
     plan_with_simulator,
 )
+from iida_lite.progress import progress_bar
 from iida_lite.robot.catalogue import NOISE_PRESETS, default_limits, task_spec
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.log import read_log
@@ -280,7 +280,7 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
                            task_version=task.task_version, cell_seed=task.cell_seed)
     total = sum(len(np.flatnonzero(test.env_ids == names.index(o))[:config.goals_per_object])
                 for o in task.objects)
-    bar = tqdm(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
+    bar = progress_bar(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
                leave=False)
     with robot:
         for name in task.objects:

@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
 from iida_lite.checks import is_int as _is_int
 from iida_lite.checks import is_num as _is_num
 from iida_lite.data.context import DEFAULT_SAMPLING, ContextDataset, ContextSampling
 from iida_lite.models.dynamics import DynamicsModel
+from iida_lite.progress import progress_bar
 
 # ---------------------------------------------------------------------- configuration
 #: Transitions an MSE averages over: every one, or only those whose object came to rest.
@@ -481,7 +481,7 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
         label += " (variable N {}-{})".format(*config.context_range)
     # leave=False: the finished bar's widget is closed, so a saved notebook keeps no widget
     # ("model not found" on reopening); the line printed below stays instead
-    bar = tqdm(total=config.steps, disable=not config.progress, desc=label, leave=False)
+    bar = progress_bar(total=config.steps, disable=not config.progress, desc=label, leave=False)
 
     def validate() -> float:
         nonlocal running, count, best
