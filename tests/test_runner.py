@@ -288,3 +288,14 @@ def test_a_table_without_details_leaves_its_bookkeeping_to_render_details():
     assert "note: a test block" in details and "2.0 h of training in all" in details
     assert "6 min of training" in render_details({**res, "wall_time_s": 340.0})
     assert "  dr " not in details  # no second copy of the table
+
+
+def test_robot_errors_print_a_spread_only_over_several_seeds():
+    from iida_lite.experiments import render_robot_errors
+
+    runs = [{"method": "dr", "seed": s, "test_mse": 2e-4 * (1 + s),
+             "metrics": {"mean_euclidean_m": 0.015 * (1 + s)}} for s in (0, 1)]
+    two = render_robot_errors({"runs": runs})
+    one = render_robot_errors({"runs": runs[:1]})
+    assert "±" in two and "over 2 seed(s)" in two
+    assert "±" not in one and "RMS  2.00 cm, mean  1.50 cm over 1 seed(s)" in one

@@ -156,13 +156,17 @@ def robot_errors(res: dict[str, Any]) -> dict[str, dict[str, np.ndarray]]:
 
 def render_robot_errors(res: dict[str, Any]) -> str:
     """One line per method of ``robot_errors``: RMS and mean Euclidean error (mean ± std over
-    seeds, cm) beside the paper's stated error (an RMS; ``paper.ROBOT_EUCLIDEAN_CM``)."""
+    seeds, the mean alone for one seed; cm) beside the paper's stated error (an RMS;
+    ``paper.ROBOT_EUCLIDEAN_CM``)."""
+
+    def spread(v: np.ndarray) -> str:  # one seed has no spread: "± 0.00" would read as one
+        return f"{v.mean():5.2f}" if v.size == 1 else f"{v.mean():5.2f} ± {v.std():.2f}"
+
     lines = []
     for m, e in robot_errors(res).items():
         ref = paper.ROBOT_EUCLIDEAN_CM.get(m)
-        lines.append(f"  {m:<18} RMS {e['rms'].mean():5.2f} ± {e['rms'].std():.2f} cm, mean "
-                     f"{e['mean'].mean():5.2f} ± {e['mean'].std():.2f} cm over {len(e['rms'])} "
-                     f"seed(s)   paper (RMS): "
+        lines.append(f"  {m:<18} RMS {spread(e['rms'])} cm, mean {spread(e['mean'])} cm over "
+                     f"{len(e['rms'])} seed(s)   paper (RMS): "
                      + ("n/a (no true parameters)" if ref is None else f"{ref:.1f} cm"))
     return "\n".join(lines)
 
