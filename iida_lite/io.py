@@ -204,9 +204,19 @@ def file_header(fmt: str, version: int, command: str, config: Any) -> dict[str, 
     """The fields every results file of the course starts with: its ``format`` and
     ``version``, the ``command`` that made it (default: this process's command line), its
     ``config``, the library ``versions`` and the ``created`` time."""
-    return {"format": fmt, "version": version, "command": command or " ".join(sys.argv),
+    return {"format": fmt, "version": version, "command": command or this_command(),
             "config": config, "versions": library_versions(),
             "created": time.strftime("%Y-%m-%d %H:%M:%S")}
+
+
+def this_command() -> str:
+    """This process's command line, for the ``command`` field of a file it writes; inside a
+    Jupyter kernel (whose command line is the kernel launcher's, nothing a reader could rerun)
+    the words ``"the Python API, from a notebook kernel"``."""
+    launcher = Path(sys.argv[0]).name if sys.argv else ""
+    if launcher in ("ipykernel_launcher.py", "__main__.py") and "ipykernel" in " ".join(sys.argv):
+        return "the Python API, from a notebook kernel"
+    return " ".join(sys.argv)
 
 
 def library_versions() -> dict[str, str]:

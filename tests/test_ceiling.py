@@ -120,7 +120,7 @@ def test_the_gain_figure_cuts_a_far_worse_method_at_its_floor_and_says_so():
 
     from iida_lite.experiments import plot_ceiling
 
-    summary = {"push_box/paper": {"ceiling": np.array([0.3, 0.3]),
+    summary = {"push_box/cpu": {"ceiling": np.array([0.3, 0.3]),
                                   "gain_share": {"imaml": np.array([-2.0, -4.0]),
                                                  "iida-mean": np.array([0.5, 0.6])}}}
     fig, ax = plt.subplots()

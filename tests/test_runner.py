@@ -299,3 +299,16 @@ def test_robot_errors_print_a_spread_only_over_several_seeds():
     one = render_robot_errors({"runs": runs[:1]})
     assert "±" in two and "over 2 seed(s)" in two
     assert "±" not in one and "RMS  2.00 cm, mean  1.50 cm over 1 seed(s)" in one
+
+
+def test_a_file_written_from_a_notebook_kernel_does_not_record_the_kernels_command_line(
+        monkeypatch):
+    import sys
+
+    from iida_lite.io import this_command
+
+    monkeypatch.setattr(sys, "argv", ["/x/site-packages/ipykernel_launcher.py", "-f",
+                                      "/tmp/kernel-1.json"])
+    assert this_command() == "the Python API, from a notebook kernel"
+    monkeypatch.setattr(sys, "argv", ["/x/iida_lite/__main__.py", "table1", "--task", "hopper"])
+    assert this_command() == "/x/iida_lite/__main__.py table1 --task hopper"

@@ -319,7 +319,7 @@ def build_multistep(config: MultiStepConfig, progress: bool = True, cache: bool 
 
         def build(split=split, n_paths=n_paths) -> ContextDataset:
             if progress:
-                print(f"building {config.body} {split}: {n_paths} paths x "
+                print(f"building {config.body} {split}: {n_paths} path{'s' * (n_paths != 1)} x "
                       f"{config.envs(split)} environments (<= {config.max_steps} steps per "
                       "path)")
             return build_split(config, split, progress, nthread)

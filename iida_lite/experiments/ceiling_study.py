@@ -97,7 +97,9 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
         block = next(b for b in shipped_results(f"table1-{res['config']['task']}-*.json")
                      if block_key(b) == block_key(res))  # the file with its companions
         exp = _experiment_of(res["config"])
-        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale),
+        # the scale a reader sees (a single-step --scale paper --steps 10000 file is "cpu"),
+        # as block_key and the tables name it
+        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label()),
                                           {"source": src.name, "command": command,
                                            "seeds": {}})
         table = {(r["method"], r["seed"]): r["test_mse"] for r in block["runs"]}
@@ -221,15 +223,16 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
                  labels: dict[str, str] | None = None, floor_pct: float = -100.0) -> None:
     """Share of the possible gain, ``(DR - method) / (DR - oracle)`` in %, per (task, scale)
     and method: one dot per seed, a bar at the mean; 0% is DR, 100% the oracle (dashed).
-    Entries with under ``MIN_ROOM`` to gain are left out (named in a corner title). The axis
+    Entries with under ``MIN_ROOM`` to gain are left out (named in the legend). The axis
     stops at ``floor_pct``: a bar or seed below it (a method far worse than DR, which would
     squash every other bar) is cut there, hatched, with its mean written beside the cut, and
     its seeds drawn as down-pointing triangles on the floor."""
     keys = [k for k in summary if 1 - summary[k]["ceiling"].mean() >= MIN_ROOM]
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch
+
     skipped = [k for k in summary if k not in keys]
-    if skipped:
-        ax.set_title(f"not shown (under {100 * MIN_ROOM:.0f}% to gain): "
-                     + ", ".join(skipped), fontsize=8, loc="right")
+    handles = []  # drawn here: a hatched (cut) bar must not stand for its method
     width = 0.8 / len(METHOD_ORDER)
     lowest = floor_pct
     for j, m in enumerate(METHOD_ORDER):
@@ -241,8 +244,10 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
             pct, mean = 100 * v, 100 * v.mean()
             cut = mean < floor_pct
             ax.bar(x, max(mean, floor_pct), width * 0.9, color=method_color(m), alpha=0.55,
-                   hatch="//" if cut else None,
-                   label=METHOD_LABELS.get(m, m) if i == 0 else None)
+                   hatch="//" if cut else None)
+            if not any(h.get_label() == METHOD_LABELS.get(m, m) for h in handles):
+                handles.append(Patch(color=method_color(m), alpha=0.55,
+                                     label=METHOD_LABELS.get(m, m)))
             ax.plot(np.full((pct >= floor_pct).sum(), x), pct[pct >= floor_pct], "o",
                     color=method_color(m), ms=3.5)
             if (pct < floor_pct).any():
@@ -263,4 +268,7 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
     ax.set_xticklabels([f"{names.get(k.split('/')[0], k.split('/')[0])}\n"
                         f"{k.split('/')[1]} scale" for k in keys])
     ax.set_ylabel("share of the possible gain (%)\n0 = DR, 100 = oracle")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    if skipped:  # a legend line: a corner title would collide with the figure's own title
+        handles.append(Line2D([], [], ls="none", label=f"not shown (under "
+                              f"{100 * MIN_ROOM:.0f}% to gain):\n" + ", ".join(skipped)))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)

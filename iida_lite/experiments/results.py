@@ -690,10 +690,10 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool 
     ax.set_ylabel(f"test MSE (×{scale:.0e})")
     # the legend in one row between the bars and the title, never on the bars (ours can fill
     # the whole height, as in smoke mode)
-    _, _, edits, _, variant = block_key(res)  # a control block says which one it is
+    _, label, edits, _, variant = block_key(res)  # a control block says which one it is
     extra = "".join(f", {x}" for x in (variant, f"{edits} edits" if edits != "mjspec" else "")
                     if x)
-    ax.set_title(f"{task} ({res['config']['scale']} scale, {n_seeds} seed"
+    ax.set_title(f"{task} ({label} scale, {n_seeds} seed"
                  f"{'s' if n_seeds != 1 else ''}{extra})", pad=20)
     ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3)
     if log:  # after everything is drawn: the limits are final

@@ -20,7 +20,6 @@ the test MSE over all transitions (``test_mse``) and over those at rest
 from __future__ import annotations
 
 import dataclasses
-import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -40,7 +39,7 @@ from iida_lite.experiments.results import (
     selection_rule,
 )
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.io import check_writable
+from iida_lite.io import check_writable, this_command
 from iida_lite.paths import DATA_DIR
 from iida_lite.robot.catalogue import TASK_VERSION
 from iida_lite.robot.dataset import log_to_dataset
@@ -72,7 +71,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
         raise IsADirectoryError(f"{path} is a folder; the results file needs a file name, e.g. "
                                 f"{path / ('table1-' + config.task + '.json')}")
     check_writable(path.parent, "results")
-    command = command or " ".join(sys.argv)
+    command = command or this_command()
     if path.exists():
         if not resume:
             raise FileExistsError(f"{path} exists; resume it, or choose another path (its "

@@ -635,7 +635,8 @@ def _describe(recipe: Mapping[str, Any]) -> str:
         return (f"{recipe['task']} {recipe['split']} ({recipe['n_envs']} envs x "
                 f"{recipe['n_actions']} actions, seed {recipe['seed']})")
     if kind == "multi_step":
-        return (f"{recipe['body']} {recipe['split']} ({recipe['n_paths']} paths x "
+        n = recipe["n_paths"]
+        return (f"{recipe['body']} {recipe['split']} ({n} path{'s' * (n != 1)} x "
                 f"{recipe['envs_per_split']} envs, seed {recipe['seed']})")
     if kind == "robot_log":
         return f"robot log {str(recipe['log_sha256'])[:12]} ({recipe['splits']})"
