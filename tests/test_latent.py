@@ -240,6 +240,8 @@ def test_latent_verdicts_follow_the_numbers():
                                   sizes, 8)
     assert "falls by 50%" in falls and "at N = 0 it is 4.5x" in falls
     assert "rises 3.0x" in rises
+    (flat,) = sweep_verdicts({"c": [2.0, 2.0, 2.56, 2.55]}, sizes, 8)
+    assert "stays within 1%" in flat and "0%" not in flat  # never "falls by 0%"
     with pytest.raises(ValueError, match="training size"):
         sweep_verdicts({"a": [1, 2, 3, 4]}, sizes, 4)
     (line,) = sc_verdicts({"a": [0.5, 0.2, 0.6]}, [0.48, 0.1, 0.2], (1, 2, 8), chance=0.095)
@@ -272,4 +274,7 @@ def test_an_embedding_of_forty_environments_draws_each_one_apart():
             seen.add((to_hex(face, keep_alpha=False), marker))
     assert len(seen) == 40
     assert "marker" in fig.axes[-1].get_ylabel()
+    assert len(fig.axes[-1].get_ylabel()) <= 30  # a longer label runs into the next panel
+    ticks = [t.get_text() for t in fig.axes[-1].get_yticklabels()]
+    assert ticks[0] == "1·61" and ticks[1] == "7·67"  # colour 0: labels 1 (o) and 61 (^)
     plt.close(fig)

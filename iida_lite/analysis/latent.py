@@ -404,7 +404,8 @@ def sweep_verdicts(curves: Mapping[str, Any], sizes: Sequence[int], n_train: int
     for name, curve in curves.items():
         c = np.asarray(curve, dtype=float)
         ratio = c[j] / c[i]
-        how = (f"falls by {100 * (1 - ratio):.0f}%" if ratio <= 1 else
+        how = ("stays within 1%" if abs(ratio - 1) < 0.01 else  # never "falls by 0%"
+               f"falls by {100 * (1 - ratio):.0f}%" if ratio <= 1 else
                f"rises by {100 * (ratio - 1):.0f}%" if ratio < 2 else f"rises {ratio:.1f}x")
         line = f"{name}: from N = {n_train} to N = {sizes[j]} the error {how}"
         if 0 in sizes:

@@ -40,11 +40,15 @@ def plot_embedding(ax: Axes, xy: np.ndarray, colour_values: Any, label: str,
             pick = idx // k == m
             sc = ax.scatter(xy[pick, 0], xy[pick, 1], c=idx[pick] % k, cmap=cmap, norm=norm,
                             s=12, alpha=0.85, linewidths=0, marker=markers[m])
-        more = ("" if len(groups) <= k else
-                f"; marker {' '.join(markers[:m + 1])} for each {k} in turn")
-        bar = ax.figure.colorbar(sc, ax=ax, label=f"{label} ({len(groups)}{more})",
-                                 ticks=range(0, k, max(1, k // 10)))
-        bar.ax.set_yticklabels([str(groups[i]) for i in range(0, k, max(1, k // 10))])
+        ticks = range(0, k, max(1, k // 10))
+        if len(groups) <= k:
+            bar = ax.figure.colorbar(sc, ax=ax, label=f"{label} ({len(groups)})", ticks=ticks)
+            bar.ax.set_yticklabels([str(groups[i]) for i in ticks])
+        else:  # a tick names every group of its colour, in marker order: "0·20" = o 0, ^ 20
+            bar = ax.figure.colorbar(sc, ax=ax, ticks=ticks)
+            bar.set_label(f"{label} (marker {' '.join(markers[:m + 1])})", fontsize=9)
+            bar.ax.set_yticklabels(["·".join(str(groups[j]) for j in range(i, len(groups), k))
+                                    for i in ticks], fontsize=8)
     else:
         sc = ax.scatter(xy[:, 0], xy[:, 1], c=c.astype(float), cmap="viridis", s=12,
                         alpha=0.85, linewidths=0)

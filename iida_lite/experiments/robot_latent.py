@@ -157,7 +157,8 @@ def plot_robot_latent(res: dict[str, Any], axes: Any = None) -> Any:
     ax.set(xscale="log", xlabel="context points N (trained with 4)",
            ylabel="self-consistency", title="test objects (Fig. 5)", ylim=(0, 1.02))
     ax.set_xticks(res["sizes"], [str(n) for n in res["sizes"]])
-    ax.legend(fontsize=8, loc="lower right")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncols=2,
+              frameon=False)  # under the axes: the chance line runs along the bottom
     for ax, split, key, title in ((axes[1], "test", "object", "test latents by object"),
                                   (axes[2], "train", "surface", "training latents by surface")):
         part = res["tsne"].get(split)
