@@ -477,6 +477,8 @@ def _train_loop(model: DynamicsModel, train: ContextDataset, val: ContextDataset
     best = (math.inf, 0, None)  # (val_mse, step, state_dict)
     running, count, step, stop_reason = torch.zeros((), device=device), 0, 0, "steps"
     label = model.name
+    if getattr(getattr(model, "encoder", None), "block_type", "standard") != "standard":
+        label += f" ({model.encoder.block_type} block)"  # told apart from the default block
     if config.variable_n:  # not labelled like the fixed-N model of the same name
         label += " (variable N {}-{})".format(*config.context_range)
     # leave=False: the finished bar's widget is closed, so a saved notebook keeps no widget
