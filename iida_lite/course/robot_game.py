@@ -184,11 +184,12 @@ class SlideGame:
         x0, x1, y0, y1 = TABLE_BOUNDS
         ax.clear()
         ax.add_patch(mpatches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, color="0.6"))
-        seen = []  # numbered at the arrow tips, listed beside the table: no label overlaps
+        seen = []  # numbered midway along each arrow, listed beside the table: no label overlaps
         for k, p in enumerate(self.context, start=1):
             ax.annotate("", xy=p[4:6], xytext=p[0:2],
                         arrowprops={"arrowstyle": "->", "color": "0.55", "lw": 1.2})
-            ax.annotate(str(k), p[4:6], xytext=(3, 3), textcoords="offset points", fontsize=8,
+            mid = (p[0:2] + p[4:6]) / 2  # midway: the tips crowd around the goal
+            ax.annotate(str(k), mid, xytext=(4, -4), textcoords="offset points", fontsize=8,
                         color="0.3", bbox={"boxstyle": "circle,pad=0.15", "fc": "white",
                                            "ec": "0.6", "lw": 0.6})
             seen.append(f"{k}: {math.degrees(p[2]):.0f}°, {p[3]:.2f} m/s")

@@ -380,7 +380,8 @@ def study_verdicts(res: dict[str, Any]) -> list[str]:
     first = next(iter(res["seeds"].values()))
     s = summary(res)
     n = len(res["seeds"])
-    lines = [f"verdicts ({n} seed{'s' if n > 1 else ''}, means over seeds):"]
+    lines = [f"verdicts ({n} seeds, means over seeds):" if n > 1 else
+             f"verdicts (seed {next(iter(res['seeds']))} only):"]
     lines += latent.sweep_verdicts({_short(k): v.mean(0) for k, v in s["sweep"].items()},
                                    first["sweep"]["sizes"], int(res.get("n_context", 8)))
     sc = first["self_consistency"]
