@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import platform
+import shlex
 import sys
 import tempfile
 import time
@@ -216,7 +217,7 @@ def this_command() -> str:
     launcher = Path(sys.argv[0]).name if sys.argv else ""
     if launcher in ("ipykernel_launcher.py", "__main__.py") and "ipykernel" in " ".join(sys.argv):
         return "the Python API, from a notebook kernel"
-    return " ".join(sys.argv)
+    return shlex.join(sys.argv)  # quoted: an empty argument ('') stays visible
 
 
 def library_versions() -> dict[str, str]:

@@ -312,3 +312,6 @@ def test_a_file_written_from_a_notebook_kernel_does_not_record_the_kernels_comma
     assert this_command() == "the Python API, from a notebook kernel"
     monkeypatch.setattr(sys, "argv", ["/x/iida_lite/__main__.py", "table1", "--task", "hopper"])
     assert this_command() == "/x/iida_lite/__main__.py table1 --task hopper"
+    monkeypatch.setattr(sys, "argv", ["/x/iida_lite/__main__.py", "latent", "--grid", "",
+                                      "--note", "two words"])
+    assert this_command() == "/x/iida_lite/__main__.py latent --grid '' --note 'two words'"

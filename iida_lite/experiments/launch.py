@@ -45,6 +45,7 @@ import dataclasses
 import json
 import multiprocessing as mp
 import os
+import shlex
 import sys
 import time
 import traceback
@@ -494,4 +495,6 @@ def save_report(report: LaunchReport, path: str | Path) -> Path:
 
 
 def command_line() -> str:
-    return "python -m iida_lite " + " ".join(sys.argv[1:])
+    """This process's command as a reader would type it: ``python -m iida_lite`` and its
+    arguments, shell-quoted (an empty ``--grid ''`` stays visible)."""
+    return "python -m iida_lite " + shlex.join(sys.argv[1:])
