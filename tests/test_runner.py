@@ -288,6 +288,13 @@ def test_a_table_without_details_leaves_its_bookkeeping_to_render_details():
     assert "note: a test block" in details and "2.0 h of training in all" in details
     assert "6 min of training" in render_details({**res, "wall_time_s": 340.0})
     assert "  dr " not in details  # no second copy of the table
+    resumed = {**res, "runs": [{**r, "command": res["command"] if r["seed"] == 0 else
+                                "python -m iida_lite table1 --task slide_puck --seeds 0 1"}
+                               for r in runs]}
+    text = render_details(resumed)
+    assert ("iida-mean seed 1, dr seed 1 from: python -m iida_lite table1 --task slide_puck "
+            "--seeds 0 1") in text
+    assert text.count("from: python -m iida_lite table1 --task slide_puck\n") <= 1
 
 
 def test_robot_errors_print_a_spread_only_over_several_seeds():

@@ -469,17 +469,25 @@ def render_table(results: dict[str, Any] | Sequence[dict[str, Any]], *,
 def render_details(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     """The bookkeeping behind ``render_table(..., details=False)``, one block per task: its
     heading line, ``block_details``, then the commands and notes of the files it was read
-    from and their training time (for a merged block, see ``merge_results``)."""
+    from, the commands that added runs to a resumed file (files since runs record their
+    command) and the training time (for a merged block, see ``merge_results``)."""
     lines = []
     for res in _blocks(results):
         lines.append(_table_lines(res)[0])
         lines += block_details(res)
-        for src in res.get("sources") or [{"command": res.get("command"),
-                                           "note": res.get("note")}]:
-            for label, text in (("from", src.get("command")), ("note", src.get("note"))):
-                if text:  # wrapped between words: JupyterLab would cut them anywhere
-                    lines += textwrap.wrap(f"{label}: {text}", 96, initial_indent="  ",
-                                           subsequent_indent="    ", break_long_words=False)
+        sources = res.get("sources") or [{"command": res.get("command"),
+                                          "note": res.get("note")}]
+        added: dict[str, list[str]] = {}  # runs a resumed file gained from other commands
+        for r in res["runs"]:
+            if r.get("command") and r["command"] not in {s.get("command") for s in sources}:
+                added.setdefault(r["command"], []).append(f"{r['method']} seed {r['seed']}")
+        texts = [(label, text) for src in sources
+                 for label, text in (("from", src.get("command")), ("note", src.get("note")))]
+        texts += [(f"{', '.join(runs)} from", cmd) for cmd, runs in added.items()]
+        for label, text in texts:
+            if text:  # wrapped between words: JupyterLab would cut them anywhere
+                lines += textwrap.wrap(f"{label}: {text}", 96, initial_indent="  ",
+                                       subsequent_indent="    ", break_long_words=False)
         if res.get("wall_time_s"):
             lines.append(f"  {_duration(res['wall_time_s'])} of training in all")
         lines.append("")

@@ -106,6 +106,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                    "best_step": selected_step(out.history, train_cfg.select_on),
                    "steps_done": out.history["step"][-1],
                    "wall_time_s": round(out.wall_time_s, 2),
+                   "command": command,  # a resumed file gains runs from other commands
                    **({"torch_threads": out.torch_threads} if out.torch_threads else {}),
                    "metrics": {**run_metrics(out.history, train_cfg.select_on, test),
                                **extra_metrics(config, out.model, data["test"], seed)}}
