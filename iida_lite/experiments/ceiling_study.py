@@ -227,39 +227,34 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
     stops at ``floor_pct``: a bar or seed below it (a method far worse than DR, which would
     squash every other bar) is cut there, hatched, with its mean written beside the cut, and
     its seeds drawn as down-pointing triangles on the floor."""
-    keys = [k for k in summary if 1 - summary[k]["ceiling"].mean() >= MIN_ROOM]
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch
 
+    keys = [k for k in summary if 1 - summary[k]["ceiling"].mean() >= MIN_ROOM]
     skipped = [k for k in summary if k not in keys]
-    handles = []  # drawn here: a hatched (cut) bar must not stand for its method
     width = 0.8 / len(METHOD_ORDER)
-    lowest = floor_pct
+    shown, any_cut = [], False
     for j, m in enumerate(METHOD_ORDER):
         for i, key in enumerate(keys):
             v = summary[key]["gain_share"].get(m)
             if v is None or not v.size:
                 continue
-            x = i - 0.4 + (j + 0.5) * width
-            pct, mean = 100 * v, 100 * v.mean()
-            cut = mean < floor_pct
+            shown += [m] * (m not in shown)
+            x, pct = i - 0.4 + (j + 0.5) * width, 100 * v
+            low = pct < floor_pct
+            mean = pct.mean()
             ax.bar(x, max(mean, floor_pct), width * 0.9, color=method_color(m), alpha=0.55,
-                   hatch="//" if cut else None)
-            if not any(h.get_label() == METHOD_LABELS.get(m, m) for h in handles):
-                handles.append(Patch(color=method_color(m), alpha=0.55,
-                                     label=METHOD_LABELS.get(m, m)))
-            ax.plot(np.full((pct >= floor_pct).sum(), x), pct[pct >= floor_pct], "o",
-                    color=method_color(m), ms=3.5)
-            if (pct < floor_pct).any():
-                ax.plot(np.full((pct < floor_pct).sum(), x), np.full((pct < floor_pct).sum(),
-                        floor_pct), "v", color=method_color(m), ms=5)
-            if cut:
+                   hatch="//" if mean < floor_pct else None)
+            ax.plot(np.full((~low).sum(), x), pct[~low], "o", ms=3.5, color=method_color(m))
+            ax.plot(np.full(low.sum(), x), np.full(low.sum(), floor_pct), "v", ms=5,
+                    color=method_color(m))
+            if mean < floor_pct:
                 ax.annotate(f"mean {mean:.0f}%\n(off the axis)", (x, floor_pct),
                             xytext=(0, 8), textcoords="offset points", ha="center",
                             va="bottom", fontsize=8,
                             bbox={"facecolor": "white", "edgecolor": "none", "pad": 1})
-            lowest = min(lowest, float(pct.min()))
-    if lowest < floor_pct:
+            any_cut |= bool(low.any())
+    if any_cut:
         ax.set_ylim(bottom=floor_pct - 8)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.axhline(100.0, color="k", lw=0.8, ls="--")
@@ -268,6 +263,9 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
     ax.set_xticklabels([f"{names.get(k.split('/')[0], k.split('/')[0])}\n"
                         f"{k.split('/')[1]} scale" for k in keys])
     ax.set_ylabel("share of the possible gain (%)\n0 = DR, 100 = oracle")
+    # legend patches drawn here: a hatched (cut) bar must not stand for its method
+    handles = [Patch(color=method_color(m), alpha=0.55, label=METHOD_LABELS.get(m, m))
+               for m in shown]
     if skipped:  # a legend line: a corner title would collide with the figure's own title
         handles.append(Line2D([], [], ls="none", label=f"not shown (under "
                               f"{100 * MIN_ROOM:.0f}% to gain):\n" + ", ".join(skipped)))

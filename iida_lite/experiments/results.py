@@ -473,13 +473,14 @@ def render_details(results: dict[str, Any] | Sequence[dict[str, Any]]) -> str:
     command) and the training time (for a merged block, see ``merge_results``)."""
     lines = []
     for res in _blocks(results):
-        lines.append(_table_lines(res)[0])
+        lines.append(_heading(res))
         lines += block_details(res)
         sources = res.get("sources") or [{"command": res.get("command"),
                                           "note": res.get("note")}]
+        known = {src.get("command") for src in sources}
         added: dict[str, list[str]] = {}  # runs a resumed file gained from other commands
         for r in res["runs"]:
-            if r.get("command") and r["command"] not in {s.get("command") for s in sources}:
+            if r.get("command") and r["command"] not in known:
                 added.setdefault(r["command"], []).append(f"{r['method']} seed {r['seed']}")
         texts = [(label, text) for src in sources
                  for label, text in (("from", src.get("command")), ("note", src.get("note")))]
@@ -512,6 +513,18 @@ def _blocks(results: dict[str, Any] | Sequence[dict[str, Any]]) -> list[dict[str
     return blocks
 
 
+def _heading(res: dict[str, Any]) -> str:
+    """A block's first line: task, scale, seeds finished, selection rule, edits, variant."""
+    task, edits = res["config"]["task"], res["config"].get("edits", "mjspec")
+    n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
+    variant = res["config"].get("variant", "")
+    return (f"{task} (test MSE x{paper.TABLE_I_SCALE[task]:g}; ours: {block_key(res)[1]} "
+            f"scale, {n_seeds} seed(s), selected on "
+            f"{selection_rule(res).replace('_', '-')} validation MSE"
+            f"{'' if edits == 'mjspec' else f', {edits} edits'}"
+            f"{f', {variant}' if variant else ''})")
+
+
 def _table_lines(res: dict[str, Any]) -> list[str]:
     """The heading, one row per method beside the paper's, the RMSE per coordinate (tasks in
     metres) and the best-IIDA reduction."""
@@ -520,13 +533,7 @@ def _table_lines(res: dict[str, Any]) -> list[str]:
     mse = in_method_order(summarize(res))
     rest = in_method_order(summarize(res, "at_rest"))
     n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
-    edits = res["config"].get("edits", "mjspec")
-    select = selection_rule(res)
-    variant = res["config"].get("variant", "")
-    lines = [f"{task} (test MSE x{scale:g}; ours: {block_key(res)[1]} scale, "
-             f"{n_seeds} seed(s), selected on {select.replace('_', '-')} validation MSE"
-             f"{'' if edits == 'mjspec' else f', {edits} edits'}"
-             f"{f', {variant}' if variant else ''})",
+    lines = [_heading(res),
              f"  {'method':<18}{'ours, all':>18}{'ours, at rest':>18}{'seeds':>7}"
              f"{'paper':>18}"]
     for m, v in mse.items():
