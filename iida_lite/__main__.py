@@ -78,9 +78,7 @@ def _table1(args: argparse.Namespace) -> int:
     cfg = table1_config(args)
     stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
             else f"edits-{args.edits}-{args.task}-{args.scale}")
-    if args.policy != "linear":
-        stem += f"-{args.policy}-policy"
-    out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
+    out = Path(args.out) if args.out else results_dir() / f"{stem}{_policy_suffix(args)}.json"
     command = args.command_line
     settings = launch_settings(args)  # bad launcher flags fail here, before any work
     if args.reuse:
@@ -107,6 +105,21 @@ def _table1(args: argparse.Namespace) -> int:
     print(render_table(res))
     print(f"results: {out}")
     return 0
+
+
+def add_policy_flag(p: argparse.ArgumentParser) -> None:
+    """``--policy``: the behaviour policy of a body's data (``table1``, ``openloop``,
+    ``floors``)."""
+    p.add_argument("--policy", choices=["linear", "sac"], default="linear",
+                   help="bodies: the behaviour policy of the data: 'linear' (the standing "
+                        "policy of the shipped rows) or 'sac' (data/policies/<body>-sac.npz; "
+                        "results of their own, named ...-sac-policy)")
+
+
+def _policy_suffix(args: argparse.Namespace) -> str:
+    """The default results name's suffix for ``--policy``: none for the standing policy,
+    ``-sac-policy`` for SAC (the ``sac-policy`` table block, ``results.block_key``)."""
+    return "" if args.policy == "linear" else f"-{args.policy}-policy"
 
 
 def add_launch_flags(p: argparse.ArgumentParser) -> None:
@@ -213,12 +226,12 @@ def _openloop(args: argparse.Namespace) -> int:
     from iida_lite.paths import results_dir
     from iida_lite.style import apply_style
 
-    out = (Path(args.out) if args.out
-           else results_dir() / f"openloop-{args.task}-{args.scale}.json")
+    stem = f"openloop-{args.task}-{args.scale}{_policy_suffix(args)}"
+    out = Path(args.out) if args.out else results_dir() / f"{stem}.json"
     study = {"body": args.task, "scale": args.scale, "seeds": tuple(args.seeds),
              "methods": tuple(args.methods), "horizon": args.horizon,
              "n_starts": args.n_starts, "steps": args.steps, "device": args.device,
-             "command": args.command_line, "path": out}
+             "command": args.command_line, "path": out, "policy": args.policy}
     settings = launch_settings(args)
     if settings is None:
         res = run_open_loop_study(**study)
@@ -229,7 +242,7 @@ def _openloop(args: argparse.Namespace) -> int:
 
         exp = ExperimentConfig(task=args.task, methods=tuple(args.methods),
                                seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
-                               device=args.device)
+                               device=args.device, policy=args.policy)
         report = launch(model_jobs(exp), settings)
         print(report.summary())
         if report.failed:
@@ -324,9 +337,10 @@ def _floors(args: argparse.Namespace) -> int:
     from iida_lite.experiments.floors_study import run_floors_study
     from iida_lite.paths import results_dir
 
-    out = Path(args.out) if args.out else results_dir() / f"floors-{args.scale}.json"
+    out = (Path(args.out) if args.out
+           else results_dir() / f"floors-{args.scale}{_policy_suffix(args)}.json")
     run_floors_study(tuple(args.bodies), args.scale, tuple(args.seeds),
-                     command=args.command_line, path=out)
+                     command=args.command_line, path=out, policy=args.policy)
     print(f"results: {out}")
     return 0
 
@@ -557,6 +571,7 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--scale", choices=names.scales, default="cpu")
         p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
         p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
+        add_policy_flag(p)
         p.set_defaults(func=_floors)
 
     p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
@@ -578,10 +593,7 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--variant", default="",
                        help="label of a control experiment (its own table block), e.g. "
                             "dr-imaml-budget")
-        p.add_argument("--policy", choices=["linear", "sac"], default="linear",
-                       help="bodies: the behaviour policy of the data: 'linear' (the standing "
-                            "policy of the shipped rows) or 'sac' (data/policies/<body>-sac.npz"
-                            "; its own table block)")
+        add_policy_flag(p)
         p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
                        help="copy the runs of an older all-slides-selected file that the at-rest "
                             "rule cannot change (every val and test slide at rest) instead of "
@@ -624,6 +636,7 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
         p.add_argument("--device", default="auto")
         p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
+        add_policy_flag(p)
         add_launch_flags(p)
         p.set_defaults(func=_openloop)
 

@@ -79,3 +79,37 @@ def test_ceiling_lines_say_when_a_method_passes_the_oracle_and_hide_shares_of_no
     assert "remove at most 30%" in line and "200%/-100%" in line and "above 100%" in line
     (small,) = ceiling_lines(summary([0.99, 0.98]))
     assert "remove at most 2%" in small and "not shown" in small and "200%" not in small
+
+
+def test_data_of_another_behaviour_policy_gets_a_ceiling_entry_of_its_own(tmp_path,
+                                                                             monkeypatch):
+    """The SAC-policy Humanoid rows are their own ceiling entry (``humanoid/cpu/sac-policy``,
+    named "SAC policy data" in the sentences and the figure), while a control variant (here
+    ``seeds10``) is not a source: the ceiling is a property of the data, not of the seeds."""
+    import json
+
+    from iida_lite.experiments import ceiling_study as cs
+
+    def write(name, policy=None, variant=""):
+        cfg = {"task": "humanoid", "scale": "cpu", "seeds": [0], "methods": ["dr"],
+               "edits": "mjspec", "select_on": None, "variant": variant,
+               **({"policy": policy} if policy else {})}
+        (tmp_path / name).write_text(json.dumps(
+            {"format": "iida-lite-results", "version": 2, "config": cfg,
+             "runs": [{"method": "dr", "seed": 0, "test_mse": 1.0}]}))
+
+    write("table1-humanoid-cpu.json")
+    write("table1-humanoid-cpu-sac-policy.json", policy="sac")
+    write("table1-humanoid-cpu-seeds10.json", variant="seeds10")
+    monkeypatch.setattr(cs, "shipped_files", lambda pattern: sorted(tmp_path.glob(pattern)))
+    names = [p.name for p in cs.ceiling_sources()]
+    assert names == ["table1-humanoid-cpu-sac-policy.json", "table1-humanoid-cpu.json"]
+    key = cs.entry_key("humanoid", "cpu", "sac-policy")
+    assert key == "humanoid/cpu/sac-policy" and cs.entry_key("humanoid", "cpu") == "humanoid/cpu"
+    assert cs.entry_parts(key) == ("humanoid", "cpu", "sac-policy")
+    assert cs.entry_parts("humanoid/cpu") == ("humanoid", "cpu", "")
+    c = np.array([0.5])
+    entry = {"seeds": [0], "ceiling": c, "oracle": c, "dr": np.ones(1),
+             "dr_mismatch": np.zeros(1), "gain_share": {"iida-mean": np.array([0.4])}}
+    (line,) = cs.ceiling_lines({key: entry})
+    assert line.startswith("Humanoid, cpu scale, SAC policy data (1 seed)")

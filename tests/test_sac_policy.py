@@ -366,3 +366,40 @@ def test_a_table1_run_on_sac_data_is_a_block_of_its_own():
         ExperimentConfig(task="slide_puck", scale="cpu", policy="sac")
     with pytest.raises(ValueError, match="policy"):
         ExperimentConfig(task="humanoid", scale="cpu", policy="ppo")
+
+
+def test_floors_and_open_loop_curves_follow_the_policy_of_the_data(tmp_path, monkeypatch):
+    """``floors --policy sac`` measures the floors of the SAC actor's data (other numbers than
+    the standing policy's, ``policy`` in the config, a ``-sac-policy`` file of its own), the
+    standing policy's config stays as the shipped files have it, a body without a SAC actor is
+    refused before any file is written, and ``openloop --policy sac`` hands the policy to its
+    study and names its file after it."""
+    from iida_lite import __main__ as cli
+    from iida_lite.experiments.floors_study import run_floors_study
+
+    standing = run_floors_study(("humanoid",), "smoke", (0,), progress=False)
+    sac = run_floors_study(("humanoid",), "smoke", (0,), progress=False, policy="sac")
+    assert "policy" not in standing["config"] and sac["config"]["policy"] == "sac"
+    a, b = standing["floors"]["humanoid"]["0"], sac["floors"]["humanoid"]["0"]
+    assert a["spread"] != b["spread"] and a["train_mean"] != b["train_mean"]
+    out = tmp_path / "floors.json"
+    with pytest.raises(FileNotFoundError, match=r"no 'sac' behaviour policy for \['hopper'\]"):
+        run_floors_study(("humanoid", "hopper"), "smoke", (0,), path=out, policy="sac")
+    assert not out.exists()
+
+    seen = {}
+    monkeypatch.setattr(cli, "results_dir", lambda: tmp_path, raising=False)
+    monkeypatch.setattr("iida_lite.paths.results_dir", lambda: tmp_path)
+    monkeypatch.setattr("iida_lite.experiments.floors_study.run_floors_study",
+                        lambda *a, **k: seen.update(floors=k))
+    monkeypatch.setattr("iida_lite.experiments.open_loop_study.run_open_loop_study",
+                        lambda **k: seen.update(openloop=k) or {"curves": {}})
+    monkeypatch.setattr("iida_lite.analysis.open_loop.plot_open_loop", lambda ax, res: None)
+    assert cli.main(["floors", "--bodies", "humanoid", "--scale", "smoke", "--policy",
+                     "sac"]) == 0
+    assert seen["floors"]["policy"] == "sac"
+    assert seen["floors"]["path"] == tmp_path / "floors-smoke-sac-policy.json"
+    assert cli.main(["openloop", "--task", "humanoid", "--scale", "smoke", "--policy",
+                     "sac"]) == 0
+    assert seen["openloop"]["policy"] == "sac"
+    assert seen["openloop"]["path"] == tmp_path / "openloop-humanoid-smoke-sac-policy.json"

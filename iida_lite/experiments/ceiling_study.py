@@ -41,20 +41,41 @@ METHOD_ORDER = tuple(m for m in paper.METHODS if m != "dr")  # the paper's order
 
 def ceiling_sources(pattern: str = "table1-*.json") -> list[Path]:
     """The shipped Table I files the ceiling is measured on: those with DR runs, the course's
-    (MjSpec) environments and no variant, not superseded."""
+    (MjSpec) environments and no control variant (``config["variant"]``), not superseded. The
+    data of another behaviour policy (``table1 --policy sac``, block variant ``sac-policy``)
+    is measured too: other paths, so another ceiling."""
     out = []
     for path in shipped_files(pattern):
         res = load_results(path)
-        _, _, edits, _, variant = block_key(res)
-        if (edits == "mjspec" and not variant and not res.get("superseded_by")
+        _, _, edits, _, _ = block_key(res)
+        if (edits == "mjspec" and not res["config"].get("variant")
+                and not res.get("superseded_by")
                 and any(r["method"] == "dr" for r in res["runs"])):
             out.append(path)
     return out
 
 
-def entry_key(task: str, scale: str) -> str:
-    """Key of a (task, scale) entry in the file: ``"<task>/<scale>"``."""
-    return f"{task}/{scale}"
+def entry_key(task: str, scale: str, variant: str = "") -> str:
+    """Key of a (task, scale, block variant) entry in the file: ``"<task>/<scale>"``, or
+    ``"<task>/<scale>/<variant>"`` for the data of another behaviour policy
+    (``"humanoid/cpu/sac-policy"``)."""
+    return "/".join([task, scale] + ([variant] if variant else []))
+
+
+def entry_parts(key: str) -> tuple[str, str, str]:
+    """``(task, scale, variant)`` of an ``entry_key`` (variant "" for the standing data)."""
+    task, scale, *variant = key.split("/")
+    return task, scale, (variant or [""])[0]
+
+
+def entry_label(key: str, labels: dict[str, str] | None = None, sep: str = ", ") -> str:
+    """A reader's name of an entry: ``"Humanoid, cpu scale"``, plus ``", SAC policy data"``
+    for a behaviour-policy variant (``sep`` between the parts)."""
+    task, scale, variant = entry_parts(key)
+    parts = [{**TASK_LABELS, **(labels or {})}.get(task, task), f"{scale} scale"]
+    if variant:
+        parts.append(variant.replace("sac-policy", "SAC policy data"))
+    return sep.join(parts)
 
 
 def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
@@ -99,7 +120,8 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
         exp = _experiment_of(res["config"])
         # the scale a reader sees (a single-step --scale paper --steps 10000 file is "cpu"),
         # as block_key and the tables name it
-        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label()),
+        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label(),
+                                                    block_key(res)[-1]),
                                           {"source": src.name, "command": command,
                                            "seeds": {}})
         table = {(r["method"], r["seed"]): r["test_mse"] for r in block["runs"]}
@@ -182,7 +204,7 @@ def shipped_ceiling(tasks: tuple[str, ...] | None = None) -> dict[str, dict[str,
     if not SHIPPED_CEILING.exists():
         return {}
     out = ceiling_summary(load_ceiling(SHIPPED_CEILING))
-    return {k: v for k, v in out.items() if tasks is None or k.split("/")[0] in tasks}
+    return {k: v for k, v in out.items() if tasks is None or entry_parts(k)[0] in tasks}
 
 
 def ceiling_lines(summary: dict[str, dict[str, Any]],
@@ -192,11 +214,9 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
     per seed (``analysis.ceiling.gain_share``)."""
     out = []
     for key, entry in summary.items():
-        task, scale_name = key.split("/")
-        label = {**TASK_LABELS, **(labels or {})}.get(task, task)
         per = ", ".join(f"{c:.2f}" for c in entry["ceiling"])
         n = len(entry["seeds"])
-        line = (f"{label}, {scale_name} scale ({n} seed{'s' if n != 1 else ''}): the "
+        line = (f"{entry_label(key, labels)} ({n} seed{'s' if n != 1 else ''}): the "
                 f"identification oracle leaves {per} of DR's test MSE (per seed), so "
                 f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
                 "of it")
@@ -259,9 +279,7 @@ def plot_ceiling(ax: Any, summary: dict[str, dict[str, Any]],
     ax.axhline(0.0, color="k", lw=0.8)
     ax.axhline(100.0, color="k", lw=0.8, ls="--")
     ax.set_xticks(range(len(keys)))
-    names = {**TASK_LABELS, **(labels or {})}
-    ax.set_xticklabels([f"{names.get(k.split('/')[0], k.split('/')[0])}\n"
-                        f"{k.split('/')[1]} scale" for k in keys])
+    ax.set_xticklabels([entry_label(k, labels, sep="\n") for k in keys])
     ax.set_ylabel("share of the possible gain (%)\n0 = DR, 100 = oracle")
     # legend patches drawn here: a hatched (cut) bar must not stand for its method
     handles = [Patch(color=method_color(m), alpha=0.55, label=METHOD_LABELS.get(m, m))

@@ -5,7 +5,8 @@ spread, what no context-free model can remove) and the train-mean bound
 state, which adds the train-to-test shift that identification can also remove).
 
 ``python -m iida_lite floors --scale cpu --seeds 0 1 2`` writes ``data/results/floors-cpu.json``;
-``docs/results.md`` and notebook 08 read their floor figures from it.
+``docs/results.md`` and notebook 08 read their floor figures from it. ``--policy sac`` measures
+the floors of the data another behaviour policy collects (``floors-<scale>-sac-policy.json``).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from iida_lite.analysis.floors import context_free_floor, train_mean_floor
 from iida_lite.checks import is_int
+from iida_lite.data.policies import policy_path
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments.table1 import task_datasets
@@ -27,27 +29,34 @@ FLOORS_VERSION = 1
 
 def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
                      seeds: tuple[int, ...] = (0, 1, 2), command: str = "",
-                     path: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
+                     path: str | Path | None = None, progress: bool = True,
+                     policy: str = "linear") -> dict[str, Any]:
     """``{"format", "version", "command", "config", "versions", "floors": {body: {seed:
     {"spread", "train_mean", "shift", "delta_ms"}}}, "wall_time_s"}`` (original units, test
-    split), written to ``path`` after every (body, seed) when given."""
+    split), written to ``path`` after every (body, seed) when given. ``policy`` is the
+    behaviour policy of the data (``MultiStepConfig.policy``); the config records it unless it
+    is the standing ``"linear"`` one, so the files made before it existed read the same."""
     bad = [b for b in bodies if b not in BODIES]
     if bad or not bodies:
         raise ValueError(f"floors are defined on relabelled bodies {list(BODIES)}; got "
                          f"{list(bodies)}")
     if not seeds or not all(is_int(s) and s >= 0 for s in seeds):
         raise ValueError(f"seeds must be ints >= 0; got {list(seeds)}")
+    missing = [b for b in bodies if not policy_path(b, policy).exists()]  # checks the name
+    if missing:
+        raise FileNotFoundError(f"no {policy!r} behaviour policy for {missing}: "
+                                f"{[str(policy_path(b, policy)) for b in missing]} do not exist")
     if path is not None:
         path = Path(path)
         check_writable(path.parent, "results")
     start = time.perf_counter()
     config = {"bodies": list(bodies), "scale": scale, "seeds": [int(s) for s in seeds],
-              "split": "test"}
+              "split": "test", **({} if policy == "linear" else {"policy": policy})}
     out: dict[str, Any] = {**file_header(FLOORS_FORMAT, FLOORS_VERSION, command, config),
                            "floors": {}}
     for body in bodies:
         for seed in seeds:
-            data = task_datasets(body, scale, int(seed), progress)
+            data = task_datasets(body, scale, int(seed), progress, policy=policy)
             spread = context_free_floor(data["test"])
             bound = train_mean_floor(get_body(body), data["train"].params, data["test"])
             out["floors"].setdefault(body, {})[str(seed)] = {

@@ -24,7 +24,7 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
                         methods: tuple[str, ...] | None = None, horizon: int = 20,
                         n_starts: int = 64, steps: int | None = None, device: str = "auto",
                         progress: bool = True, command: str = "",
-                        path: str | Path | None = None) -> dict:
+                        path: str | Path | None = None, policy: str = "linear") -> dict:
     """Open-loop error curves of every Table I method on one body's test environments.
 
     The models are those of ``python -m iida_lite table1 --task body --scale scale`` (same
@@ -38,7 +38,9 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
 
     Returns ``{"format", "version", "command", "config", "versions", "curves", "wall_time_s"}``
     where ``curves[method]`` is a ``(n_seeds, horizon)`` list of MSEs (original units) after
-    ``k = 1..horizon`` chained steps. Bad names and sizes raise before any work.
+    ``k = 1..horizon`` chained steps. ``policy`` is the behaviour policy of the data, as
+    ``table1 --policy`` (``ExperimentConfig.policy``). Bad names and sizes raise before any
+    work.
     """
     if body not in BODIES:
         raise ValueError(f"open-loop curves need a multi-step body {list(BODIES)}, not {body!r}")
@@ -46,7 +48,8 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
         raise ValueError(f"horizon and n_starts must be ints >= 1; got {horizon!r}, "
                          f"{n_starts!r}")
     cfg = ExperimentConfig(task=body, methods=tuple(methods or paper.METHODS),
-                           seeds=tuple(seeds), scale=scale, steps=steps, device=device)
+                           seeds=tuple(seeds), scale=scale, steps=steps, device=device,
+                           policy=policy)
     config = {**cfg.to_json(), "horizon": horizon, "n_starts": n_starts}
     done: dict[str, list[float]] = {}
     wall = 0.0
@@ -82,7 +85,7 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
         todo = [m for m in cfg.methods if f"{seed}:{m}" not in done]
         if not todo:
             continue
-        data = task_datasets(body, scale, seed, progress)
+        data = task_datasets(body, scale, seed, progress, policy=cfg.policy)
         for method in todo:
             train_cfg = cfg.train_config(method, seed, data["val"]).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,

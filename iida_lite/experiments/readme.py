@@ -437,8 +437,8 @@ def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str,
     """The oracle column of a table row: oracle MSE (the table's scale) and, in brackets, the
     ceiling oracle / DR, over the seeds measured; "—" where none was measured."""
     task, scale_name, edits, _, variant = block_key(block)
-    entry = ceil.get(entry_key(task, scale_name))
-    if entry is None or measure != "all" or edits != "mjspec" or variant:
+    entry = ceil.get(entry_key(task, scale_name, variant))  # a policy variant has its own
+    if entry is None or measure != "all" or edits != "mjspec":
         return "—"
     n = len(entry["seeds"])
     return (f"{_fmt(entry['oracle'], _scale(task))} ({entry['ceiling'].mean():.2f}"
