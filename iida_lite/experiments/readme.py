@@ -13,6 +13,7 @@ edited by hand therefore fails the test.
 
 from __future__ import annotations
 
+import itertools
 import re
 from pathlib import Path
 from typing import Any
@@ -26,6 +27,12 @@ from iida_lite.experiments.ceiling_study import (
     shipped_ceiling,
 )
 from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
+from iida_lite.experiments.coverage import (
+    POLICIES,
+    coverage_lines,
+    coverage_summary,
+    policy_suffix,
+)
 from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
 from iida_lite.experiments.results import (
     best_reduction,
@@ -39,6 +46,7 @@ from iida_lite.experiments.results import (
     shipped_files,
     shipped_results,
     summarize,
+    variant_label,
 )
 from iida_lite.experiments.table1 import robot_errors
 from iida_lite.experiments.table2 import (
@@ -98,13 +106,13 @@ def _fmt(v: np.ndarray, scale: float) -> str:
 
 
 def _row_label(block: dict[str, Any], measure: str, n_seeds: int) -> str:
-    task, scale, edits, select, variant = block_key(block)
+    task, scale, edits, select, _ = block_key(block)
     exp = f"{_scale(task):.0e}".replace("e-0", "e-")
     parts = [f"{_label(task)} ({exp})", "ours", f"{scale} scale"]
     if edits != "mjspec":
         parts.append(f"{edits}-code edits")
-    if variant:
-        parts.append(variant)
+    if variant_label(block):
+        parts.append(variant_label(block))
     if task in ("slide_puck", "push_box"):
         parts.append("at rest" if measure == "at_rest" else "all")
     parts.append(f"{n_seeds} seed{'s' if n_seeds != 1 else ''}")
@@ -174,10 +182,10 @@ def block_facts(block: dict[str, Any]) -> list[str]:
     """Sentences of one block: the best IIDA model against the best context-free baseline
     (paper's reduction beside it) and, per IIDA encoder, on how many seeds it is lower than DR
     and than that baseline (paired by data seed)."""
-    task, scale_name, edits, _, variant = block_key(block)
+    task, scale_name, edits, _, _ = block_key(block)
     name = ", ".join([_label(task), f"{scale_name} scale"]
                      + ([f"{edits}-code edits"] if edits != "mjspec" else [])
-                     + ([variant] if variant else []))
+                     + ([variant_label(block)] if variant_label(block) else []))
     out = []
     for measure in ("all", "at_rest"):
         mse = summarize(block, measure)
@@ -304,12 +312,12 @@ def status_facts() -> list[str]:
 def open_loop_facts() -> list[str]:
     """Mean open-loop MSE at the last horizon of every shipped open-loop file, ranked."""
     out = []
-    for path in shipped_files("openloop-*-cpu.json"):
+    for path in shipped_files("openloop-*-cpu*.json"):
         res = read_json_file(path, "iida-lite-open-loop", 1, "open-loop study")
         curves = {m: np.mean(np.asarray(c), axis=0) for m, c in res["curves"].items()}
         k = len(next(iter(curves.values())))
         ranked = sorted(curves, key=lambda m: curves[m][-1])
-        body = _label(res["config"]["task"])
+        body = ", ".join(x for x in (_label(res["config"]["task"]), variant_label(res)) if x)
         text = ", ".join(f"{METHOD_LABELS[m]} {curves[m][-1]:.3g}" for m in ranked)
         first = {}
         for j in range(k):  # from which k on each method keeps its rank
@@ -329,20 +337,22 @@ def floor_facts() -> list[str]:
     mean over seeds of the test-spread floor and of the train-mean bound, and their shares of
     DR's test MSE at that scale."""
     out = []
-    for scale_name in ("cpu", "paper"):
-        path = DATA_DIR / "results" / f"floors-{scale_name}.json"
+    for scale_name, policy in itertools.product(("cpu", "paper"), POLICIES):
+        path = DATA_DIR / "results" / f"floors-{scale_name}{policy_suffix(policy)}.json"
         if not path.exists():
             continue
         res = read_json_file(path, "iida-lite-floors", 1, "floors")
         dr = {}
         for body in res["floors"]:
-            block = _main_block(body, scale_name)
+            block = _main_block(body, scale_name, policy_suffix(policy).lstrip("-"))
             if block is not None:
                 dr[body] = summarize(block).get("dr")
         for body, per in res["floors"].items():
             spread = np.mean([v["spread"] for v in per.values()])
             bound = np.mean([v["train_mean"] for v in per.values()])
-            text = (f"{_label(body)} ({len(per)} seeds, {scale_name}-scale test splits): "
+            name = ", ".join(x for x in (_label(body), variant_label(
+                {"config": {"task": body, "policy": policy}})) if x)
+            text = (f"{name} ({len(per)} seeds, {scale_name}-scale test splits): "
                     f"test-spread floor {spread:.2g}, train-mean bound {bound:.2g}")
             if dr.get(body) is not None:
                 d = dr[body].mean()
@@ -446,6 +456,17 @@ def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str,
                else ")"))
 
 
+def coverage_facts() -> list[str]:
+    """What the SAC policy's data change on the Humanoid (``coverage.coverage_lines``), per
+    scale where both policies' rows are shipped."""
+    out = []
+    for scale_name in ("cpu", "paper"):
+        summary = coverage_summary("humanoid", scale_name)
+        if len(summary) == len(POLICIES):
+            out += coverage_lines(summary, "humanoid", scale_name)
+    return out
+
+
 def ceiling_facts() -> list[str]:
     """Per measured (task, scale): ``ceiling_study.ceiling_lines`` of the shipped file."""
     return ceiling_lines(shipped_ceiling())
@@ -464,7 +485,8 @@ def results_block() -> str:
     for block in _blocks():
         facts += block_facts(block)
     facts += (budget_facts() + faithful_facts() + status_facts() + open_loop_facts()
-              + floor_facts() + ceiling_facts() + seeds_facts() + ksweep_facts()
+              + floor_facts() + ceiling_facts() + coverage_facts() + seeds_facts()
+              + ksweep_facts()
               + diagnosis_facts()
               + robot_facts())
     lines += [f"- {f}" for f in facts]

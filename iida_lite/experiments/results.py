@@ -517,7 +517,7 @@ def _heading(res: dict[str, Any]) -> str:
     """A block's first line: task, scale, seeds finished, selection rule, edits, variant."""
     task, edits = res["config"]["task"], res["config"].get("edits", "mjspec")
     n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
-    variant = res["config"].get("variant", "")
+    variant = variant_label(res)
     return (f"{task} (test MSE x{paper.TABLE_I_SCALE[task]:g}; ours: {block_key(res)[1]} "
             f"scale, {n_seeds} seed(s), selected on "
             f"{selection_rule(res).replace('_', '-')} validation MSE"
@@ -609,6 +609,22 @@ def block_key(res: dict[str, Any]) -> tuple[str, ...]:
         variant = "-".join(filter(None, (variant, f"{policy}-policy")))
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
             selection_rule(res), variant)
+
+
+POLICY_DATA_LABELS = {"linear": "standing-policy data", "sac": "SAC-policy data"}
+"""How the Humanoid's data were collected, named in its block labels: the only body with data
+of two behaviour policies (the shipped linear one balances in place; ``--policy sac``)."""
+
+
+def variant_label(res: dict[str, Any]) -> str:
+    """The variant part of a block's name as a reader sees it: the control variant
+    (``config["variant"]``), then, for the Humanoid, whose policy collected the data
+    (``POLICY_DATA_LABELS``); "" for the course's own rows of every other task."""
+    config = res["config"]
+    parts = [str(config.get("variant", ""))]
+    if config["task"] == "humanoid":
+        parts.append(POLICY_DATA_LABELS.get(config.get("policy", "linear"), ""))
+    return ", ".join(p for p in parts if p)
 
 
 def merge_results(results: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -705,8 +721,9 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool 
     ax.set_ylabel(f"test MSE (×{scale:.0e})")
     # the legend in one row between the bars and the title, never on the bars (ours can fill
     # the whole height, as in smoke mode)
-    _, label, edits, _, variant = block_key(res)  # a control block says which one it is
-    extra = "".join(f", {x}" for x in (variant, f"{edits} edits" if edits != "mjspec" else "")
+    _, label, edits, _, _ = block_key(res)  # a control block says which one it is
+    extra = "".join(f", {x}" for x in (variant_label(res),
+                                       f"{edits} edits" if edits != "mjspec" else "")
                     if x)
     ax.set_title(f"{task} ({label} scale, {n_seeds} seed"
                  f"{'s' if n_seeds != 1 else ''}{extra})", pad=20)

@@ -1,0 +1,139 @@
+"""What behaviour coverage does: a body's Table I rows, floors and ceiling on the data of its
+standing policy (the shipped linear one) beside the same measurements on the data of its Soft
+Actor-Critic policy (``--policy sac``: ``table1-<body>-<scale>-sac-policy.json``,
+``floors-<scale>-sac-policy.json`` and the ``<body>/<scale>/sac-policy`` ceiling entry).
+
+Only shipped files are read; nothing is trained here. Chapter 08 prints ``coverage_lines`` and
+draws ``plot_coverage``; the results page prints the lines too.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from iida_lite.experiments.ceiling_study import entry_key, shipped_ceiling
+from iida_lite.experiments.results import (
+    in_method_order,
+    paired,
+    shipped_results,
+    summarize,
+)
+from iida_lite.io import read_json_file
+from iida_lite.paths import DATA_DIR
+from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
+
+POLICIES = ("linear", "sac")
+"""The behaviour policies a body's data can come from (``MultiStepConfig.policy``)."""
+POLICY_LABELS = {"linear": "standing policy", "sac": "SAC policy"}
+"""A reader's name of each policy's data (the Humanoid's linear policy balances in place)."""
+
+
+def policy_suffix(policy: str) -> str:
+    """The results files' name suffix of ``policy``: none for the standing policy,
+    ``-sac-policy`` for SAC (``results.block_key``'s variant)."""
+    if policy not in POLICIES:
+        raise ValueError(f"unknown policy {policy!r}; allowed: {list(POLICIES)}")
+    return "" if policy == "linear" else f"-{policy}-policy"
+
+
+def _floors(body: str, scale: str, policy: str) -> dict[str, np.ndarray] | None:
+    path = DATA_DIR / "results" / f"floors-{scale}{policy_suffix(policy)}.json"
+    if not path.exists():
+        return None
+    per = read_json_file(path, "iida-lite-floors", 1, "floors")["floors"].get(body)
+    if not per:
+        return None
+    seeds = sorted(per, key=int)
+    return {"seeds": [int(s) for s in seeds],
+            "spread": np.array([per[s]["spread"] for s in seeds]),
+            "train_mean": np.array([per[s]["train_mean"] for s in seeds])}
+
+
+def coverage_summary(body: str = "humanoid", scale: str = "cpu") -> dict[str, dict[str, Any]]:
+    """Per policy with a shipped Table I file of ``body`` at ``scale``: ``{"block", "mse"
+    (``summarize``: method -> per-seed test MSE), "floors" (None, or ``{"seeds", "spread",
+    "train_mean"}``, squared original units), "ceiling" (None, or the ``ceiling_summary``
+    entry)}``. A policy without a Table I file is left out."""
+    ceil = shipped_ceiling((body,))
+    out = {}
+    for policy in POLICIES:
+        suffix = policy_suffix(policy)
+        blocks = shipped_results(f"table1-{body}-{scale}{suffix}.json", (body,))
+        if not blocks:
+            continue
+        block = blocks[0]
+        out[policy] = {"block": block, "mse": in_method_order(summarize(block)),
+                       "floors": _floors(body, scale, policy),
+                       "ceiling": ceil.get(entry_key(body, scale, suffix.lstrip("-")))}
+    return out
+
+
+def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
+                   scale: str = "cpu") -> list[str]:
+    """One sentence per policy's data (DR's test MSE, IIDA average against DR per seed, the
+    floors and the ceiling as shares of DR's error), then, with both, how the SAC data change
+    DR's error and the room identification has."""
+    out = []
+    for policy, s in summary.items():
+        dr = s["mse"].get("dr")
+        if dr is None:
+            continue
+        n = len(dr)
+        text = (f"{TASK_LABELS.get(body, body)}, {scale} scale, {POLICY_LABELS[policy]} "
+                f"data ({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():.3g}")
+        if "iida-mean" in s["mse"]:
+            p = paired(s["block"], "iida-mean", "dr")
+            ratios = "/".join(f"{r:.2f}" for r in p["ratio"])
+            text += (f"; IIDA average / DR per seed {ratios} (lower on {p['n_lower']} of "
+                     f"{p['n']})")
+        if s["floors"] is not None:
+            spread = s["floors"]["spread"].mean() / dr.mean()
+            bound = s["floors"]["train_mean"].mean() / dr.mean()
+            text += (f"; the test environments' spread is {100 * spread:.0f}% of DR's error, "
+                     f"the train-mean bound {100 * bound:.0f}%")
+        if s["ceiling"] is not None:
+            text += (f"; identification can remove at most "
+                     f"{100 * (1 - s['ceiling']['ceiling'].mean()):.0f}% of DR's error "
+                     f"(oracle/DR per seed "
+                     + "/".join(f"{c:.2f}" for c in s["ceiling"]["ceiling"]) + ")")
+        out.append(text + ".")
+    if {"linear", "sac"} <= set(summary) and all("dr" in s["mse"] for s in summary.values()):
+        lin, sac = summary["linear"], summary["sac"]
+        ratio = sac["mse"]["dr"].mean() / lin["mse"]["dr"].mean()
+        line = (f"{TASK_LABELS.get(body, body)}, {scale} scale: on the SAC policy's data DR's "
+                f"test MSE is {ratio:.2f}x the standing policy's")
+        if lin["ceiling"] is not None and sac["ceiling"] is not None:
+            a = 1 - lin["ceiling"]["ceiling"].mean()
+            b = 1 - sac["ceiling"]["ceiling"].mean()
+            line += (f", and identification's room (1 - oracle/DR) goes from {100 * a:.0f}% to "
+                     f"{100 * b:.0f}%: "
+                     + ("more" if b > a else "less") + " of DR's error is the environment's")
+        out.append(line + ".")
+    return out
+
+
+def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]]) -> None:
+    """Test MSE per method (the paper's order) on each policy's data: one dot per seed, the
+    mean as a short line, the standing policy's to the left (hollow) and the SAC policy's to
+    the right (filled) of each method's slot; log axis, squared original units."""
+    from matplotlib.lines import Line2D
+
+    methods = [m for m in METHOD_LABELS if any(m in s["mse"] for s in summary.values())]
+    offsets = {"linear": -0.18, "sac": 0.18}
+    for policy, s in summary.items():
+        for i, m in enumerate(methods):
+            if m not in s["mse"]:
+                continue
+            v, x = s["mse"][m], i + offsets[policy]
+            face = "none" if policy == "linear" else method_color(m)
+            ax.scatter(np.full(len(v), x), v, s=18, facecolors=face,
+                       edgecolors=method_color(m))
+            ax.hlines(v.mean(), x - 0.12, x + 0.12, color=method_color(m))
+    ax.set_xticks(range(len(methods)), [METHOD_LABELS[m] for m in methods], rotation=20,
+                  ha="right")
+    ax.set(yscale="log", ylabel="test MSE of s' (mixed units)")
+    handles = [Line2D([], [], ls="none", marker="o", mfc="none" if p == "linear" else "0.3",
+                      mec="0.3", label=f"{POLICY_LABELS[p]} data") for p in summary]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
