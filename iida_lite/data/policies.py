@@ -359,6 +359,9 @@ POLICY_VARIANTS: dict[str, str] = {"linear": "{body}.json", "sac": "{body}-sac.j
 """Behaviour-policy files per variant under ``data/policies/``: ``"linear"`` (the ARS/LQR
 ``LinearPolicy`` every shipped dataset was collected with; the default) and ``"sac"`` (the
 ``MLPPolicy`` manifest of a Soft Actor-Critic actor, ``iida_lite.data.sac``)."""
+POLICY_DATA_LABELS: dict[str, str] = {"linear": "standing-policy data", "sac": "SAC-policy data"}
+"""How the Humanoid's data were collected, named wherever its results are shown: the only
+body with data of both variants (its linear policy balances in place; ``--policy sac``)."""
 
 
 def policy_path(body: str, variant: str = "linear") -> Path:

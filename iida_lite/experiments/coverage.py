@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.data.policies import POLICY_DATA_LABELS, POLICY_VARIANTS
 from iida_lite.experiments.ceiling_study import entry_key, shipped_ceiling
 from iida_lite.experiments.results import (
     in_method_order,
@@ -24,10 +25,8 @@ from iida_lite.io import read_json_file
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
 
-POLICIES = ("linear", "sac")
+POLICIES = tuple(POLICY_VARIANTS)
 """The behaviour policies a body's data can come from (``MultiStepConfig.policy``)."""
-POLICY_LABELS = {"linear": "standing policy", "sac": "SAC policy"}
-"""A reader's name of each policy's data (the Humanoid's linear policy balances in place)."""
 
 
 def policy_suffix(policy: str) -> str:
@@ -81,8 +80,8 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
         if dr is None:
             continue
         n = len(dr)
-        text = (f"{TASK_LABELS.get(body, body)}, {scale} scale, {POLICY_LABELS[policy]} "
-                f"data ({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():.3g}")
+        text = (f"{TASK_LABELS.get(body, body)}, {scale} scale, {POLICY_DATA_LABELS[policy]} "
+                f"({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():.3g}")
         if "iida-mean" in s["mse"]:
             p = paired(s["block"], "iida-mean", "dr")
             ratios = "/".join(f"{r:.2f}" for r in p["ratio"])
@@ -135,5 +134,5 @@ def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]]) -> None:
                   ha="right")
     ax.set(yscale="log", ylabel="test MSE of s' (mixed units)")
     handles = [Line2D([], [], ls="none", marker="o", mfc="none" if p == "linear" else "0.3",
-                      mec="0.3", label=f"{POLICY_LABELS[p]} data") for p in summary]
+                      mec="0.3", label=POLICY_DATA_LABELS[p]) for p in summary]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.checks import is_int, is_num
+from iida_lite.data.policies import POLICY_DATA_LABELS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import file_header, read_json, update_json
@@ -609,11 +610,6 @@ def block_key(res: dict[str, Any]) -> tuple[str, ...]:
         variant = "-".join(filter(None, (variant, f"{policy}-policy")))
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
             selection_rule(res), variant)
-
-
-POLICY_DATA_LABELS = {"linear": "standing-policy data", "sac": "SAC-policy data"}
-"""How the Humanoid's data were collected, named in its block labels: the only body with data
-of two behaviour policies (the shipped linear one balances in place; ``--policy sac``)."""
 
 
 def variant_label(res: dict[str, Any]) -> str:
