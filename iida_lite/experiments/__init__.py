@@ -11,6 +11,7 @@ from iida_lite.experiments.ceiling_study import (
     run_ceiling_study,
     shipped_ceiling,
 )
+from iida_lite.experiments.coverage import coverage_lines, coverage_summary, plot_coverage
 from iida_lite.experiments.k_sweep import (
     k_lines,
     load_k_sweep,
@@ -46,6 +47,7 @@ from iida_lite.experiments.results import (
     shipped_files,
     shipped_results,
     summarize,
+    variant_label,
 )
 from iida_lite.experiments.robot_latent import (
     RobotLatentConfig,
@@ -75,6 +77,10 @@ from iida_lite.experiments.table2 import (
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "coverage_lines",
+    "coverage_summary",
+    "plot_coverage",
+    "variant_label",
     "k_lines",
     "load_k_sweep",
     "plot_k_sweep",

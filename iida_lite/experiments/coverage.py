@@ -113,10 +113,11 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
     return out
 
 
-def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]]) -> None:
+def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], legend: bool = True) -> list:
     """Test MSE per method (the paper's order) on each policy's data: one dot per seed, the
     mean as a short line, the standing policy's to the left (hollow) and the SAC policy's to
-    the right (filled) of each method's slot; log axis, squared original units."""
+    the right (filled) of each method's slot; log axis, squared original units. Returns the
+    legend handles (one per policy); ``legend`` draws them beside the axes."""
     from matplotlib.lines import Line2D
 
     methods = [m for m in METHOD_LABELS if any(m in s["mse"] for s in summary.values())]
@@ -135,4 +136,6 @@ def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]]) -> None:
     ax.set(yscale="log", ylabel="test MSE of s' (mixed units)")
     handles = [Line2D([], [], ls="none", marker="o", mfc="none" if p == "linear" else "0.3",
                       mec="0.3", label=POLICY_DATA_LABELS[p]) for p in summary]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    if legend:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
+    return handles
