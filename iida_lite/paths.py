@@ -3,11 +3,20 @@
 nbmake runs every notebook from its own folder, so nothing in the course may use a relative path
 such as ``../data``. Everything goes through these helpers instead.
 
-* ``DATA_DIR``     -- small files shipped with the repository (``data/``).
+* ``DATA_DIR``     -- small files shipped with the repository (``data/``); in a wheel
+  (``pip install .``, not editable) the copy ``setup.py`` puts in the package
+  (``iida_lite/_shipped/``).
 * ``cache_dir()``  -- generated datasets and trained models; ignored by git. Override the
   location with the environment variable ``IIDA_CACHE``.
 * ``results_dir()``-- results files written by experiments; ignored by git. Override with
   ``IIDA_RESULTS``.
+
+In the course's repository (an editable install, or the checkout on ``sys.path``) the cache and
+the results live in the checkout (``.cache/``, ``results/``); an installed wheel has no
+checkout, so they default to the user's folders (``$XDG_CACHE_HOME/iida-lite``, by default
+``~/.cache/iida-lite``, and ``$XDG_DATA_HOME/iida-lite/results``, by default
+``~/.local/share/iida-lite/results``). What needs the repository itself (the notebooks, the
+teaching folder, the README) asks for it with ``require_checkout``.
 """
 
 from __future__ import annotations
@@ -17,7 +26,28 @@ from pathlib import Path
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 REPO_DIR = PACKAGE_DIR.parent
-DATA_DIR = REPO_DIR / "data"
+SHIPPED_NAME = "_shipped"
+"""The package folder a wheel carries ``data/`` in (``setup.py``'s ``BuildWithData``)."""
+IN_CHECKOUT = (REPO_DIR / "pyproject.toml").is_file() and (REPO_DIR / "data").is_dir()
+"""Whether the package runs from the course's repository rather than from an installed wheel."""
+DATA_DIR = REPO_DIR / "data" if IN_CHECKOUT else PACKAGE_DIR / SHIPPED_NAME
+
+
+def require_checkout(what: str) -> Path:
+    """``REPO_DIR`` when the package runs from the course's repository; otherwise a
+    ``FileNotFoundError`` that says ``what`` needs it and how to get one."""
+    if not IN_CHECKOUT:
+        raise FileNotFoundError(
+            f"{what} needs the course's repository (notebooks/, teaching/, docs/), but this "
+            f"iida_lite is an installed wheel ({PACKAGE_DIR}): clone the repository and "
+            "install it with `pip install -e .`, or run from the clone")
+    return REPO_DIR
+
+
+def _user_folder(env_var: str, default: str, *parts: str) -> Path:
+    """``$env_var/parts`` (an XDG base folder), ``~/default/parts`` when it is unset."""
+    base = os.environ.get(env_var) or str(Path.home() / default)
+    return Path(base).expanduser().joinpath(*parts)
 
 
 def _folder(env_var: str, default: Path) -> Path:
@@ -40,9 +70,13 @@ def _folder(env_var: str, default: Path) -> Path:
 
 def cache_dir() -> Path:
     """Folder for generated datasets and checkpoints (created on first use)."""
-    return _folder("IIDA_CACHE", REPO_DIR / ".cache")
+    default = (REPO_DIR / ".cache" if IN_CHECKOUT
+               else _user_folder("XDG_CACHE_HOME", ".cache", "iida-lite"))
+    return _folder("IIDA_CACHE", default)
 
 
 def results_dir() -> Path:
     """Folder for experiment results files (created on first use)."""
-    return _folder("IIDA_RESULTS", REPO_DIR / "results")
+    default = (REPO_DIR / "results" if IN_CHECKOUT
+               else _user_folder("XDG_DATA_HOME", ".local/share", "iida-lite", "results"))
+    return _folder("IIDA_RESULTS", default)

@@ -55,10 +55,10 @@ from iida_lite.course.assignments import (
 from iida_lite.course.grading import GRADE_ENV
 from iida_lite.course.integrity import audit_cells
 from iida_lite.io import atomic_path
-from iida_lite.paths import REPO_DIR
+from iida_lite.paths import PACKAGE_DIR, REPO_DIR, require_checkout
 
 NOTEBOOK_DIR = REPO_DIR / "notebooks"
-SOLUTIONS_FILE = REPO_DIR / "iida_lite" / "course" / "solutions.py"
+SOLUTIONS_FILE = PACKAGE_DIR / "course" / "solutions.py"
 BEGIN_SOLUTION, END_SOLUTION = "### BEGIN SOLUTION", "### END SOLUTION"
 BEGIN_HIDDEN, END_HIDDEN = "### BEGIN HIDDEN TESTS", "### END HIDDEN TESTS"
 TEXT_STUB = "YOUR ANSWER HERE"
@@ -331,6 +331,7 @@ def export(chapter: str, out: Path, notebook_dir: Path = NOTEBOOK_DIR,
     ``out`` inside the repository (a student copy there would sit beside the references) and
     ``FileExistsError`` when ``out`` holds a previous export of something else (a folder that
     is not empty and has no ``instructor/``), before anything is written."""
+    require_checkout("course export")  # the notebooks and teaching/ are the repository's
     out = Path(out)
     if _inside(out, REPO_DIR):
         raise ValueError(f"--out {out} is inside the repository {REPO_DIR}: write the handout "
@@ -675,6 +676,7 @@ def grade(submissions: Path, out: Path, time_limit: float = 600.0, smoke: bool =
     student is reported in that student's rows and never stops the class. Raises
     ``ValueError`` for a non-positive limit or job count, and ``FileNotFoundError`` when
     ``submissions`` has no student folder or a named student is not there, before any work."""
+    require_checkout("course grade")  # the notebooks and teaching/ are the repository's
     for what, value in (("time limit", time_limit), ("cell limit", cell_limit),
                         ("jobs", jobs)):
         if not value > 0:
