@@ -65,3 +65,9 @@ def configure_rendering(check: bool = True) -> str:
         os.environ["MUJOCO_GL"] = "egl"
         os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
     return os.environ.get("MUJOCO_GL", "glfw")
+
+
+def backend_name() -> str:
+    """The rendering backend this process asked MuJoCo for, as error messages name it:
+    ``MUJOCO_GL``'s value, or ``"unset (glfw)"``."""
+    return os.environ.get("MUJOCO_GL", "unset (glfw)")

@@ -11,11 +11,19 @@
 makes load mode write every model it had to train into that folder (how
 ``python -m iida_lite checkpoints build`` makes them); ``IIDA_CHECKPOINTS_STRICT=1`` makes a
 model without a shipped checkpoint an error in load mode instead of a warning.
+
+Besides ``paths`` (folders) and ``gl`` (the rendering backend), this module is the only place
+below the course room and the command line that reads the environment (``tests/test_layout.py``
+checks it): also the run tag of a reproduce run (``IIDA_RUN_TAG``, inherited by worker
+processes and job arrays) and the command recorded in a checkpoint manifest
+(``IIDA_CHECKPOINTS_COMMAND``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 from iida_lite.paths import DATA_DIR
@@ -91,3 +99,38 @@ def building_checkpoints() -> bool:
     if raw not in _SMOKE_VALUES:
         raise ValueError(f"IIDA_CHECKPOINTS_BUILD={raw!r} is not understood; use 1 or 0")
     return _SMOKE_VALUES[raw]
+
+
+RUN_TAG_ENV = "IIDA_RUN_TAG"
+"""The environment variable of the current run tag (``run_tag``): worker processes and job
+arrays inherit it, so the models they train are logged under their reproduce run."""
+
+
+def current_run_tag() -> str:
+    """The run tag of this process (``RUN_TAG_ENV``), "" when none is set."""
+    return os.environ.get(RUN_TAG_ENV, "")
+
+
+@contextlib.contextmanager
+def run_tag(tag: str | None) -> Iterator[None]:
+    """``$IIDA_RUN_TAG`` set to ``tag`` for the block (left as it is for None), then put back
+    as it was, also when the block raises."""
+    if tag is None:
+        yield
+        return
+    before = os.environ.get(RUN_TAG_ENV)
+    os.environ[RUN_TAG_ENV] = tag
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(RUN_TAG_ENV, None)
+        else:
+            os.environ[RUN_TAG_ENV] = before
+
+
+def checkpoints_command() -> str:
+    """The command a checkpoint manifest records for models built in load mode:
+    ``IIDA_CHECKPOINTS_COMMAND`` (``checkpoints build`` sets it for its notebook kernels), or
+    a note that they were built by hand."""
+    return os.environ.get("IIDA_CHECKPOINTS_COMMAND", "IIDA_CHECKPOINTS_BUILD=1 (by hand)")

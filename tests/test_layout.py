@@ -195,3 +195,47 @@ def test_function_local_imports_of_the_package_say_why():
             if "#" not in lines[line - 1] and not above.strip().startswith("#"):
                 bad.append(f"{mod}:{line} -> {target}")
     assert not bad, "function-local imports without a reason:\n" + "\n".join(bad)
+
+
+#: The modules that may read the environment: the folders, the rendering backend and the run
+#: modes (with the run tag), plus the course room and the command line above them.
+ENV_READERS = ("iida_lite.paths", "iida_lite.gl", "iida_lite.modes")
+
+
+def environment_reads(source: str) -> list[int]:
+    """Lines of ``source`` that read the process environment: ``os.getenv``, ``os.environ``
+    anywhere but as the target of an assignment or ``del``, ``from os import environ``."""
+    tree = ast.parse(source)
+    writes = {id(t.value) for node in ast.walk(tree)
+              for t in getattr(node, "targets", [getattr(node, "target", None)])
+              if isinstance(t, ast.Subscript) and not isinstance(node, ast.AugAssign)}
+    lines = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) \
+                and node.value.id == "os" and node.attr in ("environ", "getenv", "environb"):
+            if id(node) not in writes:
+                lines.append(node.lineno)
+        elif isinstance(node, ast.ImportFrom) and node.module == "os" \
+                and any(a.name in ("environ", "getenv") for a in node.names):
+            lines.append(node.lineno)
+    return sorted(lines)
+
+
+def test_only_paths_gl_and_modes_read_the_environment_below_the_course():
+    """Settings reach the rooms as arguments: below the course room and the command line, the
+    environment is read only where the folders, the rendering backend and the run modes are
+    decided (``ENV_READERS``)."""
+    offenders = []
+    for path in sorted(PKG.rglob("*.py")):
+        name = module_name(path)
+        if name in ENV_READERS or room(name) in ("course", "cli"):
+            continue
+        offenders += [f"{name}:{line}" for line in environment_reads(path.read_text())]
+    assert not offenders, f"environment read outside {ENV_READERS}: {offenders}"
+
+
+def test_the_environment_check_sees_reads_and_lets_writes_pass():
+    reads = environment_reads("import os\na = os.environ.get('X')\nb = 'Y' in os.environ\n"
+                              "c = os.getenv('Z')\nfrom os import environ\n")
+    assert reads == [2, 3, 4, 5]
+    assert environment_reads("import os\nos.environ['X'] = '1'\ndel os.environ['X']\n") == []

@@ -63,7 +63,8 @@ def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
     """Another writer adding models to the same cache while a product runs (a notebook, a
     second reproduce) is not counted as the product's."""
     from iida_lite.experiments import reproduce as rep
-    from iida_lite.train.cached import RUN_TAG_ENV, log_trained, run_tag, trained_under
+    from iida_lite.modes import RUN_TAG_ENV, run_tag
+    from iida_lite.train.cached import log_trained, trained_under
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv(RUN_TAG_ENV, raising=False)
@@ -89,7 +90,8 @@ def test_models_trained_counts_this_products_models_only(tmp_path, monkeypatch):
 def test_the_ledger_keeps_tags_apart_and_survives_a_torn_line(tmp_path, monkeypatch):
     from pathlib import Path
 
-    from iida_lite.train.cached import LEDGER, RUN_TAG_ENV, log_trained, run_tag, trained_under
+    from iida_lite.modes import RUN_TAG_ENV, run_tag
+    from iida_lite.train.cached import LEDGER, log_trained, trained_under
 
     monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv(RUN_TAG_ENV, raising=False)

@@ -13,9 +13,7 @@ imported yet.
 from __future__ import annotations
 
 # ruff: noqa: E402  (MuJoCo may be imported only after the rendering backend is chosen)
-import os
-
-from iida_lite.gl import configure_rendering
+from iida_lite.gl import backend_name, configure_rendering
 
 configure_rendering()
 
@@ -23,7 +21,7 @@ try:
     import mujoco  # noqa: F401
 except Exception as exc:  # a MUJOCO_GL backend whose GL library is missing breaks the import
     raise ImportError(
-        f"`import mujoco` failed with MUJOCO_GL={os.environ.get('MUJOCO_GL')!r} "
+        f"`import mujoco` failed with MUJOCO_GL={backend_name()!r} "
         f"({type(exc).__name__}: {exc}). The OpenGL library of that backend is missing: install "
         "`libegl1 libegl-mesa0 libgl1-mesa-dri` for MUJOCO_GL=egl or `libosmesa6` for "
         "MUJOCO_GL=osmesa (Debian/Ubuntu), or unset MUJOCO_GL if you do not render."

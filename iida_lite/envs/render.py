@@ -9,10 +9,10 @@ you when no display is attached and mujoco is not imported yet). Debian/Ubuntu p
 
 from __future__ import annotations
 
-import os
-
 import mujoco
 import numpy as np
+
+from iida_lite.gl import backend_name
 
 INSTALL_HINT = (
     "install the EGL libraries (Debian/Ubuntu: `apt-get install -y libegl1 libegl-mesa0 "
@@ -54,7 +54,7 @@ class OffscreenRenderer:
         try:
             self._renderer = mujoco.Renderer(model, height=int(height), width=int(width))
         except Exception as exc:  # any GL/platform failure: say what to do instead
-            backend = os.environ.get("MUJOCO_GL", "unset (glfw)")
+            backend = backend_name()
             raise RenderUnavailableError(
                 f"cannot create an OpenGL context for offscreen rendering (MUJOCO_GL="
                 f"{backend}): {type(exc).__name__}: {exc}. To fix it, {INSTALL_HINT}."

@@ -64,8 +64,9 @@ from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment, task_datasets
 from iida_lite.io import locked, update_json, write_json
+from iida_lite.modes import current_run_tag, run_tag
 from iida_lite.paths import cache_dir
-from iida_lite.train.cached import RUN_TAG_ENV, run_tag, train_method
+from iida_lite.train.cached import train_method
 from iida_lite.train.loop import resolve_device
 
 LAUNCHERS = ("local", "slurm")
@@ -93,7 +94,7 @@ class Job:
     results: str = ""
     train: tuple[tuple[str, Any], ...] = ()
     command: str = ""
-    tag: str = field(default_factory=lambda: os.environ.get(RUN_TAG_ENV, ""))
+    tag: str = field(default_factory=current_run_tag)
 
     @property
     def method(self) -> str:

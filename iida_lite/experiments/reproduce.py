@@ -40,7 +40,8 @@ from iida_lite.experiments.readme import table_rows
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.table2 import load_table2, render_table2
 from iida_lite.io import file_header, read_json, write_json
-from iida_lite.train.cached import run_tag, trained_under
+from iida_lite.modes import run_tag
+from iida_lite.train.cached import trained_under
 
 MANIFEST_FORMAT = "iida-lite-reproduce-manifest"
 MANIFEST_VERSION = 1

@@ -7,14 +7,13 @@ notebook run twice, or a later notebook that needs the same model, loads it inst
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import hashlib
 import json
 import math
 import os
 import warnings
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,7 +27,14 @@ from iida_lite.data.context import PER_TRANSITION_META, ContextDataset
 from iida_lite.io import file_header, library_versions, locked, read_json, sha256_file, update_json
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
-from iida_lite.modes import building_checkpoints, checkpoint_dir, run_mode, strict_checkpoints
+from iida_lite.modes import (
+    building_checkpoints,
+    checkpoint_dir,
+    checkpoints_command,
+    current_run_tag,
+    run_mode,
+    strict_checkpoints,
+)
 from iida_lite.paths import cache_dir
 from iida_lite.train.checkpoints import load_model, save_model
 from iida_lite.train.loop import TrainConfig, evaluate, evaluation_seed, fit, resolve_device
@@ -65,10 +71,9 @@ class Trained:
                 "wall_time_s": self.wall_time_s, "torch_threads": self.torch_threads}
 
 
-#: Set by a caller (``reproduce``) that wants to count the models trained on its behalf: every
-#: model trained while it is set adds a line ``{"model", "tag", "pid"}`` to ``LEDGER`` in the
-#: cache folder. Worker processes and job arrays inherit it through the environment.
-RUN_TAG_ENV = "IIDA_RUN_TAG"
+#: A caller (``reproduce``) that wants to count the models trained on its behalf sets a run tag
+#: (``modes.run_tag``): every model trained while it is set adds a line ``{"model", "tag",
+#: "pid"}`` to ``LEDGER`` in the cache folder. Worker processes and job arrays inherit it.
 LEDGER = "trained.jsonl"
 
 
@@ -76,7 +81,7 @@ def log_trained(path: Path) -> None:
     """Append ``path``'s file name to the cache's ledger under ``$IIDA_RUN_TAG`` (nothing
     when it is unset), under the ledger's file lock (``io.locked``: appends from processes on
     several nodes of a shared filesystem are not atomic by themselves)."""
-    tag = os.environ.get(RUN_TAG_ENV)
+    tag = current_run_tag()
     if not tag:
         return
     line = json.dumps({"model": path.name, "tag": tag, "pid": os.getpid()}) + "\n"
@@ -88,26 +93,8 @@ def log_trained(path: Path) -> None:
         warnings.warn(f"could not add {path.name} to the training ledger: {err}", stacklevel=2)
 
 
-@contextlib.contextmanager
-def run_tag(tag: str | None) -> Iterator[None]:
-    """``$IIDA_RUN_TAG`` set to ``tag`` for the block (left as it is for None), then put back
-    as it was, also when the block raises."""
-    if tag is None:
-        yield
-        return
-    before = os.environ.get(RUN_TAG_ENV)
-    os.environ[RUN_TAG_ENV] = tag
-    try:
-        yield
-    finally:
-        if before is None:
-            os.environ.pop(RUN_TAG_ENV, None)
-        else:
-            os.environ[RUN_TAG_ENV] = before
-
-
 def trained_under(tag: str) -> list[str]:
-    """The model files trained under ``tag`` (``RUN_TAG_ENV``), in the order they finished."""
+    """The model files trained under ``tag`` (``modes.run_tag``), in the order they finished."""
     ledger = cache_dir() / LEDGER
     if not ledger.exists():
         return []
@@ -557,7 +544,7 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
                       "transitions": eval_set.n_transitions,
                       "mse": eval_mse(shipped_weights, ContextDataset.load(eval_file), n)},
              "versions": library_versions()}
-    command = os.environ.get("IIDA_CHECKPOINTS_COMMAND", "IIDA_CHECKPOINTS_BUILD=1 (by hand)")
+    command = checkpoints_command()
     replaced: list[str] = []
 
     def change(old: Any) -> dict[str, Any]:
