@@ -297,8 +297,7 @@ def test_multi_step_and_robot_recipes_name_what_made_the_data(tmp_path):
     robot's follows the log's bytes and the selection of splits."""
     from iida_lite.data import MultiStepConfig
     from iida_lite.data import multi_step as ms
-    from iida_lite.experiments.table1 import ROBOT_LOG
-    from iida_lite.robot.dataset import log_to_dataset
+    from iida_lite.robot.dataset import ROBOT_LOG, log_to_dataset
 
     cfg = MultiStepConfig.cpu("hopper")
     assert cfg.recipe("val") != cfg.with_seed(1).recipe("val")

@@ -258,8 +258,7 @@ def test_intent_is_on_disk_before_anything_moves(tmp_path, monkeypatch):
 def test_the_shipped_collection_matches_the_frozen_task():
     """Task v1's log (the easy arm; v2's: tests/test_robot_paper_task.py) still matches the
     catalogue it was collected from."""
-    from iida_lite.experiments.table1 import ROBOT_LOGS
-    from iida_lite.robot.dataset import log_to_dataset
+    from iida_lite.robot.dataset import ROBOT_LOGS, log_to_dataset
 
     path = ROOT / "data" / "robot" / "sim_slides.jsonl"
     assert ROBOT_LOGS[1] == path

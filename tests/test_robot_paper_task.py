@@ -202,13 +202,13 @@ RESULTS = DATA_DIR / "results"
 def test_the_course_runs_version_2_and_keeps_the_easy_arm():
     """The course's task is version 2 (its log, its results in ``data/results/``); version 1's
     Table II stays loadable as the labelled easy-arm block, and still saturates there."""
-    from iida_lite.experiments.table1 import ROBOT_LOG
     from iida_lite.experiments.table2 import (
         EASY_ARM,
         load_table2,
         shipped_table2,
         summarize_table2,
     )
+    from iida_lite.robot.dataset import ROBOT_LOG
 
     assert cat.TASK_VERSION == 2 and ROBOT_LOG == LOG_V2
     files = shipped_table2()

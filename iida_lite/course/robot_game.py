@@ -25,11 +25,11 @@ import numpy as np
 
 from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
-from iida_lite.experiments.table1 import ROBOT_LOG
 from iida_lite.models.registry import MODEL_REGISTRY
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_model
 from iida_lite.robot.catalogue import TABLE_BOUNDS
 from iida_lite.robot.collect import limits_from_bounds
+from iida_lite.robot.dataset import ROBOT_LOG
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
 from iida_lite.style import method_color, method_label

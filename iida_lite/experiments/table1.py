@@ -40,17 +40,9 @@ from iida_lite.experiments.results import (
 )
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable, this_command
-from iida_lite.paths import DATA_DIR
-from iida_lite.robot.catalogue import TASK_VERSION
-from iida_lite.robot.dataset import log_to_dataset
+from iida_lite.robot.dataset import ROBOT_LOG, log_to_dataset
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed, per_transition_mse
-
-ROBOT_LOGS = {1: DATA_DIR / "robot" / "sim_slides.jsonl",
-              2: DATA_DIR / "robot" / "sim_slides_v2.jsonl"}
-"""The shipped simulated collection of every robot task version (``data/robot/README.md``)."""
-ROBOT_LOG = ROBOT_LOGS[TASK_VERSION]
-"""The collection behind the ``robot_slide`` task: that of the course's task version."""
 
 
 def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,

@@ -1,7 +1,7 @@
 """Table II on the simulated arm: slide every unseen test object to goals with CEM.
 
 The paper's protocol, on the shipped simulated collection of the course's task version
-(``experiments.table1.ROBOT_LOG``; ``data/robot/README.md``):
+(``robot.dataset.ROBOT_LOG``; ``data/robot/README.md``):
 
 * **Goals.** For every test object, the end positions of its collected slides (20; 14 of
   tupperware_8oz in task version 2, as the paper's rates imply), fixed for every method.
@@ -53,7 +53,7 @@ from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import shipped_files
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.experiments.table1 import ROBOT_LOG, task_datasets
+from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, update_json
 from iida_lite.planning import (
     CEMConfig,
@@ -66,6 +66,7 @@ from iida_lite.planning import (
 from iida_lite.progress import progress_bar
 from iida_lite.robot.catalogue import NOISE_PRESETS, default_limits, task_spec
 from iida_lite.robot.collect import limits_from_bounds
+from iida_lite.robot.dataset import ROBOT_LOG
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
 from iida_lite.train.cached import cached_model_path, train_method

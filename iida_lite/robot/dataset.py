@@ -19,8 +19,15 @@ import numpy as np
 
 from iida_lite.data.context import ContextDataset
 from iida_lite.io import sha256_file
+from iida_lite.paths import DATA_DIR
 from iida_lite.robot.catalogue import PARAM_NAMES, TASK_VERSION
 from iida_lite.robot.log import read_log
+
+ROBOT_LOGS = {1: DATA_DIR / "robot" / "sim_slides.jsonl",
+              2: DATA_DIR / "robot" / "sim_slides_v2.jsonl"}
+"""The shipped simulated collection of every robot task version (``data/robot/README.md``)."""
+ROBOT_LOG = ROBOT_LOGS[TASK_VERSION]
+"""The collection behind the ``robot_slide`` task: that of the course's task version."""
 
 
 def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
