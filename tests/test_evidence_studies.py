@@ -113,3 +113,43 @@ def test_data_of_another_behaviour_policy_gets_a_ceiling_entry_of_its_own(tmp_pa
              "dr_mismatch": np.zeros(1), "gain_share": {"iida-mean": np.array([0.4])}}
     (line,) = cs.ceiling_lines({key: entry})
     assert line.startswith("Humanoid, cpu scale, SAC policy data (1 seed)")
+
+
+def test_an_outlier_seed_is_named_with_its_cause_and_the_interval_without_it():
+    """A seed ten times above the others' median is named, with how far its test states reach
+    (``extrapolation``'s keys), and the interval is given once more without it; a block
+    without such a seed gets no line."""
+    from iida_lite.experiments.results import outlier_lines, outlier_seeds
+
+    res = _res([-0.2, -0.25, -0.15, -0.3, -0.2])
+    assert outlier_seeds(res, ("dr", "iida-mean")) == {} and outlier_lines(
+        res, "iida-mean", "dr") == []
+    for r in res["runs"]:
+        if r["seed"] == 2:
+            r["test_mse"] *= 40.0  # both methods fail on seed 2's test split
+    assert list(outlier_seeds(res, ("dr", "iida-mean"))) == [2]
+    facts = {s: {"max_z": 90.0 if s == 2 else 5.0 + s, "shortest_path": 50 if s == 2 else 200}
+             for s in range(5)}
+    first, rest = outlier_lines(res, "iida-mean", "dr", facts)
+    assert first.startswith("seed 2 is an outlier: its test MSE is 40 times the median")
+    assert "reach 90 training standard deviations" in first and "at most 9)" in first
+    assert "ends after 50 steps (the other seeds' after at least 200)" in first
+    assert rest.startswith("without it: ") and "over 4 seeds" in rest
+
+
+def test_extrapolation_measures_how_far_test_states_leave_the_training_ones():
+    from types import SimpleNamespace
+
+    from iida_lite.analysis.floors import extrapolation
+
+    rng = np.random.default_rng(0)
+    train = SimpleNamespace(states=rng.normal(size=(500, 3)), meta={})
+    inside = SimpleNamespace(states=rng.normal(size=(100, 3)) * 0.5,
+                             meta={"path_lengths": [60, 40]})
+    far = SimpleNamespace(states=np.vstack([inside.states, [[0.0, 30.0, 0.0]]]), meta={})
+    a, b = extrapolation(train, inside), extrapolation(train, far)
+    assert a["max_z"] < 3 and a["outside_share"] == 0.0 and a["shortest_path"] == 40
+    assert b["max_z"] > 25 and b["outside_share"] == pytest.approx(1 / 101)
+    assert b["shortest_path"] == -1
+    with pytest.raises(ValueError, match="same ds"):
+        extrapolation(train, SimpleNamespace(states=np.zeros((3, 2)), meta={}))

@@ -3,7 +3,12 @@ probes (paper §V-C, §V-D), context-free floors, and open-loop multi-step error
 
 from __future__ import annotations
 
-from iida_lite.analysis.floors import context_free_floor, floor_comparison, spread_floor
+from iida_lite.analysis.floors import (
+    context_free_floor,
+    extrapolation,
+    floor_comparison,
+    spread_floor,
+)
 from iida_lite.analysis.latent import (
     DEFAULT_SIZES,
     chance_level,
@@ -30,6 +35,7 @@ from iida_lite.analysis.latent_plots import (
 from iida_lite.analysis.open_loop import open_loop_error, plot_open_loop, true_rollouts
 
 __all__ = [
+    "extrapolation",
     "DEFAULT_SIZES",
     "chance_level",
     "collect_latents",

@@ -118,3 +118,31 @@ def train_mean_floor(family: BodyFamily, train_params: np.ndarray, dataset,
     shift = float(((test_next.mean(axis=0) - pred) ** 2).mean())
     return {"train_mean": train_mean, "spread": spread["floor"], "shift": shift,
             "delta_ms": spread["delta_ms"]}
+
+
+def extrapolation(train, test) -> dict[str, float]:
+    """How far a test split's states reach outside its training split's.
+
+    Args:
+        train, test: ``ContextDataset`` splits of one body (states ``(n, ds)``, original
+            units; ``meta["path_lengths"]`` where they are multi-step data).
+
+    Returns:
+        ``{"max_z": the largest |s - mean| / std of any test state coordinate, with the
+        training states' mean and std per coordinate; "outside_share": the share of test states
+        with a coordinate outside the training states' range; "shortest_path": the shortest
+        test path in steps (a path ends early when the body falls), or -1 without path
+        lengths}``. A model meets the test states far outside the training ones only by
+        extrapolation, which can dominate a test MSE.
+    """
+    tr = np.asarray(train.states, dtype=np.float64)
+    te = np.asarray(test.states, dtype=np.float64)
+    if tr.ndim != 2 or te.ndim != 2 or tr.shape[1] != te.shape[1] or len(tr) < 2:
+        raise ValueError(f"need train and test states (n, ds) of the same ds, n >= 2 for "
+                         f"train; got {tr.shape} and {te.shape}")
+    mean, std = tr.mean(axis=0), tr.std(axis=0)
+    z = np.abs(te - mean) / np.where(std > 0, std, 1.0)  # a constant coordinate: raw offset
+    outside = ((te < tr.min(axis=0)) | (te > tr.max(axis=0))).any(axis=1)
+    lengths = test.meta.get("path_lengths") or []
+    return {"max_z": float(z.max()), "outside_share": float(outside.mean()),
+            "shortest_path": int(min(lengths)) if lengths else -1}

@@ -12,6 +12,7 @@ from iida_lite.experiments.ceiling_study import (
     shipped_ceiling,
 )
 from iida_lite.experiments.coverage import coverage_lines, coverage_summary, plot_coverage
+from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.k_sweep import (
     k_lines,
     load_k_sweep,
@@ -39,6 +40,8 @@ from iida_lite.experiments.results import (
     interval_sentence,
     load_results,
     merge_results,
+    outlier_lines,
+    outlier_seeds,
     paired_interval,
     plot_table,
     render_details,
@@ -77,6 +80,9 @@ from iida_lite.experiments.table2 import (
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "outlier_lines",
+    "outlier_seeds",
+    "shipped_floors",
     "coverage_lines",
     "coverage_summary",
     "plot_coverage",

@@ -15,14 +15,13 @@ import numpy as np
 
 from iida_lite.data.policies import POLICY_DATA_LABELS, POLICY_VARIANTS
 from iida_lite.experiments.ceiling_study import entry_key, shipped_ceiling
+from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.results import (
     in_method_order,
     paired,
     shipped_results,
     summarize,
 )
-from iida_lite.io import read_json_file
-from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
 
 POLICIES = tuple(POLICY_VARIANTS)
@@ -38,15 +37,11 @@ def policy_suffix(policy: str) -> str:
 
 
 def _floors(body: str, scale: str, policy: str) -> dict[str, np.ndarray] | None:
-    path = DATA_DIR / "results" / f"floors-{scale}{policy_suffix(policy)}.json"
-    if not path.exists():
-        return None
-    per = read_json_file(path, "iida-lite-floors", 1, "floors")["floors"].get(body)
+    per = shipped_floors(f"{scale}{policy_suffix(policy)}").get(body)
     if not per:
         return None
-    seeds = sorted(per, key=int)
-    return {"seeds": [int(s) for s in seeds],
-            "spread": np.array([per[s]["spread"] for s in seeds]),
+    seeds = sorted(per)
+    return {"seeds": seeds, "spread": np.array([per[s]["spread"] for s in seeds]),
             "train_mean": np.array([per[s]["train_mean"] for s in seeds])}
 
 

@@ -15,13 +15,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from iida_lite.analysis.floors import context_free_floor, train_mean_floor
+from iida_lite.analysis.floors import context_free_floor, extrapolation, train_mean_floor
 from iida_lite.checks import is_int
 from iida_lite.data.policies import policy_path
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.paths import DATA_DIR
 
 FLOORS_FORMAT = "iida-lite-floors"
 FLOORS_VERSION = 1
@@ -32,10 +33,13 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
                      path: str | Path | None = None, progress: bool = True,
                      policy: str = "linear") -> dict[str, Any]:
     """``{"format", "version", "command", "config", "versions", "floors": {body: {seed:
-    {"spread", "train_mean", "shift", "delta_ms"}}}, "wall_time_s"}`` (original units, test
-    split), written to ``path`` after every (body, seed) when given. ``policy`` is the
-    behaviour policy of the data (``MultiStepConfig.policy``); the config records it unless it
-    is the standing ``"linear"`` one, so the files made before it existed read the same."""
+    {"spread", "train_mean", "shift", "delta_ms", "max_z", "outside_share",
+    "shortest_path"}}}, "wall_time_s"}`` (original units, test split; the last three are
+    ``analysis.floors.extrapolation``, how far the test states reach outside the training
+    ones; files made before they existed lack them), written to ``path`` after every (body,
+    seed) when given. ``policy`` is the behaviour policy of the data
+    (``MultiStepConfig.policy``); the config records it unless it is the standing ``"linear"``
+    one, so the files made before it existed read the same."""
     bad = [b for b in bodies if b not in BODIES]
     if bad or not bodies:
         raise ValueError(f"floors are defined on relabelled bodies {list(BODIES)}; got "
@@ -61,7 +65,8 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
             bound = train_mean_floor(get_body(body), data["train"].params, data["test"])
             out["floors"].setdefault(body, {})[str(seed)] = {
                 "spread": spread["floor"], "train_mean": bound["train_mean"],
-                "shift": bound["shift"], "delta_ms": spread["delta_ms"]}
+                "shift": bound["shift"], "delta_ms": spread["delta_ms"],
+                **extrapolation(data["train"], data["test"])}
             if progress:
                 print(f"{body} seed {seed}: {out['floors'][body][str(seed)]}")
             out["wall_time_s"] = round(time.perf_counter() - start, 1)
@@ -73,3 +78,13 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
 def load_floors(path: str | Path) -> dict[str, Any]:
     """Read a floors file; refuses other formats and versions."""
     return read_json_file(path, FLOORS_FORMAT, FLOORS_VERSION, "floors")
+
+
+def shipped_floors(name: str = "cpu") -> dict[str, dict[int, dict[str, Any]]]:
+    """``{body: {seed: entry}}`` of the shipped ``data/results/floors-<name>.json`` (``"cpu"``,
+    ``"paper"``, ``"cpu-seeds10"``, ``"cpu-sac-policy"``), {} when it is not shipped."""
+    path = DATA_DIR / "results" / f"floors-{name}.json"
+    if not path.exists():
+        return {}
+    return {body: {int(k): v for k, v in per.items()}
+            for body, per in load_floors(path)["floors"].items()}

@@ -33,6 +33,7 @@ from iida_lite.experiments.coverage import (
     coverage_summary,
     policy_suffix,
 )
+from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
 from iida_lite.experiments.results import (
     best_reduction,
@@ -41,6 +42,7 @@ from iida_lite.experiments.results import (
     interval_sentence,
     load_results,
     merge_results,
+    outlier_lines,
     paired,
     paired_interval,
     shipped_files,
@@ -597,7 +599,9 @@ def diagnosis_facts() -> list[str]:
 
 def seeds_facts() -> list[str]:
     """The many-seed files: IIDA average against DR, paired per seed, with a bootstrap
-    interval (``results.interval_sentence``)."""
+    interval (``results.interval_sentence``), and their outlier seeds with how far those seeds'
+    test states reach outside the training states (``results.outlier_lines``, from the
+    many-seed floors file ``floors-<scale>-seeds10.json``)."""
     out = []
     for block in _blocks():
         task, sc, edits, _, variant = block_key(block)
@@ -605,8 +609,11 @@ def seeds_facts() -> list[str]:
             continue
         iv = paired_interval(block, "iida-mean", "dr")
         if iv is not None:
-            out.append(f"{_label(task)}, {sc} scale, {SEEDS_VARIANT} file: "
-                       + interval_sentence("iida-mean", "dr", iv) + ".")
+            name = f"{_label(task)}, {sc} scale, {SEEDS_VARIANT} file"
+            out.append(f"{name}: " + interval_sentence("iida-mean", "dr", iv) + ".")
+            facts = shipped_floors(f"{sc}-{SEEDS_VARIANT}").get(task)
+            out += [f"{name}: {line}." for line in outlier_lines(block, "iida-mean", "dr",
+                                                                  facts)]
     return out
 
 

@@ -401,6 +401,66 @@ def paired_interval(res: dict[str, Any], method: str, reference: str,
 MIN_INTERVAL_SEEDS = 3
 """Fewest seeds a bootstrap interval over seeds is computed from (fewer: no interval)."""
 
+OUTLIER_FACTOR = 10.0
+"""A seed whose test MSE is over this many times the median of the method's other seeds is
+named an outlier seed (``outlier_seeds``): one such seed can decide a mean over ten."""
+
+
+def outlier_seeds(res: dict[str, Any], methods: Sequence[str],
+                  factor: float = OUTLIER_FACTOR) -> dict[int, dict[str, float]]:
+    """``{seed: {method: test MSE / median test MSE of the method's other seeds}}`` for the
+    seeds where any of ``methods`` exceeds ``factor`` (needs three seeds of a method)."""
+    table = per_seed(res)
+    ratios: dict[int, dict[str, float]] = {}
+    for m in methods:
+        vals = table.get(m, {})
+        if len(vals) < 3:
+            continue
+        for seed, v in vals.items():
+            rest = float(np.median([w for k, w in vals.items() if k != seed]))
+            ratios.setdefault(seed, {})[m] = v / rest
+    return {s: r for s, r in sorted(ratios.items()) if max(r.values()) > factor}
+
+
+def without_seeds(res: dict[str, Any], seeds: Sequence[int]) -> dict[str, Any]:
+    """A copy of a results dict (or block) without the runs of ``seeds`` (a sensitivity
+    check: what a mean says without the seeds that decide it)."""
+    drop = {int(s) for s in seeds}
+    return {**res, "runs": [r for r in res["runs"] if int(r["seed"]) not in drop]}
+
+
+def outlier_lines(res: dict[str, Any], method: str, reference: str,
+                  test_facts: dict[int, dict[str, Any]] | None = None) -> list[str]:
+    """Sentences on the outlier seeds of ``method`` and ``reference`` (``outlier_seeds``): how
+    far each is above the median, and, from ``test_facts`` (``{seed: floors entry}`` with
+    ``analysis.floors.extrapolation``'s keys), how far its test states reach outside its
+    training states against the other seeds; then the paired interval without them."""
+    out_seeds = outlier_seeds(res, (reference, method))
+    if not out_seeds:
+        return []
+    lines = []
+    facts = test_facts or {}
+    others = {k: f for k, f in facts.items() if k not in out_seeds and "max_z" in f}
+    for seed, ratios in out_seeds.items():
+        parts = [f"{r:.0f} times for {method_label(m)}" for m, r in ratios.items()]
+        parts[0] = parts[0].replace(" times for", " times the median of the other seeds for")
+        text = f"seed {seed} is an outlier: its test MSE is " + " and ".join(parts)
+        fact = facts.get(seed, {})
+        if "max_z" in fact and others:
+            text += (f"; its test states reach {fact['max_z']:.0f} training standard deviations "
+                     f"from the training mean (the other seeds at most "
+                     f"{max(f['max_z'] for f in others.values()):.0f})")
+            if fact.get("shortest_path", -1) >= 0:
+                text += (f", and its shortest test path ends after {fact['shortest_path']} "
+                         f"steps (the other seeds' after at least "
+                         f"{min(f['shortest_path'] for f in others.values())})")
+        lines.append(text)
+    rest = paired_interval(without_seeds(res, list(out_seeds)), method, reference)
+    if rest is not None:
+        lines.append("without " + ("it" if len(out_seeds) == 1 else "them") + ": "
+                     + interval_sentence(method, reference, rest))
+    return lines
+
 
 def interval_sentence(name: str, ref_name: str, iv: dict[str, Any]) -> str:
     """One sentence of a ``paired_interval``: the mean change, the interval, the seeds, and
