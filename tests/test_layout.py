@@ -239,3 +239,20 @@ def test_the_environment_check_sees_reads_and_lets_writes_pass():
                               "c = os.getenv('Z')\nfrom os import environ\n")
     assert reads == [2, 3, 4, 5]
     assert environment_reads("import os\nos.environ['X'] = '1'\ndel os.environ['X']\n") == []
+
+
+def test_arms_are_built_through_make_robot_outside_the_robot_room():
+    """Table II, the noise facts and the game build their arm with ``robot.make_robot``, the
+    one entry point a real arm also comes through; only the robot room calls a backend's
+    constructor."""
+    backends = {"SimSliderRobot", "URSliderRobot"}
+    offenders = []
+    for path in sorted(PKG.rglob("*.py")):
+        if room(module_name(path)) == "robot":
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call):
+                name = getattr(node.func, "id", getattr(node.func, "attr", None))
+                if name in backends:
+                    offenders.append(f"{module_name(path)}:{node.lineno}")
+    assert not offenders, f"arm constructed directly instead of make_robot: {offenders}"

@@ -30,8 +30,8 @@ from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_
 from iida_lite.robot.catalogue import TABLE_BOUNDS
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.dataset import ROBOT_LOG
+from iida_lite.robot.factory import make_robot
 from iida_lite.robot.log import read_log
-from iida_lite.robot.sim import SimSliderRobot
 from iida_lite.style import method_color, method_label
 
 
@@ -98,10 +98,10 @@ class SlideGame:
         log = read_log(ROBOT_LOG)
         bounds = log.bounds()[self.object_name]
         arm = log.header.get("robot", {})
-        self.robot = SimSliderRobot(seed=self.seed, preset=arm.get("preset"),
-                                    use_camera=self.use_camera,
-                                    catalogue_seed=arm.get("catalogue_seed", 0),
-                                    task_version=int(log.header.get("task_version", 1)))
+        self.robot = make_robot("sim", seed=self.seed, preset=arm.get("preset"),
+                                use_camera=self.use_camera,
+                                catalogue_seed=arm.get("catalogue_seed", 0),
+                                task_version=int(log.header.get("task_version", 1)))
         self.robot.connect()
         self.robot.set_object(self.robot.catalogue.get(self.object_name))
         self.robot.set_limits(limits_from_bounds(self.robot.base_limits, bounds))

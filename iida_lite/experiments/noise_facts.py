@@ -37,6 +37,7 @@ from iida_lite.progress import progress_bar
 from iida_lite.robot import catalogue as cat
 from iida_lite.robot.collect import CollectConfig, feasible_bounds, limits_from_bounds
 from iida_lite.robot.contract import SlideAction
+from iida_lite.robot.factory import make_robot
 from iida_lite.robot.sim import SimSliderRobot
 
 NOISE_FACTS_FORMAT = "iida-lite-noise-facts"
@@ -101,8 +102,8 @@ class NoiseFactsConfig:
 
 
 def _arm(config: NoiseFactsConfig) -> SimSliderRobot:
-    return SimSliderRobot(seed=config.seed, preset=config.preset, use_camera=False,
-                          task_version=config.task_version, nthread=1)
+    return make_robot("sim", seed=config.seed, preset=config.preset, use_camera=False,
+                      task_version=config.task_version, nthread=1)
 
 
 def _box(robot: SimSliderRobot) -> tuple[VelocityBox, dict[str, Any]]:

@@ -67,6 +67,7 @@ from iida_lite.progress import progress_bar
 from iida_lite.robot.catalogue import NOISE_PRESETS, default_limits, task_spec
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.dataset import ROBOT_LOG
+from iida_lite.robot.factory import make_robot
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot
 from iida_lite.train.cached import cached_model_path, train_method
@@ -276,9 +277,9 @@ def _trials(config: TableIIConfig, task: TestObjects, row: str, seed: int, n: in
     points = test.points()
     names = list(test.meta["object_names"])
     out = []
-    robot = SimSliderRobot(seed=1000 + seed, preset=config.preset, use_camera=config.use_camera,
-                           catalogue_seed=task.catalogue_seed, nthread=1,
-                           task_version=task.task_version, cell_seed=task.cell_seed)
+    robot = make_robot("sim", seed=1000 + seed, preset=config.preset,
+                       use_camera=config.use_camera, catalogue_seed=task.catalogue_seed,
+                       nthread=1, task_version=task.task_version, cell_seed=task.cell_seed)
     total = sum(len(np.flatnonzero(test.env_ids == names.index(o))[:config.goals_per_object])
                 for o in task.objects)
     bar = progress_bar(total=total, desc=f"Table II {row} seed {seed} N={n}", disable=not progress,
