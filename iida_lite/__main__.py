@@ -117,9 +117,10 @@ def add_policy_flag(p: argparse.ArgumentParser) -> None:
 
 
 def _policy_suffix(args: argparse.Namespace) -> str:
-    """The default results name's suffix for ``--policy``: none for the standing policy,
-    ``-sac-policy`` for SAC (the ``sac-policy`` table block, ``results.block_key``)."""
-    return "" if args.policy == "linear" else f"-{args.policy}-policy"
+    """The default results name's suffix for ``--policy`` (``data.policies.policy_suffix``)."""
+    from iida_lite.data.policies import policy_suffix
+
+    return policy_suffix(args.policy)
 
 
 def add_launch_flags(p: argparse.ArgumentParser) -> None:
@@ -466,6 +467,13 @@ def _checkpoints(args: argparse.Namespace) -> int:
     )
 
     if args.action == "build":
+        from iida_lite.modes import checkpoint_dir  # lazy, as above
+        from iida_lite.paths import IN_CHECKOUT, require_checkout
+
+        if not IN_CHECKOUT and checkpoint_dir().is_relative_to(Path(__file__).parent):
+            # an installed wheel: never write into site-packages
+            require_checkout("checkpoints build into the shipped folder (or set "
+                             "IIDA_CHECKPOINTS to another folder)")
         if not args.notebooks and not args.table1:
             raise ValueError("checkpoints build needs the notebooks to run (e.g. "
                              "notebooks/03_average_pooling.ipynb) or --table1 TASK")
@@ -570,7 +578,9 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--bodies", nargs="+", choices=names.bodies, default=names.bodies)
         p.add_argument("--scale", choices=names.scales, default="cpu")
         p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--out", default=None, help="JSON (default: results/floors-SCALE.json)")
+        p.add_argument("--out", default=None,
+                       help="JSON (default: results/floors-SCALE.json, or "
+                            "floors-SCALE-sac-policy.json with --policy sac)")
         add_policy_flag(p)
         p.set_defaults(func=_floors)
 

@@ -112,7 +112,9 @@ def test_data_of_another_behaviour_policy_gets_a_ceiling_entry_of_its_own(tmp_pa
     entry = {"seeds": [0], "ceiling": c, "oracle": c, "dr": np.ones(1),
              "dr_mismatch": np.zeros(1), "gain_share": {"iida-mean": np.array([0.4])}}
     (line,) = cs.ceiling_lines({key: entry})
-    assert line.startswith("Humanoid, cpu scale, SAC policy data (1 seed)")
+    assert line.startswith("Humanoid, cpu scale, SAC-policy data (1 seed)")
+    assert cs.entry_label("humanoid/cpu") == "Humanoid, cpu scale, standing-policy data"
+    assert cs.entry_label("hopper/paper") == "Hopper, paper scale"
 
 
 def test_an_outlier_seed_is_named_with_its_cause_and_the_interval_without_it():
@@ -134,6 +136,8 @@ def test_an_outlier_seed_is_named_with_its_cause_and_the_interval_without_it():
     assert first.startswith("seed 2 is an outlier: its test MSE is 40 times the median")
     assert "reach 90 training standard deviations" in first and "at most 9)" in first
     assert "ends after 50 steps (the other seeds' after at least 200)" in first
+    facts[2]["shortest_path"] = 300  # not shorter than the others': no path clause
+    assert "ends after" not in outlier_lines(res, "iida-mean", "dr", facts)[0]
     assert rest.startswith("without it: ") and "over 4 seeds" in rest
 
 

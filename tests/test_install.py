@@ -36,10 +36,15 @@ def _copy_tracked(dest: Path) -> Path:
 def test_a_wheel_install_runs_chapter_00_and_verifies_its_checkpoints(tmp_path):
     src = _copy_tracked(tmp_path / "src")
     dist = tmp_path / "dist"
-    # the wheel is built with this interpreter's setuptools (no download), then installed
-    # into a fresh venv that sees the other requirements through the system site-packages
+    # the wheel is built from the source distribution, as `python -m build` and an install
+    # from an index do (so the sdist must carry data/), with this interpreter's setuptools (no
+    # download); then installed into a fresh venv that sees the other requirements through
+    # the system site-packages
+    sdist = subprocess.run([sys.executable, "-c", "from setuptools import build_meta as b; "
+                            f"print(b.build_sdist({str(dist)!r}))"], cwd=src, check=True,
+                           capture_output=True, text=True).stdout.split()[-1]
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "-w", str(dist), str(src)], check=True,
+                    "--no-build-isolation", "-w", str(dist), str(dist / sdist)], check=True,
                    capture_output=True)
     (wheel,) = dist.glob("iida_lite-*.whl")
     env_dir = tmp_path / "venv"

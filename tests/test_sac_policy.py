@@ -388,7 +388,6 @@ def test_floors_and_open_loop_curves_follow_the_policy_of_the_data(tmp_path, mon
     assert not out.exists()
 
     seen = {}
-    monkeypatch.setattr(cli, "results_dir", lambda: tmp_path, raising=False)
     monkeypatch.setattr("iida_lite.paths.results_dir", lambda: tmp_path)
     monkeypatch.setattr("iida_lite.experiments.floors_study.run_floors_study",
                         lambda *a, **k: seen.update(floors=k))

@@ -21,7 +21,7 @@ import torch
 from mujoco import rollout as mj_rollout
 
 from iida_lite.data.context import ContextBatch, ContextDataset
-from iida_lite.data.policies import POLICY_DATA_LABELS
+from iida_lite.data.policies import policy_data_label
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.style import method_color, method_label
 
@@ -122,8 +122,8 @@ def open_loop_error(predict: Predictor, family, dataset: ContextDataset, horizon
 
 def plot_open_loop(ax, res: dict) -> None:
     """Open-loop MSE against the number of chained steps, one fixed colour per method: the mean
-    over seeds, the band between the best and worst seed; log scale. The title names the
-    behaviour policy of the data when it is not the standing one."""
+    over seeds, the band between the best and worst seed; log scale. The title names whose
+    data the curves rest on where that needs saying (``data.policies.policy_data_label``)."""
     from matplotlib.ticker import MaxNLocator
 
 
@@ -137,8 +137,8 @@ def plot_open_loop(ax, res: dict) -> None:
         if len(arr) > 1:
             ax.fill_between(k, arr.min(0), arr.max(0), color=method_color(method), alpha=0.15)
     n = max(len(v) for v in res["curves"].values())
-    policy = res["config"].get("policy", "linear")  # whose paths: named when not the default
-    data = "" if policy == "linear" else f", {POLICY_DATA_LABELS[policy]}"
+    data = policy_data_label(res["config"]["task"], res["config"].get("policy", "linear"))
+    data = f", {data}" if data else ""  # whose paths, where a body has two policies' data
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(yscale="log", xlabel="steps predicted open loop $k$",
            ylabel="MSE of $s_{t+k}$ (mixed units)",

@@ -360,8 +360,32 @@ POLICY_VARIANTS: dict[str, str] = {"linear": "{body}.json", "sac": "{body}-sac.j
 ``LinearPolicy`` every shipped dataset was collected with; the default) and ``"sac"`` (the
 ``MLPPolicy`` manifest of a Soft Actor-Critic actor, ``iida_lite.data.sac``)."""
 POLICY_DATA_LABELS: dict[str, str] = {"linear": "standing-policy data", "sac": "SAC-policy data"}
-"""How the Humanoid's data were collected, named wherever its results are shown: the only
-body with data of both variants (its linear policy balances in place; ``--policy sac``)."""
+"""How a body's data were collected, named wherever results of a ``TWO_POLICY_BODIES`` body
+are shown (the Humanoid's linear policy balances in place; ``--policy sac``)."""
+TWO_POLICY_BODIES = ("humanoid",)
+"""The bodies whose results come from the data of both policy variants, so that every result
+of theirs names its policy (``policy_data_label``)."""
+
+
+def policy_variant(policy: str) -> str:
+    """The results-block variant of data collected by ``policy``: "" for the standing
+    ``"linear"`` policy, ``"<policy>-policy"`` otherwise (``"sac-policy"``); the results files'
+    names end in ``-<variant>`` (``policy_suffix``). Unknown policies raise ``UnknownNameError``."""
+    choice("policy variant", policy, POLICY_VARIANTS)
+    return "" if policy == "linear" else f"{policy}-policy"
+
+
+def policy_suffix(policy: str) -> str:
+    """The results files' name suffix of ``policy``: "" or ``"-sac-policy"``."""
+    variant = policy_variant(policy)
+    return f"-{variant}" if variant else ""
+
+
+def policy_data_label(task: str, policy: str = "linear") -> str:
+    """Whose data a result of ``task`` rests on (``POLICY_DATA_LABELS``), for the
+    ``TWO_POLICY_BODIES`` and for any data of another policy than the standing one; "" else."""
+    choice("policy variant", policy, POLICY_VARIANTS)
+    return POLICY_DATA_LABELS[policy] if task in TWO_POLICY_BODIES or policy != "linear" else ""
 
 
 def policy_path(body: str, variant: str = "linear") -> Path:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.analysis.ceiling import MAX_TRAIN_ENVS, environment_shift, gain_share, oracle_mse
+from iida_lite.data.policies import POLICY_VARIANTS, policy_data_label, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import block_key, load_results, shipped_files, shipped_results
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
@@ -69,13 +70,14 @@ def entry_parts(key: str) -> tuple[str, str, str]:
 
 
 def entry_label(key: str, labels: dict[str, str] | None = None, sep: str = ", ") -> str:
-    """A reader's name of an entry: ``"Humanoid, cpu scale"``, plus ``", SAC policy data"``
-    for a behaviour-policy variant (``sep`` between the parts)."""
+    """A reader's name of an entry: ``"Slide Puck, cpu scale"``, and whose data it rests on
+    where that needs saying (``"Humanoid, cpu scale, SAC-policy data"``;
+    ``data.policies.policy_data_label``), ``sep`` between the parts."""
     task, scale, variant = entry_parts(key)
-    parts = [{**TASK_LABELS, **(labels or {})}.get(task, task), f"{scale} scale"]
-    if variant:
-        parts.append(variant.replace("sac-policy", "SAC policy data"))
-    return sep.join(parts)
+    policy = next((p for p in POLICY_VARIANTS if variant == policy_variant(p)), "linear")
+    parts = [{**TASK_LABELS, **(labels or {})}.get(task, task), f"{scale} scale",
+             policy_data_label(task, policy)]
+    return sep.join(p for p in parts if p)
 
 
 def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
@@ -182,7 +184,14 @@ def ceiling_summary(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
     model's own errors, so the gain shares apply it to the table's DR: the oracle of a seed is
     ``ceiling * DR_table`` and a method's share ``gain_share(DR_table, that, method)``."""
     out = {}
-    for key, entry in res["entries"].items():
+    order = list(TASK_LABELS)  # the tables' order of tasks, then scale, then variant
+
+    def rank(key: str) -> tuple:
+        task, scale, variant = entry_parts(key)
+        return (order.index(task) if task in order else len(order), scale, variant)
+
+    for key in sorted(res["entries"], key=rank):
+        entry = res["entries"][key]
         seeds = sorted(entry["seeds"], key=int)
         rows = [entry["seeds"][s] for s in seeds]
         methods = sorted({m for r in rows for m in r["methods"]})

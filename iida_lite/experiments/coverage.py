@@ -13,30 +13,30 @@ from typing import Any
 
 import numpy as np
 
-from iida_lite.data.policies import POLICY_DATA_LABELS, POLICY_VARIANTS
+from iida_lite.data.policies import (
+    POLICY_DATA_LABELS,
+    POLICY_VARIANTS,
+    policy_suffix,
+    policy_variant,
+)
 from iida_lite.experiments.ceiling_study import entry_key, shipped_ceiling
 from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.results import (
+    course_blocks,
     in_method_order,
     paired,
     shipped_results,
     summarize,
 )
-from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
+from iida_lite.style import TASK_LABELS, method_color, method_label
 
 POLICIES = tuple(POLICY_VARIANTS)
 """The behaviour policies a body's data can come from (``MultiStepConfig.policy``)."""
 
 
-def policy_suffix(policy: str) -> str:
-    """The results files' name suffix of ``policy``: none for the standing policy,
-    ``-sac-policy`` for SAC (``results.block_key``'s variant)."""
-    if policy not in POLICIES:
-        raise ValueError(f"unknown policy {policy!r}; allowed: {list(POLICIES)}")
-    return "" if policy == "linear" else f"-{policy}-policy"
-
-
-def _floors(body: str, scale: str, policy: str) -> dict[str, np.ndarray] | None:
+def _floors(body: str, scale: str, policy: str) -> dict[str, Any] | None:
+    """``{"seeds": [int], "spread": (n,), "train_mean": (n,)}`` of the shipped floors file of
+    ``scale`` and ``policy`` (squared original units), None without one."""
     per = shipped_floors(f"{scale}{policy_suffix(policy)}").get(body)
     if not per:
         return None
@@ -46,21 +46,20 @@ def _floors(body: str, scale: str, policy: str) -> dict[str, np.ndarray] | None:
 
 
 def coverage_summary(body: str = "humanoid", scale: str = "cpu") -> dict[str, dict[str, Any]]:
-    """Per policy with a shipped Table I file of ``body`` at ``scale``: ``{"block", "mse"
-    (``summarize``: method -> per-seed test MSE), "floors" (None, or ``{"seeds", "spread",
-    "train_mean"}``, squared original units), "ceiling" (None, or the ``ceiling_summary``
-    entry)}``. A policy without a Table I file is left out."""
+    """Per policy with shipped Table I rows of ``body`` at ``scale`` (the block the results
+    page shows, its files merged by ``results.block_key``): ``{"block", "mse" (``summarize``:
+    method -> per-seed test MSE, the paper's method order), "floors" (None, or ``_floors``),
+    "ceiling" (None, or the ``ceiling_summary`` entry)}``. A policy without rows is left out."""
     ceil = shipped_ceiling((body,))
+    blocks = shipped_results(f"table1-{body}-*.json", (body,))
     out = {}
     for policy in POLICIES:
-        suffix = policy_suffix(policy)
-        blocks = shipped_results(f"table1-{body}-{scale}{suffix}.json", (body,))
-        if not blocks:
+        block = course_blocks(blocks, policy_variant(policy)).get((body, scale))
+        if block is None:
             continue
-        block = blocks[0]
         out[policy] = {"block": block, "mse": in_method_order(summarize(block)),
                        "floors": _floors(body, scale, policy),
-                       "ceiling": ceil.get(entry_key(body, scale, suffix.lstrip("-")))}
+                       "ceiling": ceil.get(entry_key(body, scale, policy_variant(policy)))}
     return out
 
 
@@ -85,13 +84,15 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
         if s["floors"] is not None:
             spread = s["floors"]["spread"].mean() / dr.mean()
             bound = s["floors"]["train_mean"].mean() / dr.mean()
-            text += (f"; the test environments' spread is {100 * spread:.0f}% of DR's error, "
+            text += (f"; the test environments' spread is {100 * spread:.1f}% of DR's error, "
                      f"the train-mean bound {100 * bound:.0f}%")
         if s["ceiling"] is not None:
             text += (f"; identification can remove at most "
                      f"{100 * (1 - s['ceiling']['ceiling'].mean()):.0f}% of DR's error "
                      f"(oracle/DR per seed "
                      + "/".join(f"{c:.2f}" for c in s["ceiling"]["ceiling"]) + ")")
+        else:
+            text += "; no ceiling measured on these data yet"
         out.append(text + ".")
     if {"linear", "sac"} <= set(summary) and all("dr" in s["mse"] for s in summary.values()):
         lin, sac = summary["linear"], summary["sac"]
@@ -99,11 +100,16 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
         line = (f"{TASK_LABELS.get(body, body)}, {scale} scale: on the SAC policy's data DR's "
                 f"test MSE is {ratio:.2f}x the standing policy's")
         if lin["ceiling"] is not None and sac["ceiling"] is not None:
-            a = 1 - lin["ceiling"]["ceiling"].mean()
-            b = 1 - sac["ceiling"]["ceiling"].mean()
-            line += (f", and identification's room (1 - oracle/DR) goes from {100 * a:.0f}% to "
-                     f"{100 * b:.0f}%: "
-                     + ("more" if b > a else "less") + " of DR's error is the environment's")
+            a = round(100 * (1 - lin["ceiling"]["ceiling"].mean()))
+            b = round(100 * (1 - sac["ceiling"]["ceiling"].mean()))
+            verdict = ("the same share" if a == b
+                       else f"{'more' if b > a else 'less'} of DR's error")
+            line += (f", and identification's room (1 - oracle/DR) goes from {a}% to {b}%: "
+                     f"{verdict} is the environment's on the SAC policy's data")
+        else:
+            line += ("; what identification can buy on each is not compared yet: measure the "
+                     "ceiling (python -m iida_lite ceiling --tasks "
+                     f"{body} --out data/results/ceiling.json)")
         out.append(line + ".")
     return out
 
@@ -115,7 +121,7 @@ def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], legend: bool = Tr
     legend handles (one per policy); ``legend`` draws them beside the axes."""
     from matplotlib.lines import Line2D
 
-    methods = [m for m in METHOD_LABELS if any(m in s["mse"] for s in summary.values())]
+    methods = list(in_method_order({m: 0 for s in summary.values() for m in s["mse"]}))
     offsets = {"linear": -0.18, "sac": 0.18}
     for policy, s in summary.items():
         for i, m in enumerate(methods):
@@ -126,7 +132,7 @@ def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], legend: bool = Tr
             ax.scatter(np.full(len(v), x), v, s=18, facecolors=face,
                        edgecolors=method_color(m))
             ax.hlines(v.mean(), x - 0.12, x + 0.12, color=method_color(m))
-    ax.set_xticks(range(len(methods)), [METHOD_LABELS[m] for m in methods], rotation=20,
+    ax.set_xticks(range(len(methods)), [method_label(m) for m in methods], rotation=20,
                   ha="right")
     ax.set(yscale="log", ylabel="test MSE of s' (mixed units)")
     handles = [Line2D([], [], ls="none", marker="o", mfc="none" if p == "linear" else "0.3",

@@ -51,6 +51,8 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
                            seeds=tuple(seeds), scale=scale, steps=steps, device=device,
                            policy=policy)
     config = {**cfg.to_json(), "horizon": horizon, "n_starts": n_starts}
+    if config["policy"] == "linear":  # as the files made before the field existed read
+        del config["policy"]
     done: dict[str, list[float]] = {}
     wall = 0.0
     if path is not None:

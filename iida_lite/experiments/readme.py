@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.data.policies import policy_data_label, policy_suffix, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import (
     ceiling_lines,
@@ -27,12 +28,7 @@ from iida_lite.experiments.ceiling_study import (
     shipped_ceiling,
 )
 from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
-from iida_lite.experiments.coverage import (
-    POLICIES,
-    coverage_lines,
-    coverage_summary,
-    policy_suffix,
-)
+from iida_lite.experiments.coverage import POLICIES, coverage_lines, coverage_summary
 from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
 from iida_lite.experiments.results import (
@@ -335,29 +331,22 @@ def open_loop_facts() -> list[str]:
 
 
 def floor_facts() -> list[str]:
-    """The floors files (``floors-cpu.json``, ``floors-paper.json``): per body and scale, the
-    mean over seeds of the test-spread floor and of the train-mean bound, and their shares of
-    DR's test MSE at that scale."""
+    """The floors files of each scale and behaviour policy (``floors-cpu.json``,
+    ``floors-paper.json``, ``floors-<scale>-sac-policy.json``): per body, the mean over seeds
+    of the test-spread floor and of the train-mean bound, and their shares of DR's test MSE on
+    the same data and scale."""
     out = []
     for scale_name, policy in itertools.product(("cpu", "paper"), POLICIES):
-        path = DATA_DIR / "results" / f"floors-{scale_name}{policy_suffix(policy)}.json"
-        if not path.exists():
-            continue
-        res = read_json_file(path, "iida-lite-floors", 1, "floors")
-        dr = {}
-        for body in res["floors"]:
-            block = _main_block(body, scale_name, policy_suffix(policy).lstrip("-"))
-            if block is not None:
-                dr[body] = summarize(block).get("dr")
-        for body, per in res["floors"].items():
+        for body, per in shipped_floors(f"{scale_name}{policy_suffix(policy)}").items():
+            block = _main_block(body, scale_name, policy_variant(policy))
+            dr = summarize(block).get("dr") if block is not None else None
             spread = np.mean([v["spread"] for v in per.values()])
             bound = np.mean([v["train_mean"] for v in per.values()])
-            name = ", ".join(x for x in (_label(body), variant_label(
-                {"config": {"task": body, "policy": policy}})) if x)
+            name = ", ".join(x for x in (_label(body), policy_data_label(body, policy)) if x)
             text = (f"{name} ({len(per)} seeds, {scale_name}-scale test splits): "
                     f"test-spread floor {spread:.2g}, train-mean bound {bound:.2g}")
-            if dr.get(body) is not None:
-                d = dr[body].mean()
+            if dr is not None:
+                d = dr.mean()
                 text += (f"; DR's test MSE {d:.2g}, so the spread is {100 * spread / d:.1f}% "
                          f"of it and the train-mean bound {100 * bound / d:.0f}%")
             out.append(text + ".")
@@ -609,7 +598,7 @@ def seeds_facts() -> list[str]:
             continue
         iv = paired_interval(block, "iida-mean", "dr")
         if iv is not None:
-            name = f"{_label(task)}, {sc} scale, {SEEDS_VARIANT} file"
+            name = ", ".join([_label(task), f"{sc} scale", variant_label(block)])
             out.append(f"{name}: " + interval_sentence("iida-mean", "dr", iv) + ".")
             facts = shipped_floors(f"{sc}-{SEEDS_VARIANT}").get(task)
             out += [f"{name}: {line}." for line in outlier_lines(block, "iida-mean", "dr",
@@ -697,8 +686,8 @@ def write_readme(page: str | Path = RESULTS_PAGE, readme: str | Path = README,
                  claims_page: str | Path = CLAIMS_PAGE) -> bool:
     """Rewrite the generated blocks of the results page, the README's headline and the claims
     ledger (``experiments.claims``); True when any changed. The default pages are the
-    repository's (``paths.require_checkout``)."""
-    if (Path(page), Path(readme), Path(claims_page)) == (RESULTS_PAGE, README, CLAIMS_PAGE):
+    repository's: writing any of them needs the checkout (``paths.require_checkout``)."""
+    if {Path(page), Path(readme), Path(claims_page)} & {RESULTS_PAGE, README, CLAIMS_PAGE}:
         require_checkout("rewriting the README and docs/")
     changed = False
     for path, block, begin, end in ((Path(page), results_block(), BEGIN, END),

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from iida_lite.checks import is_int, is_num
-from iida_lite.data.policies import POLICY_DATA_LABELS
+from iida_lite.data.policies import policy_data_label, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import file_header, read_json, update_json
@@ -418,7 +418,8 @@ def outlier_seeds(res: dict[str, Any], methods: Sequence[str],
             continue
         for seed, v in vals.items():
             rest = float(np.median([w for k, w in vals.items() if k != seed]))
-            ratios.setdefault(seed, {})[m] = v / rest
+            if rest > 0:  # a zero median has no "times"
+                ratios.setdefault(seed, {})[m] = v / rest
     return {s: r for s, r in sorted(ratios.items()) if max(r.values()) > factor}
 
 
@@ -450,10 +451,10 @@ def outlier_lines(res: dict[str, Any], method: str, reference: str,
             text += (f"; its test states reach {fact['max_z']:.0f} training standard deviations "
                      f"from the training mean (the other seeds at most "
                      f"{max(f['max_z'] for f in others.values()):.0f})")
-            if fact.get("shortest_path", -1) >= 0:
+            shortest = min(f.get("shortest_path", -1) for f in others.values())
+            if 0 <= fact.get("shortest_path", -1) < shortest:  # only where it sets it apart
                 text += (f", and its shortest test path ends after {fact['shortest_path']} "
-                         f"steps (the other seeds' after at least "
-                         f"{min(f['shortest_path'] for f in others.values())})")
+                         f"steps (the other seeds' after at least {shortest})")
         lines.append(text)
     rest = paired_interval(without_seeds(res, list(out_seeds)), method, reference)
     if rest is not None:
@@ -664,22 +665,19 @@ def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     if "block" in res:  # a merged block keeps the key of its files
         return tuple(res["block"])
     config = res["config"]
-    variant = str(config.get("variant", ""))
-    policy = config.get("policy", "linear")
-    if policy != "linear":
-        variant = "-".join(filter(None, (variant, f"{policy}-policy")))
+    variant = "-".join(filter(None, (str(config.get("variant", "")),
+                                     policy_variant(config.get("policy", "linear")))))
     return (config["task"], scale_label(config), config.get("edits", "mjspec"),
             selection_rule(res), variant)
 
 
 def variant_label(res: dict[str, Any]) -> str:
     """The variant part of a block's name as a reader sees it: the control variant
-    (``config["variant"]``), then, for the Humanoid, whose policy collected the data
-    (``POLICY_DATA_LABELS``); "" for the course's own rows of every other task."""
+    (``config["variant"]``), then whose policy collected the data where that needs saying
+    (``data.policies.policy_data_label``); "" for the course's own rows of every other task."""
     config = res["config"]
-    parts = [str(config.get("variant", ""))]
-    if config["task"] == "humanoid":
-        parts.append(POLICY_DATA_LABELS.get(config.get("policy", "linear"), ""))
+    parts = [str(config.get("variant", "")),
+             policy_data_label(config["task"], config.get("policy", "linear"))]
     return ", ".join(p for p in parts if p)
 
 
