@@ -157,3 +157,33 @@ def test_extrapolation_measures_how_far_test_states_leave_the_training_ones():
     assert b["shortest_path"] == -1
     with pytest.raises(ValueError, match="same ds"):
         extrapolation(train, SimpleNamespace(states=np.zeros((3, 2)), meta={}))
+
+
+def test_the_ceiling_study_measures_a_results_file_end_to_end(tmp_path, monkeypatch):
+    """``run_ceiling_study`` on a smoke Table I file of each behaviour policy: one entry per
+    (task, scale label, policy variant), keyed as the tables name them, with the table's DR
+    re-measured on the same model and an oracle below it; a rerun resumes without work."""
+    from iida_lite.experiments import ceiling_study as cs
+    from iida_lite.experiments.results import load_results, merge_results
+    from iida_lite.experiments.scales import ExperimentConfig
+    from iida_lite.experiments.table1 import run_experiment
+
+    monkeypatch.setenv("IIDA_CACHE", str(tmp_path / "cache"))
+    files = []
+    for policy in ("linear", "sac"):
+        cfg = ExperimentConfig(task="humanoid", scale="smoke", methods=("dr",), seeds=(0,),
+                               steps=50, policy=policy)
+        path = tmp_path / f"table1-humanoid-smoke-{policy}.json"
+        run_experiment(cfg, path, progress=False)
+        files.append(path)
+    monkeypatch.setattr(cs, "shipped_results",
+                        lambda pattern: merge_results([load_results(p) for p in files]))
+    out = tmp_path / "ceiling.json"
+    res = cs.run_ceiling_study(files, path=out, max_train_envs=4, progress=False)
+    assert sorted(res["entries"]) == ["humanoid/smoke", "humanoid/smoke/sac-policy"]
+    for entry in res["entries"].values():
+        seed = entry["seeds"]["0"]
+        assert seed["dr_mse"] == pytest.approx(seed["dr_mse_table"], rel=1e-6)
+        assert 0.0 < seed["oracle_mse"] < seed["dr_mse"] and seed["n_train_envs"] == 4
+    again = cs.run_ceiling_study(files, path=out, max_train_envs=4, progress=False)
+    assert again["entries"] == res["entries"]

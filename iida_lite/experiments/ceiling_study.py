@@ -122,7 +122,7 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
         exp = _experiment_of(res["config"])
         # the scale a reader sees (a single-step --scale paper --steps 10000 file is "cpu"),
         # as block_key and the tables name it
-        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label(),
+        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label,
                                                     block_key(res)[-1]),
                                           {"source": src.name, "command": command,
                                            "seeds": {}})

@@ -19,6 +19,7 @@ from iida_lite.data.policies import (
     policy_suffix,
     policy_variant,
 )
+from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import entry_key, shipped_ceiling
 from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.results import (
@@ -65,9 +66,9 @@ def coverage_summary(body: str = "humanoid", scale: str = "cpu") -> dict[str, di
 
 def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
                    scale: str = "cpu") -> list[str]:
-    """One sentence per policy's data (DR's test MSE, IIDA average against DR per seed, the
-    floors and the ceiling as shares of DR's error), then, with both, how the SAC data change
-    DR's error and the room identification has."""
+    """One sentence per policy's data (DR's test MSE beside the paper's, IIDA average against
+    DR per seed, the floors and the ceiling as shares of DR's error), then, with both, how the
+    SAC data change DR's error and the room identification has."""
     out = []
     for policy, s in summary.items():
         dr = s["mse"].get("dr")
@@ -75,7 +76,10 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
             continue
         n = len(dr)
         text = (f"{TASK_LABELS.get(body, body)}, {scale} scale, {POLICY_DATA_LABELS[policy]} "
-                f"({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():.3g}")
+                f"({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():#.3g}")
+        ref = paper.TABLE_I.get(body, {}).get("dr")
+        if ref:
+            text += f" (the paper's {ref[0] * paper.TABLE_I_SCALE[body]:#.3g})"
         if "iida-mean" in s["mse"]:
             p = paired(s["block"], "iida-mean", "dr")
             ratios = "/".join(f"{r:.2f}" for r in p["ratio"])
