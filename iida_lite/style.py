@@ -211,3 +211,9 @@ def readable_log_axis(ax: Any, axis: str = "x", min_ticks: int = 2) -> None:
     target.set_major_formatter(ticker.FuncFormatter(lambda v, _: f"{v:g}"))
     target.set_minor_formatter(ticker.NullFormatter())
     (ax.set_xlim if axis == "x" else ax.set_ylim)(lo, hi)
+
+
+def count(n: int, noun: str) -> str:
+    """``"1 seed"``, ``"3 seeds"``: a count and its noun, plural unless the count is one (the
+    course never prints "seed(s)" or "1 paths")."""
+    return f"{n} {noun}{'s' if n != 1 else ''}"

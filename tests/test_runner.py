@@ -304,8 +304,8 @@ def test_robot_errors_print_a_spread_only_over_several_seeds():
              "metrics": {"mean_euclidean_m": 0.015 * (1 + s)}} for s in (0, 1)]
     two = render_robot_errors({"runs": runs})
     one = render_robot_errors({"runs": runs[:1]})
-    assert "±" in two and "over 2 seed(s)" in two
-    assert "±" not in one and "RMS  2.00 cm, mean  1.50 cm over 1 seed(s)" in one
+    assert "±" in two and "over 2 seeds" in two
+    assert "±" not in one and "RMS  2.00 cm, mean  1.50 cm over 1 seed " in one
 
 
 def test_a_file_written_from_a_notebook_kernel_does_not_record_the_kernels_command_line(

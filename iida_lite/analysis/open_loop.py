@@ -23,7 +23,7 @@ from mujoco import rollout as mj_rollout
 from iida_lite.data.context import ContextBatch, ContextDataset
 from iida_lite.data.policies import policy_data_label
 from iida_lite.models.dynamics import DynamicsModel
-from iida_lite.style import method_color, method_label
+from iida_lite.style import count, method_color, method_label
 
 Predictor = Callable[[torch.Tensor, torch.Tensor, torch.Tensor], torch.Tensor]
 
@@ -142,8 +142,8 @@ def plot_open_loop(ax, res: dict) -> None:
     ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set(yscale="log", xlabel="steps predicted open loop $k$",
            ylabel="MSE of $s_{t+k}$ (mixed units)",
-           title=f"{res['config']['task']} ({res['config']['scale']} scale, {n} seed"
-                 f"{'s' if n != 1 else ''}{data})")
+           title=f"{res['config']['task']} ({res['config']['scale']} scale, "
+                 f"{count(n, 'seed')}{data})")
     # the legend above the curves: a third more height (log axis) kept free for it
     lo, hi = ax.get_ylim()
     ax.set_ylim(lo, hi * (hi / lo) ** 0.35)

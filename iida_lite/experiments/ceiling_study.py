@@ -26,7 +26,7 @@ from iida_lite.experiments.results import block_key, load_results, shipped_files
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
 from iida_lite.io import check_writable, file_header, read_json_file, write_json
 from iida_lite.paths import DATA_DIR
-from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color
+from iida_lite.style import METHOD_LABELS, TASK_LABELS, count, method_color
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
@@ -225,7 +225,7 @@ def ceiling_lines(summary: dict[str, dict[str, Any]],
     for key, entry in summary.items():
         per = ", ".join(f"{c:.2f}" for c in entry["ceiling"])
         n = len(entry["seeds"])
-        line = (f"{entry_label(key, labels)} ({n} seed{'s' if n != 1 else ''}): the "
+        line = (f"{entry_label(key, labels)} ({count(n, 'seed')}): the "
                 f"identification oracle leaves {per} of DR's test MSE (per seed), so "
                 f"identification can remove at most {100 * (1 - entry['ceiling'].mean()):.0f}% "
                 "of it")

@@ -29,7 +29,7 @@ from iida_lite.experiments.results import (
     shipped_results,
     summarize,
 )
-from iida_lite.style import TASK_LABELS, method_color, method_label
+from iida_lite.style import TASK_LABELS, count, method_color, method_label
 
 POLICIES = tuple(POLICY_VARIANTS)
 """The behaviour policies a body's data can come from (``MultiStepConfig.policy``)."""
@@ -76,7 +76,7 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
             continue
         n = len(dr)
         text = (f"{TASK_LABELS.get(body, body)}, {scale} scale, {POLICY_DATA_LABELS[policy]} "
-                f"({n} seed{'s' if n != 1 else ''}): DR's test MSE {dr.mean():#.3g}")
+                f"({count(n, 'seed')}): DR's test MSE {dr.mean():#.3g}")
         ref = paper.TABLE_I.get(body, {}).get("dr")
         if ref:
             text += f" (the paper's {ref[0] * paper.TABLE_I_SCALE[body]:#.3g})"

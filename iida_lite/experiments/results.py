@@ -36,7 +36,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
 from iida_lite.io import file_header, read_json, update_json
 from iida_lite.paths import DATA_DIR
-from iida_lite.style import method_color, method_label, readable_log_axis
+from iida_lite.style import count, method_color, method_label, readable_log_axis
 
 RESULTS_FORMAT = "iida-lite-results"
 RESULTS_VERSION = 2
@@ -467,7 +467,7 @@ def interval_sentence(name: str, ref_name: str, iv: dict[str, Any]) -> str:
     """One sentence of a ``paired_interval``: the mean change, the interval, the seeds, and
     "not distinguishable from zero" where the interval covers zero."""
     if not np.isfinite(iv["low"]):
-        return (f"{method_label(name)} vs {method_label(ref_name)} over {iv['n']} seed(s): "
+        return (f"{method_label(name)} vs {method_label(ref_name)} over {count(iv['n'], 'seed')}: "
                 f"{100 * iv['mean']:+.0f}%, too few seeds for an interval")
     text = (f"{method_label(name)} vs {method_label(ref_name)} over {iv['n']} seeds: "
             f"{100 * iv['mean']:+.0f}% (95% bootstrap interval {100 * iv['low']:+.0f}% to "
@@ -581,7 +581,7 @@ def _heading(res: dict[str, Any]) -> str:
     n_seeds = len({r["seed"] for r in res["runs"]})  # finished, not only configured
     variant = variant_label(res)
     return (f"{task} (test MSE x{paper.TABLE_I_SCALE[task]:g}; ours: {block_key(res)[1]} "
-            f"scale, {n_seeds} seed(s), selected on "
+            f"scale, {count(n_seeds, 'seed')}, selected on "
             f"{selection_rule(res).replace('_', '-')} validation MSE"
             f"{'' if edits == 'mjspec' else f', {edits} edits'}"
             f"{f', {variant}' if variant else ''})")
@@ -779,8 +779,7 @@ def plot_table(ax: Any, res: dict[str, Any], show_paper: bool = True, log: bool 
     extra = "".join(f", {x}" for x in (variant_label(res),
                                        f"{edits} edits" if edits != "mjspec" else "")
                     if x)
-    ax.set_title(f"{task} ({label} scale, {n_seeds} seed"
-                 f"{'s' if n_seeds != 1 else ''}{extra})", pad=20)
+    ax.set_title(f"{task} ({label} scale, {count(n_seeds, 'seed')}{extra})", pad=20)
     ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncols=3)
     if log:  # after everything is drawn: the limits are final
         readable_log_axis(ax, "y")

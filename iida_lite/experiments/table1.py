@@ -41,6 +41,7 @@ from iida_lite.experiments.results import (
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable, this_command
 from iida_lite.robot.dataset import ROBOT_LOG, log_to_dataset
+from iida_lite.style import count
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed, per_transition_mse
 
@@ -158,7 +159,7 @@ def render_robot_errors(res: dict[str, Any]) -> str:
     for m, e in robot_errors(res).items():
         ref = paper.ROBOT_EUCLIDEAN_CM.get(m)
         lines.append(f"  {m:<18} RMS {spread(e['rms'])} cm, mean {spread(e['mean'])} cm over "
-                     f"{len(e['rms'])} seed(s)   paper (RMS): "
+                     f"{count(len(e['rms']), 'seed')}   paper (RMS): "
                      + ("n/a (no true parameters)" if ref is None else f"{ref:.1f} cm"))
     return "\n".join(lines)
 
