@@ -1,3 +1,4 @@
+"""The figure and text style helpers (``iida_lite.style``)."""
 
 
 def test_counts_take_the_plural_unless_they_are_one():
