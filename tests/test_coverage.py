@@ -62,9 +62,9 @@ def test_the_figure_draws_both_policies_and_names_them():
     fig, ax = plt.subplots()
     plot_coverage(ax, summary)
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["standing-policy data", "SAC-policy data"]
+    assert labels == ["standing-policy data", "SAC-policy data", "paper (mean)"]
     ticks = [t.get_text() for t in ax.get_xticklabels()]
-    assert ticks == ["Domain randomisation", "IIDA (average)"]  # the paper's order
+    assert ticks == ["DR", "average"]  # the paper's order
     assert ax.get_yscale() == "log" and len(ax.collections) >= 4
     plt.close(fig)
 

@@ -29,7 +29,7 @@ from iida_lite.experiments.results import (
     shipped_results,
     summarize,
 )
-from iida_lite.style import TASK_LABELS, count, method_color, method_label
+from iida_lite.style import TASK_LABELS, count, method_color, short_label
 
 POLICIES = tuple(POLICY_VARIANTS)
 """The behaviour policies a body's data can come from (``MultiStepConfig.policy``)."""
@@ -118,15 +118,17 @@ def coverage_lines(summary: dict[str, dict[str, Any]], body: str = "humanoid",
     return out
 
 
-def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], legend: bool = True) -> list:
+def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], body: str = "humanoid",
+                  legend: bool = True) -> list:
     """Test MSE per method (the paper's order) on each policy's data: one dot per seed, the
     mean as a short line, the standing policy's to the left (hollow) and the SAC policy's to
-    the right (filled) of each method's slot; log axis, squared original units. Returns the
-    legend handles (one per policy); ``legend`` draws them beside the axes."""
+    the right (filled) of each method's slot, the paper's mean as a black diamond in the
+    middle; log axis, squared original units. Returns the legend handles; ``legend`` draws them
+    beside the axes."""
     from matplotlib.lines import Line2D
 
     methods = list(in_method_order({m: 0 for s in summary.values() for m in s["mse"]}))
-    offsets = {"linear": -0.18, "sac": 0.18}
+    offsets = {"linear": -0.2, "sac": 0.2}
     for policy, s in summary.items():
         for i, m in enumerate(methods):
             if m not in s["mse"]:
@@ -136,11 +138,18 @@ def plot_coverage(ax: Any, summary: dict[str, dict[str, Any]], legend: bool = Tr
             ax.scatter(np.full(len(v), x), v, s=18, facecolors=face,
                        edgecolors=method_color(m))
             ax.hlines(v.mean(), x - 0.12, x + 0.12, color=method_color(m))
-    ax.set_xticks(range(len(methods)), [method_label(m) for m in methods], rotation=20,
+    ref = paper.TABLE_I.get(body, {})
+    shown = [(i, ref[m][0] * paper.TABLE_I_SCALE[body]) for i, m in enumerate(methods)
+             if ref.get(m)]
+    if shown:
+        ax.scatter(*zip(*shown, strict=True), marker="D", s=22, color="k", zorder=3)
+    ax.set_xticks(range(len(methods)), [short_label(m) for m in methods], rotation=25,
                   ha="right")
     ax.set(yscale="log", ylabel="test MSE of s' (mixed units)")
     handles = [Line2D([], [], ls="none", marker="o", mfc="none" if p == "linear" else "0.3",
                       mec="0.3", label=POLICY_DATA_LABELS[p]) for p in summary]
+    if shown:
+        handles.append(Line2D([], [], ls="none", marker="D", color="k", label="paper (mean)"))
     if legend:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     return handles
