@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from iida_lite.data.policies import policy_data_label, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import shipped_ceiling
 from iida_lite.experiments.k_sweep import k_table, shipped_k_sweep
@@ -110,9 +111,11 @@ def _task(t: str) -> str:
     return TASK_LABELS.get(t, t)
 
 
-def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]]) -> list[Claim]:
+def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]],
+                  policy: str = "linear") -> list[Claim]:
     """IIDA beats DR and iMAML on every task; IIDA against explicit identification where the
-    paper compares them."""
+    paper compares them. ``policy``: the behaviour policy of the blocks' data (the Humanoid's
+    SAC-policy rows are claims of their own, named after their data)."""
     rows = []
     for (task, scale), block in sorted(blocks.items(), key=lambda kv: (
             list(TASK_LABELS).index(kv[0][0]) if kv[0][0] in TASK_LABELS else 99, kv[0][1])):
@@ -122,24 +125,28 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]]) -> list[Claim]:
         ok, n, text = _lower(block, best, refs)
         where = "§V-A, Table I" if task in ("slide_puck", "push_box") else (
             "§V-B, Table I" if task != "robot_slide" else "§V-B robot, Table I")
+        data = policy_data_label(task, policy)
+        at = ", ".join([f"{scale} scale"] + ([data] if data and policy != "linear" else []))
+        settle = (f"python -m iida_lite reproduce --scale {scale} --only table1-{task}"
+                  if policy == "linear" else
+                  f"python -m iida_lite table1 --task {task} --scale {scale} --policy {policy}")
         rows.append(Claim(
-            f"{_task(task)} ({scale} scale): IIDA has lower error than the context-free "
+            f"{_task(task)} ({at}): IIDA has lower error than the context-free "
             "baselines", where,
-            f"{scale} scale: the best IIDA encoder, {_label(best or '?')}, against "
-            f"{' and '.join(_label(r) for r in refs)}: {text}", sign_verdict(ok, n),
-            f"python -m iida_lite reproduce --scale {scale} --only table1-{task}"))
+            f"{at}: the best IIDA encoder, {_label(best or '?')}, against "
+            f"{' and '.join(_label(r) for r in refs)}: {text}", sign_verdict(ok, n), settle))
         if "explicit" in present and task != "robot_slide":
             ok, n, text = _lower(block, best, ("explicit",))
             claim = {"push_box": "Push Box: IIDA does not beat explicit ID",
                      "slide_puck": "Slide Puck: the RNN beats explicit ID"}.get(
-                task, f"{_task(task)} ({scale} scale): IIDA beats explicit ID")
+                task, f"{_task(task)} ({at}): IIDA beats explicit ID")
             if task == "slide_puck":
                 ok, n, text = _lower(block, "iida-lstm", ("explicit",))
             if task == "push_box":
                 ok = n - ok  # the paper's direction: explicit ID lower
                 text = text.replace("lower on", "IIDA lower on")
             rows.append(Claim(claim, "§V-A" if task in ("slide_puck", "push_box") else "§V-B",
-                              f"{scale} scale: {text}", sign_verdict(ok, n)))
+                              f"{at}: {text}", sign_verdict(ok, n)))
     return rows
 
 
@@ -311,8 +318,11 @@ def latent_claims() -> list[Claim]:
 
 def claims() -> list[Claim]:
     """Every row of the ledger, from the shipped files."""
-    blocks = course_blocks(shipped_results("table1-*.json"))
-    return (table1_claims(blocks) + many_seed_claims() + k_sweep_claims()
+    shipped = shipped_results("table1-*.json")
+    blocks = course_blocks(shipped)
+    sac = course_blocks(shipped, policy_variant("sac"))  # the Humanoid on the SAC paths
+    return (table1_claims(blocks) + table1_claims(sac, "sac") + many_seed_claims()
+            + k_sweep_claims()
             + [average_reduction_claim(blocks), hopper_least_claim()]
             + table2_claims() + latent_claims())
 
