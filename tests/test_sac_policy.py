@@ -402,3 +402,36 @@ def test_floors_and_open_loop_curves_follow_the_policy_of_the_data(tmp_path, mon
                      "sac"]) == 0
     assert seen["openloop"]["policy"] == "sac"
     assert seen["openloop"]["path"] == tmp_path / "openloop-humanoid-smoke-sac-policy.json"
+
+
+def test_the_sac_policy_rows_were_made_with_the_shipped_actor():
+    """Every shipped result on SAC-policy data names the behaviour-policy manifest its paths
+    came from, per seed, and it is the shipped one: a re-exported actor without rebuilt rows
+    (``table1``/``floors``/``openloop``/``ceiling`` with ``--policy sac``) fails here. A run
+    records the manifest's hash itself (``table1.dataset_facts``)."""
+    from iida_lite.experiments.results import load_results, shipped_files
+    from iida_lite.experiments.table1 import dataset_facts
+
+    files = [p for p in shipped_files("table1-*.json")
+             if load_results(p)["config"].get("policy", "linear") != "linear"]
+    assert files, "no SAC-policy rows shipped"
+    for path in files:
+        res = load_results(path)
+        body = res["config"]["task"]
+        sha = hashlib.sha256(pol.policy_path(body, res["config"]["policy"]).read_bytes())
+        for seed in res["config"]["seeds"]:
+            recorded = res.get("data", {}).get(str(seed), {}).get("policy_sha256")
+            assert recorded == sha.hexdigest(), (
+                f"{path.name} seed {seed} was made with policy manifest {recorded}, but "
+                f"data/policies/{body}-sac.json is {sha.hexdigest()}: rebuild its rows or "
+                "restore the actor")
+
+    class Split:
+        recipe = {"policy_sha256": "abc"}
+
+        @staticmethod
+        def status_counts():
+            return None
+
+    assert dataset_facts({"train": Split, "test": Split}, "sac") == {"policy_sha256": "abc"}
+    assert dataset_facts({"train": Split, "test": Split}) == {}

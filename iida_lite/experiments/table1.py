@@ -82,7 +82,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
             continue
         data = task_datasets(config.task, config.scale, seed, progress, config.edits,
                             policy=config.policy)
-        facts = dataset_facts(data)
+        facts = dataset_facts(data, config.policy)
         for method in config.methods:
             if path.exists():  # another process may have finished it meanwhile
                 res = load_results(path)
@@ -226,7 +226,7 @@ def reuse_identical_runs(config: ExperimentConfig, path: str | Path, old_path: s
                            "test_mse_at_rest": r["test_mse"], "n_test_at_rest": n,
                            "reused_from": Path(old_path).name}}
         record_run(path, config.to_json(), run, command,
-                   data={seed: dataset_facts(data)})
+                   data={seed: dataset_facts(data, config.policy)})
         copied.append((method, seed))
         if progress:
             print(f"{config.task} {method} seed {seed}: reused from {Path(old_path).name} "
@@ -254,12 +254,19 @@ def run_metrics(history: dict[str, list[float]], select_on: str,
     return out
 
 
-def dataset_facts(data: dict[str, Any]) -> dict[str, Any]:
-    """``{"status": {split: {status name: count}}}`` of datasets with end statuses, else {}."""
+def dataset_facts(data: dict[str, Any], policy: str = "linear") -> dict[str, Any]:
+    """What a results file records of a seed's datasets: ``{"status": {split: {status name:
+    count}}}`` of datasets with end statuses, and ``"policy_sha256"`` (the behaviour-policy
+    manifest the paths were collected with, from the training split's recipe) for data of
+    another policy than the standing one, so a re-exported actor is caught
+    (``tests/test_sac_policy.py``); {} when neither applies."""
+    facts: dict[str, Any] = {}
     counts = {split: d.status_counts() for split, d in data.items()}
-    if any(c is None for c in counts.values()):
-        return {}
-    return {"status": counts}
+    if all(c is not None for c in counts.values()):
+        facts["status"] = counts
+    if policy != "linear":
+        facts["policy_sha256"] = data["train"].recipe["policy_sha256"]
+    return facts
 
 
 def task_datasets(task: str, scale: str, seed: int, progress: bool,
