@@ -405,10 +405,12 @@ def test_floors_and_open_loop_curves_follow_the_policy_of_the_data(tmp_path, mon
 
 
 def test_the_sac_policy_rows_were_made_with_the_shipped_actor():
-    """Every shipped result on SAC-policy data names the behaviour-policy manifest its paths
-    came from, per seed, and it is the shipped one: a re-exported actor without rebuilt rows
-    (``table1``/``floors``/``openloop``/``ceiling`` with ``--policy sac``) fails here. A run
-    records the manifest's hash itself (``table1.dataset_facts``)."""
+    """Every shipped Table I file on SAC-policy data names the behaviour-policy manifest its
+    paths came from, per seed, and it is the shipped one: a re-exported actor without rebuilt
+    rows fails here (then rebuild the rows, and with them the floors, open-loop curves and
+    ceiling entries of ``--policy sac``, which carry no hash of their own). A run records the
+    manifest's hash itself (``table1.dataset_facts``); the two shipped files predate that and
+    carry the hash read from their cached datasets' recipes (their note says so)."""
     from iida_lite.experiments.results import load_results, shipped_files
     from iida_lite.experiments.table1 import dataset_facts
 

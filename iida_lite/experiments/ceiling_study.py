@@ -207,13 +207,17 @@ def ceiling_summary(res: dict[str, Any]) -> dict[str, dict[str, Any]]:
     return out
 
 
-def shipped_ceiling(tasks: tuple[str, ...] | None = None) -> dict[str, dict[str, Any]]:
-    """``ceiling_summary`` of the shipped file, keeping the entries of ``tasks`` (None: all);
-    {} when the file is not shipped."""
+def shipped_ceiling(tasks: tuple[str, ...] | None = None,
+                    variant: str | None = None) -> dict[str, dict[str, Any]]:
+    """``ceiling_summary`` of the shipped file, keeping the entries of ``tasks`` (None: all)
+    and of block ``variant`` (None: all; "" : the standing data only; ``"sac-policy"``); {}
+    when the file is not shipped."""
     if not SHIPPED_CEILING.exists():
         return {}
     out = ceiling_summary(load_ceiling(SHIPPED_CEILING))
-    return {k: v for k, v in out.items() if tasks is None or entry_parts(k)[0] in tasks}
+    return {k: v for k, v in out.items()
+            if (tasks is None or entry_parts(k)[0] in tasks)
+            and (variant is None or entry_parts(k)[2] == variant)}
 
 
 def ceiling_lines(summary: dict[str, dict[str, Any]],

@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from iida_lite.data.policies import policy_data_label, policy_variant
+from iida_lite.data.policies import policy_data_label, policy_suffix, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.ceiling_study import shipped_ceiling
 from iida_lite.experiments.k_sweep import k_table, shipped_k_sweep
@@ -100,7 +100,19 @@ def _lower(block: dict[str, Any], method: str | None, refs: tuple[str, ...]
     ok = sum(all(p["diff"][p["seeds"].index(s)] < 0 for p in pairs) for s in seeds)
     ratios = ", ".join(f"{np.mean([p['ratio'][p['seeds'].index(s)] for p in pairs]):.2f}"
                        for s in seeds)
-    return ok, len(seeds), f"lower on {ok} of {len(seeds)} seeds (MSE ratio per seed {ratios})"
+    over = ", mean over the baselines" if len(refs) > 1 else ""
+    return ok, len(seeds), (f"lower on {ok} of {len(seeds)} seeds (MSE ratio per seed{over} "
+                            f"{ratios})")
+
+
+def _paper_ratio(task: str, method: str | None, refs: tuple[str, ...]) -> str:
+    """``"; the paper's ratio 0.28"``: the paper's Table I mean of ``method`` over the lowest
+    of ``refs``' (the effect size a sign count does not show), "" where it gives none."""
+    row = paper.TABLE_I.get(task, {})
+    known = [row[r][0] for r in refs if row.get(r)]
+    if method is None or not row.get(method) or not known:
+        return ""
+    return f"; the paper's ratio {row[method][0] / min(known):.2f}"
 
 
 def _label(m: str) -> str:
@@ -127,14 +139,18 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]],
             "§V-B, Table I" if task != "robot_slide" else "§V-B robot, Table I")
         data = policy_data_label(task, policy)
         at = ", ".join([f"{scale} scale"] + ([data] if data and policy != "linear" else []))
+        present_methods = " ".join(m for m in paper.METHODS if m in present)
         settle = (f"python -m iida_lite reproduce --scale {scale} --only table1-{task}"
                   if policy == "linear" else
-                  f"python -m iida_lite table1 --task {task} --scale {scale} --policy {policy}")
+                  f"python -m iida_lite table1 --task {task} --scale {scale} --policy {policy}"
+                  f" --methods {present_methods} --seeds 0 1 2 --out data/results/"
+                  f"table1-{task}-{scale}{policy_suffix(policy)}.json")
         rows.append(Claim(
             f"{_task(task)} ({at}): IIDA has lower error than the context-free "
             "baselines", where,
             f"{at}: the best IIDA encoder, {_label(best or '?')}, against "
-            f"{' and '.join(_label(r) for r in refs)}: {text}", sign_verdict(ok, n), settle))
+            f"{' and '.join(_label(r) for r in refs)}: {text}{_paper_ratio(task, best, refs)}",
+            sign_verdict(ok, n), settle))
         if "explicit" in present and task != "robot_slide":
             ok, n, text = _lower(block, best, ("explicit",))
             claim = {"push_box": "Push Box: IIDA does not beat explicit ID",
@@ -145,8 +161,10 @@ def table1_claims(blocks: dict[tuple[str, str], dict[str, Any]],
             if task == "push_box":
                 ok = n - ok  # the paper's direction: explicit ID lower
                 text = text.replace("lower on", "IIDA lower on")
+            mine = "iida-lstm" if task == "slide_puck" else best
             rows.append(Claim(claim, "§V-A" if task in ("slide_puck", "push_box") else "§V-B",
-                              f"{at}: {text}", sign_verdict(ok, n)))
+                              f"{at}: {text}{_paper_ratio(task, mine, ('explicit',))}",
+                              sign_verdict(ok, n)))
     return rows
 
 

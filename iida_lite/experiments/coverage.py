@@ -51,7 +51,7 @@ def coverage_summary(body: str = "humanoid", scale: str = "cpu") -> dict[str, di
     page shows, its files merged by ``results.block_key``): ``{"block", "mse" (``summarize``:
     method -> per-seed test MSE, the paper's method order), "floors" (None, or ``_floors``),
     "ceiling" (None, or the ``ceiling_summary`` entry)}``. A policy without rows is left out."""
-    ceil = shipped_ceiling((body,))
+    ceil = shipped_ceiling((body,))  # both policies: every variant
     blocks = shipped_results(f"table1-{body}-*.json", (body,))
     out = {}
     for policy in POLICIES:

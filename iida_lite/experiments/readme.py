@@ -310,7 +310,8 @@ def status_facts() -> list[str]:
 def open_loop_facts() -> list[str]:
     """Mean open-loop MSE at the last horizon of every shipped open-loop file, ranked."""
     out = []
-    for path in shipped_files("openloop-*-cpu*.json"):
+    for path in sorted(shipped_files("openloop-*-cpu*.json"),  # a body's SAC curves last
+                       key=lambda p: (p.name.split("-")[1], "sac-policy" in p.name)):
         res = read_json_file(path, "iida-lite-open-loop", 1, "open-loop study")
         curves = {m: np.mean(np.asarray(c), axis=0) for m, c in res["curves"].items()}
         k = len(next(iter(curves.values())))
