@@ -48,8 +48,7 @@ def ceiling_sources(pattern: str = "table1-*.json") -> list[Path]:
     out = []
     for path in shipped_files(pattern):
         res = load_results(path)
-        _, _, edits, _, _ = block_key(res)
-        if (edits == "mjspec" and not res["config"].get("variant")
+        if (res["config"].get("edits", "mjspec") == "mjspec" and not res["config"].get("variant")
                 and not res.get("superseded_by")
                 and any(r["method"] == "dr" for r in res["runs"])):
             out.append(path)
@@ -120,10 +119,10 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
         block = next(b for b in shipped_results(f"table1-{res['config']['task']}-*.json")
                      if block_key(b) == block_key(res))  # the file with its companions
         exp = _experiment_of(res["config"])
-        # the scale a reader sees (a single-step --scale paper --steps 10000 file is "cpu"),
-        # as block_key and the tables name it
-        entry = out["entries"].setdefault(entry_key(exp.task, exp.scale_label,
-                                                    block_key(res)[-1]),
+        # keyed as the tables name the block: the scale a reader sees (a single-step --scale
+        # paper --steps 10000 file is "cpu") and the variant of another behaviour policy
+        task, scale_name, _, _, variant = block_key(res)
+        entry = out["entries"].setdefault(entry_key(task, scale_name, variant),
                                           {"source": src.name, "command": command,
                                            "seeds": {}})
         table = {(r["method"], r["seed"]): r["test_mse"] for r in block["runs"]}

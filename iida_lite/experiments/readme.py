@@ -311,7 +311,7 @@ def open_loop_facts() -> list[str]:
     """Mean open-loop MSE at the last horizon of every shipped open-loop file, ranked."""
     out = []
     for path in sorted(shipped_files("openloop-*-cpu*.json"),  # a body's SAC curves last
-                       key=lambda p: (p.name.split("-")[1], "sac-policy" in p.name)):
+                       key=lambda p: (p.name.replace("-sac-policy", ""), "sac-policy" in p.name)):
         res = read_json_file(path, "iida-lite-open-loop", 1, "open-loop study")
         curves = {m: np.mean(np.asarray(c), axis=0) for m, c in res["curves"].items()}
         k = len(next(iter(curves.values())))
@@ -449,13 +449,14 @@ def _ceiling_cell(block: dict[str, Any], measure: str, ceil: dict[str, dict[str,
 
 
 def coverage_facts() -> list[str]:
-    """What the SAC policy's data change on the Humanoid (``coverage.coverage_lines``), per
-    scale where both policies' rows are shipped."""
+    """What the SAC policy's data change on the Humanoid, per scale where both policies' rows
+    are shipped: the comparison line of ``coverage.coverage_lines`` (its per-policy lines
+    repeat what the floor and ceiling facts already list)."""
     out = []
     for scale_name in ("cpu", "paper"):
         summary = coverage_summary("humanoid", scale_name)
         if len(summary) == len(POLICIES):
-            out += coverage_lines(summary, "humanoid", scale_name)
+            out.append(coverage_lines(summary, "humanoid", scale_name)[-1])
     return out
 
 
