@@ -36,6 +36,7 @@ from iida_lite.experiments.results import migrate, record_run
 from iida_lite.io import atomic_path, remove_stale_temps, update_json
 from iida_lite.models import make_model
 from iida_lite.train import TrainConfig, evaluate, load_model, save_model, train_method
+from tests.golden import check_golden
 from tests.test_experiment import toy_split
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -207,6 +208,7 @@ def test_item4_table1_killed_with_sigkill_resumes_to_the_uninterrupted_result(tm
         return {(r["method"], r["seed"]): r["test_mse"] for r in res["runs"]}
 
     assert mse(resumed) == mse(fresh)  # bit for bit: the same floats
+    check_golden("table1-smoke", fresh)  # and the same as before any refactor
     assert resumed["runs"][:len(kept)] == kept  # the runs finished before the kill, unchanged
     assert not list(tmp_path.glob(".*.tmp*"))
 
@@ -239,6 +241,7 @@ def test_item4_latent_study_interrupted_in_the_grid_resumes_it_on_the_first_seed
     assert resumed["grid"] is not None and resumed["grid"]["seed"] == 0
     assert resumed["grid"]["mse"] == fresh["grid"]["mse"]
     assert without_times(resumed["seeds"]) == without_times(fresh["seeds"])
+    check_golden("latent-smoke", fresh)
 
 
 def test_item4_openloop_interrupted_resumes_to_the_uninterrupted_curves(tmp_path, monkeypatch):

@@ -17,6 +17,7 @@ from iida_lite.experiments.table2 import (
     run_table2,
     summarize_table2,
 )
+from tests.golden import check_golden
 
 
 @pytest.fixture(scope="module")
@@ -31,6 +32,11 @@ def table(tmp_path_factory):
     res = run_table2(cfg, path, progress=False)
     yield cfg, path, res, mp
     mp.undo()
+
+
+def test_the_trials_are_the_golden_ones(table):
+    check_golden("table2-smoke", table[2])
+    check_golden("table2-smoke", load_table2(table[1]))  # as written, as read back
 
 
 def test_every_block_has_one_trial_per_goal_with_the_same_goals_for_every_row(table):
