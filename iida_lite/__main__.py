@@ -261,8 +261,11 @@ def _openloop(args: argparse.Namespace) -> int:
 
 
 def _table2(args: argparse.Namespace) -> int:
-    from iida_lite.experiments.table2 import TableIIConfig, render_table2, run_table2
+    from iida_lite.experiments.table2 import TableIIConfig, run_table2
+    from iida_lite.experiments.table2_render import render_table2
     from iida_lite.paths import results_dir
+
+    settings = launch_settings(args)  # bad launcher flags fail here, before any work
 
     cfg = TableIIConfig(methods=tuple(args.methods), seeds=tuple(args.seeds), scale=args.scale,
                         steps=args.steps, goals_per_object=args.goals_per_object,
@@ -273,7 +276,7 @@ def _table2(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
     res = run_table2(cfg, out, command=args.command_line,
                      only_seeds=tuple(args.only_seeds) if args.only_seeds else None,
-                     wait_for_models=60.0 * args.wait_for_models)
+                     launch_settings=settings)
     print(render_table2(res))
     print(f"results: {out}")
     return 0
@@ -438,7 +441,8 @@ def _show(args: argparse.Namespace) -> int:
     import json
 
     from iida_lite.experiments.results import load_results, merge_results, render_table
-    from iida_lite.experiments.table2 import TABLE2_FORMAT, load_table2, render_table2
+    from iida_lite.experiments.table2 import TABLE2_FORMAT, load_table2
+    from iida_lite.experiments.table2_render import render_table2
 
     def fmt(path: str) -> object:
         try:
@@ -670,10 +674,9 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
         p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
         p.add_argument("--only-seeds", nargs="*", type=int, default=None,
                        help="run only these seeds' blocks (several processes may share one file)")
-        p.add_argument("--wait-for-models", type=float, default=0.0, metavar="MINUTES",
-                       help="run blocks with cached models first; wait this long for the others")
         p.add_argument("--device", default="auto")
         p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
+        add_launch_flags(p)  # trains the models first as launcher jobs, then runs the trials
         p.set_defaults(func=_table2)
 
     p = sub.add_parser("noise-facts", help="what a noise preset does on the simulated arm: "

@@ -197,9 +197,7 @@ def test_collect_refuses_a_file_as_frames_dir_before_any_motion(sim_robot, tmp_p
 
 # ---------------------------------------------------------------------- Table II
 @pytest.mark.parametrize("kw,match", [
-    ({"wait_for_models": -1}, r"wait_for_models must be a finite number in \[0, inf\]; got -1"),
-    ({"wait_for_models": math.inf}, r"wait_for_models must be a finite number"),
-    ({"wait_for_models": "60"}, r"wait_for_models must be a finite number .*got '60'"),
+    ({"launch_settings": "local"}, r"launch_settings must be a LaunchSettings .*got 'local'"),
     ({"only_seeds": (5,)}, r"only_seeds \[5\] must be among the seeds \[0, 1, 2\]"),
     ({"only_seeds": 0}, r"only_seeds must be a non-empty sequence"),
 ])

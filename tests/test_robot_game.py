@@ -34,17 +34,17 @@ def game(tmp_path_factory):
 def test_a_round_executes_both_actions_from_the_same_start(game):
     start, goal = game.next_goal
     starts = []
-    real_execute = game._execute
+    real_place = game.robot.place_exactly
 
-    def spy(true_start, action):
+    def spy(true_start):  # every execution of the trial places the object exactly first
         starts.append(np.array(true_start))
-        return real_execute(true_start, action)
+        return real_place(true_start)
 
-    game._execute = spy
+    game.robot.place_exactly = spy
     try:
         rnd = game.play(math.radians(90.0), 0.5)  # clipped into the object's velocity range
     finally:
-        game._execute = real_execute
+        game.robot.place_exactly = real_place
     assert len(starts) == 2 and np.array_equal(starts[0], starts[1])  # one start for both
     assert np.array_equal(rnd.start, starts[0]) and np.array_equal(rnd.goal, goal)
     assert 0 < np.linalg.norm(rnd.start - start) < 0.02  # placed near it, with noise

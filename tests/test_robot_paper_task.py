@@ -202,12 +202,8 @@ RESULTS = DATA_DIR / "results"
 def test_the_course_runs_version_2_and_keeps_the_easy_arm():
     """The course's task is version 2 (its log, its results in ``data/results/``); version 1's
     Table II stays loadable as the labelled easy-arm block, and still saturates there."""
-    from iida_lite.experiments.table2 import (
-        EASY_ARM,
-        load_table2,
-        shipped_table2,
-        summarize_table2,
-    )
+    from iida_lite.experiments.table2 import EASY_ARM, load_table2, shipped_table2
+    from iida_lite.experiments.table2_stats import summarize_table2
     from iida_lite.robot.dataset import ROBOT_LOG
 
     assert cat.TASK_VERSION == 2 and ROBOT_LOG == LOG_V2
@@ -240,7 +236,8 @@ def test_v2_table1_robot_row_is_of_the_v2_log():
 def test_v2_table2_meets_the_issues_bounds():
     """Table II on the version-2 task: the oracle between 60 % and 95 %, random feasible
     actions at most 10 %, no row at 100 %."""
-    from iida_lite.experiments.table2 import load_table2, summarize_table2
+    from iida_lite.experiments.table2 import load_table2
+    from iida_lite.experiments.table2_stats import summarize_table2
 
     res = load_table2(RESULTS / "table2-robot_slide-cpu.json")
     assert res["task_version"] == 2 and res["config"]["preset"] == "paper"

@@ -8,15 +8,9 @@ import numpy as np
 import pytest
 
 import iida_lite.experiments.table2 as t2
-from iida_lite.experiments.table2 import (
-    TableIIConfig,
-    context_sweep,
-    load_table2,
-    per_object_table,
-    render_table2,
-    run_table2,
-    summarize_table2,
-)
+from iida_lite.experiments.table2 import TableIIConfig, load_table2, run_table2
+from iida_lite.experiments.table2_render import render_table2
+from iida_lite.experiments.table2_stats import context_sweep, per_object_table, summarize_table2
 from tests.golden import check_golden
 
 

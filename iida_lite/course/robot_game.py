@@ -26,7 +26,8 @@ import numpy as np
 from iida_lite.data.context import ContextDataset
 from iida_lite.experiments import paper
 from iida_lite.models.registry import MODEL_REGISTRY
-from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_model
+from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox
+from iida_lite.planning.trial import given_action, model_chooser, place, run_trial
 from iida_lite.robot.catalogue import TABLE_BOUNDS
 from iida_lite.robot.collect import limits_from_bounds
 from iida_lite.robot.dataset import ROBOT_LOG
@@ -120,12 +121,6 @@ class SlideGame:
         """Allowed velocities (m/s) at ``angle`` (rad) for this object."""
         return self.robot.limits.v_min, float(self.robot.limits.v_max(angle))
 
-    def _execute(self, true_start: np.ndarray, action: tuple[float, float]) -> np.ndarray:
-        """Slide from exactly ``true_start`` (no new placement noise); the true end (m)."""
-        self.robot.place_exactly(true_start)
-        result = self.robot.slide(self.robot.limits.clip(action))
-        return np.asarray(result.meta.get("true_end_xy", result.end_xy), float)
-
     def play(self, angle: float, velocity: float, *, demo: bool = False) -> Round:
         """One round: your ``(angle rad, velocity m/s)`` (clipped into the object's limits),
         then IIDA's CEM choice; both slide the object from the same true start (placed once,
@@ -134,16 +129,19 @@ class SlideGame:
         if not (math.isfinite(angle) and math.isfinite(velocity)):
             raise ValueError(f"angle and velocity must be finite; got {angle}, {velocity}")
         start, goal = self.next_goal
-        self.robot.reset_object(start)
+        seen = place(self.robot, start)  # one placement, both players slide from it exactly
         true_start = self.robot.true_object_xy()
-        seen = self.robot.observe_object()
         you = self.robot.limits.clip((angle, velocity))
-        you_end = self._execute(true_start, (you.angle, you.velocity))
-        plan = plan_with_model(self.model, seen[None], goal[None], self.context[None], self.box,
-                               self.planner, seed=len(self.rounds))
-        iida = (float(plan.actions[0, 0]), float(plan.actions[0, 1]))
-        iida_end = self._execute(true_start, iida)
-        rnd = Round(true_start, goal, (you.angle, you.velocity), you_end, iida, iida_end, demo)
+        players = {"you": given_action((you.angle, you.velocity)),
+                   "iida": model_chooser(self.model, self.context, self.box, self.planner,
+                                         seed=len(self.rounds))}
+        trials = {who: run_trial(self.robot, goal, choose, paper.SUCCESS_RADIUS_M, seen=seen,
+                                 exact_start=true_start, judge="true")
+                  for who, choose in players.items()}
+        iida = tuple(trials["iida"]["action"])
+        rnd = Round(true_start, goal, (you.angle, you.velocity),
+                    np.asarray(trials["you"]["end_true"]), iida,
+                    np.asarray(trials["iida"]["end_true"]), demo)
         self.rounds.append(rnd)
         return rnd
 

@@ -52,6 +52,7 @@ from iida_lite.experiments.results import (
     summarize,
     variant_label,
 )
+from iida_lite.experiments.results_file import load_any
 from iida_lite.experiments.robot_latent import (
     RobotLatentConfig,
     load_robot_latent,
@@ -59,6 +60,7 @@ from iida_lite.experiments.robot_latent import (
     run_robot_latent,
 )
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
+from iida_lite.experiments.stops_study import load_stops
 from iida_lite.experiments.table1 import (
     render_robot_errors,
     rms_euclidean_m,
@@ -68,18 +70,18 @@ from iida_lite.experiments.table1 import (
 )
 from iida_lite.experiments.table2 import (
     TableIIConfig,
-    context_sweep,
     load_table2,
-    per_object_table,
     prepare_objects,
-    render_table2,
     run_table2,
     shipped_table2,
-    summarize_table2,
 )
+from iida_lite.experiments.table2_render import render_table2
+from iida_lite.experiments.table2_stats import context_sweep, per_object_table, summarize_table2
 from iida_lite.paths import results_dir
 
 __all__ = [
+    "load_any",
+    "load_stops",
     "outlier_lines",
     "outlier_seeds",
     "shipped_floors",

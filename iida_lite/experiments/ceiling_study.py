@@ -23,8 +23,9 @@ from iida_lite.analysis.ceiling import MAX_TRAIN_ENVS, environment_shift, gain_s
 from iida_lite.data.policies import POLICY_VARIANTS, policy_data_label, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import block_key, load_results, shipped_files, shipped_results
+from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, count, method_color
 from iida_lite.train.cached import train_method
@@ -32,6 +33,9 @@ from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
 CEILING_FORMAT = "iida-lite-ceiling"
 CEILING_VERSION = 1
+CEILING_FILE = ResultsKind(CEILING_FORMAT, CEILING_VERSION, "ceiling")
+"""The ceiling file kind (``results_file``): header, blocks, locked writes."""
+load_ceiling = CEILING_FILE.load
 SHIPPED_CEILING = DATA_DIR / "results" / "ceiling.json"
 """The shipped ceiling file (``python -m iida_lite ceiling --out data/results/ceiling.json``)."""
 MIN_ROOM = 0.05
@@ -111,7 +115,7 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
             out["config"]["sources"] = sorted(set(out["config"]["sources"])
                                               | set(config["sources"]))
     if out is None:
-        out = {**file_header(CEILING_FORMAT, CEILING_VERSION, command, config), "entries": {}}
+        out = {**CEILING_FILE.new(command, config), "entries": {}}
     start = time.perf_counter()
     shifts: dict[tuple[str, str], dict[str, Any]] = {}
     for src in sources:
@@ -158,18 +162,13 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
                       f"{dr_table:.3e}), oracle {oracle:.3e}, ceiling {oracle / dr:.3f}",
                       flush=True)
             if path is not None:
-                write_json(path, out)
+                CEILING_FILE.save(path, out)
     out.setdefault("wall_time_s", round(time.perf_counter() - start, 1))
     if path is not None:
         # the file grows task by task; this one command remakes all of it (resumable)
         out["reproduce"] = f"python -m iida_lite ceiling --out {path}"
-        write_json(path, out)
+        CEILING_FILE.save(path, out)
     return out
-
-
-def load_ceiling(path: str | Path) -> dict[str, Any]:
-    """Read a ceiling file; refuses other formats and versions."""
-    return read_json_file(path, CEILING_FORMAT, CEILING_VERSION, "ceiling")
 
 
 def ceiling_summary(res: dict[str, Any]) -> dict[str, dict[str, Any]]:

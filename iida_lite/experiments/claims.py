@@ -38,7 +38,8 @@ from iida_lite.experiments.results import (
     shipped_files,
     shipped_results,
 )
-from iida_lite.experiments.table2 import load_table2, summarize_table2
+from iida_lite.experiments.table2 import load_table2
+from iida_lite.experiments.table2_stats import summarize_table2
 from iida_lite.style import TASK_LABELS, method_label
 
 VERDICTS = ("reproduced", "partly", "contradicted", "untested")

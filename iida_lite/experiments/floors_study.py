@@ -20,12 +20,16 @@ from iida_lite.checks import is_int
 from iida_lite.data.policies import policy_path
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
+from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.paths import DATA_DIR
 
 FLOORS_FORMAT = "iida-lite-floors"
 FLOORS_VERSION = 1
+FLOORS_FILE = ResultsKind(FLOORS_FORMAT, FLOORS_VERSION, "floors")
+"""The floors file kind (``results_file``): header, blocks, locked writes."""
+load_floors = FLOORS_FILE.load
 
 
 def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
@@ -56,7 +60,7 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
     start = time.perf_counter()
     config = {"bodies": list(bodies), "scale": scale, "seeds": [int(s) for s in seeds],
               "split": "test", **({} if policy == "linear" else {"policy": policy})}
-    out: dict[str, Any] = {**file_header(FLOORS_FORMAT, FLOORS_VERSION, command, config),
+    out: dict[str, Any] = {**FLOORS_FILE.new(command, config),
                            "floors": {}}
     for body in bodies:
         for seed in seeds:
@@ -71,13 +75,8 @@ def run_floors_study(bodies: tuple[str, ...] = BODIES, scale: str = "cpu",
                 print(f"{body} seed {seed}: {out['floors'][body][str(seed)]}")
             out["wall_time_s"] = round(time.perf_counter() - start, 1)
             if path is not None:
-                write_json(path, out)
+                FLOORS_FILE.save(path, out)
     return out
-
-
-def load_floors(path: str | Path) -> dict[str, Any]:
-    """Read a floors file; refuses other formats and versions."""
-    return read_json_file(path, FLOORS_FORMAT, FLOORS_VERSION, "floors")
 
 
 def shipped_floors(name: str = "cpu") -> dict[str, dict[int, dict[str, Any]]]:

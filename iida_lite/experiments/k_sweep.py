@@ -27,9 +27,10 @@ from iida_lite.checks import count, names
 from iida_lite.checks import seeds as check_seeds
 from iida_lite.data.multi_step import MultiStepConfig, build_multistep
 from iida_lite.envs.registry import BODIES
+from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import selected_step
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color, readable_log_axis
 from iida_lite.train.cached import train_method
@@ -37,6 +38,9 @@ from iida_lite.train.loop import evaluate_subsets, evaluation_seed
 
 KSWEEP_FORMAT = "iida-lite-ksweep"
 KSWEEP_VERSION = 1
+KSWEEP_FILE = ResultsKind(KSWEEP_FORMAT, KSWEEP_VERSION, "ksweep")
+"""The ksweep file kind (``results_file``): header, blocks, locked writes."""
+load_k_sweep = KSWEEP_FILE.load
 KSWEEP_METHODS = ("dr", "explicit", "iida-mean")
 
 
@@ -69,7 +73,7 @@ def run_k_sweep(bodies: tuple[str, ...] = ("swimmer", "humanoid"),
             for key in ("bodies", "ks", "seeds", "methods"):
                 out["config"][key] = list(dict.fromkeys(out["config"][key] + config[key]))
     if out is None:
-        out = {**file_header(KSWEEP_FORMAT, KSWEEP_VERSION, command, config), "runs": []}
+        out = {**KSWEEP_FILE.new(command, config), "runs": []}
     done = {(r["body"], r["k"], r["seed"], r["method"]) for r in out["runs"]}
     for body in bodies:
         exp = ExperimentConfig(task=body, methods=methods, seeds=seeds, scale="cpu")
@@ -98,13 +102,8 @@ def run_k_sweep(bodies: tuple[str, ...] = ("swimmer", "humanoid"),
                         print(f"ksweep {body} K={k} seed {seed} {method}: test MSE "
                               f"{test['mse']:.3e}", flush=True)
                     if path is not None:
-                        write_json(path, out)
+                        KSWEEP_FILE.save(path, out)
     return out
-
-
-def load_k_sweep(path: str | Path) -> dict[str, Any]:
-    """Read a K-sweep file; refuses other formats and versions."""
-    return read_json_file(path, KSWEEP_FORMAT, KSWEEP_VERSION, "ksweep")
 
 
 SHIPPED_KSWEEP = DATA_DIR / "results" / "ksweep-cpu.json"

@@ -34,6 +34,7 @@ import numpy as np
 from iida_lite.analysis.latent import DEFAULT_SIZES, context_size_sweep
 from iida_lite.checks import UnknownNameError
 from iida_lite.data.context import ContextDataset
+from iida_lite.experiments.results_file import ResultsKind
 
 if TYPE_CHECKING:
 
@@ -51,7 +52,7 @@ from iida_lite.envs.registry import SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.style import method_label, panel_grid, short_label, variant_color
 from iida_lite.train.cached import train_method
 
@@ -94,6 +95,9 @@ def train_test_grid(method: str, datasets: Mapping[str, ContextDataset], config:
 
 STUDY_FORMAT = "iida-lite-latent-study"
 STUDY_VERSION = 1
+STUDY_FILE = ResultsKind(STUDY_FORMAT, STUDY_VERSION, "latent study")
+"""The latent study file kind (``results_file``): header, blocks, locked writes."""
+load_study = STUDY_FILE.load
 #: Derived probe targets: the friction a contact actually uses is the mean of its two geoms'.
 CONTACT_FRICTIONS: dict[str, dict[str, tuple[str, str]]] = {
     "slide_puck": {"contact_friction": ("floor_friction", "puck_friction")},
@@ -269,11 +273,6 @@ def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[s
             "wall_time_s": round(time.perf_counter() - t0, 1)}
 
 
-def load_study(path: str | Path) -> dict[str, Any]:
-    """Read a study file; refuses files of another format or version."""
-    return read_json_file(path, STUDY_FORMAT, STUDY_VERSION, "latent study")
-
-
 def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
               progress: bool = True, command: str | None = None) -> dict[str, Any]:
     """Run (or resume) the study, writing ``path`` after every seed and after the grid."""
@@ -287,19 +286,19 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
             raise ValueError(f"{path} holds a study of another configuration; use another "
                              f"path or resume=False")
     else:
-        res = {**file_header(STUDY_FORMAT, STUDY_VERSION, command, config.to_json()),
+        res = {**STUDY_FILE.new(command, config.to_json()),
                "n_context": config.experiment().context_size, "seeds": {}, "grid": None}
     grid_seed = config.seeds[0]  # the grid is always the first seed's, resumed or not
     for seed in config.seeds:
         if str(seed) not in res["seeds"]:
             res["seeds"][str(seed)] = analyse_seed(config, seed, progress)
-            write_json(path, res)
+            STUDY_FILE.save(path, res)
             if progress:
                 print(f"latent study {config.task} seed {seed}: "
                       f"{res['seeds'][str(seed)]['wall_time_s']:.0f} s")
         if config.grid_method and res["grid"] is None and seed == grid_seed:
             res["grid"] = grid(config, seed, progress)
-            write_json(path, res)
+            STUDY_FILE.save(path, res)
     return res
 
 

@@ -30,9 +30,12 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from iida_lite.experiments.table2 import slide_outcome, trial_start
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.experiments import paper
+from iida_lite.experiments.results_file import ResultsKind
+from iida_lite.experiments.table2 import trial_start
+from iida_lite.io import check_writable
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, plan_with_simulator
+from iida_lite.planning.trial import slide_record
 from iida_lite.progress import progress_bar
 from iida_lite.robot import catalogue as cat
 from iida_lite.robot.collect import CollectConfig, feasible_bounds, limits_from_bounds
@@ -42,6 +45,9 @@ from iida_lite.robot.sim import SimSliderRobot
 
 NOISE_FACTS_FORMAT = "iida-lite-noise-facts"
 NOISE_FACTS_VERSION = 1
+NOISE_FACTS_FILE = ResultsKind(NOISE_FACTS_FORMAT, NOISE_FACTS_VERSION, "noise facts")
+"""The noise facts file kind (``results_file``): header, blocks, locked writes."""
+load_noise_facts = NOISE_FACTS_FILE.load
 
 SPREAD_TARGET_M = (0.02, 0.03)
 """RMS repeat spread of a 25 cm slide that the paper's facts imply, m (issue 27)."""
@@ -204,7 +210,7 @@ def oracle_study(config: NoiseFactsConfig, progress: bool = True) -> dict[str, A
             plan = plan_with_simulator(robot.probe, start[None], goal[None], box,
                                        config.oracle_planner, seed=g)
             res = robot.slide(robot.limits.clip(plan.actions[0]))
-            out = slide_outcome(res, goal, "detected")
+            out = slide_record(res, goal, paper.SUCCESS_RADIUS_M, "detected")
             trials.append({"goal": goal.tolist(), "start": start.tolist(),
                            "fresh_start": fresh, "action": plan.actions[0].tolist(),
                            "predicted_miss_m": float(plan.predicted_miss[0]),
@@ -240,18 +246,13 @@ def run_noise_facts(config: NoiseFactsConfig, path: str | Path | None = None,
     rows = repeat_spread(config, progress)
     line = spread_line(rows)
     oracle = oracle_study(config, progress)
-    res = {**file_header(NOISE_FACTS_FORMAT, NOISE_FACTS_VERSION, command, config.to_json()),
+    res = {**NOISE_FACTS_FILE.new(command, config.to_json()),
            "noise": cat.NOISE_PRESETS[config.preset].describe(), "repeats": rows,
            "spread_line": line, "oracle": oracle, "verdicts": verdicts(line, oracle),
            "wall_time_s": round(time.perf_counter() - t0, 1)}
     if path is not None:
-        write_json(path, res)
+        NOISE_FACTS_FILE.save(path, res)
     return res
-
-
-def load_noise_facts(path: str | Path) -> dict[str, Any]:
-    """A noise-facts results file (format and version checked)."""
-    return read_json_file(path, NOISE_FACTS_FORMAT, NOISE_FACTS_VERSION, "noise facts")
 
 
 def render_noise_facts(res: dict[str, Any]) -> str:

@@ -11,13 +11,17 @@ from iida_lite.checks import is_int
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments import paper
+from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, library_versions, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.train.cached import train_method
 
 OPEN_LOOP_FORMAT = "iida-lite-open-loop"
 OPEN_LOOP_VERSION = 1
+OPEN_LOOP_FILE = ResultsKind(OPEN_LOOP_FORMAT, OPEN_LOOP_VERSION, "open-loop study")
+"""The open-loop study file kind (``results_file``): header, blocks, locked writes."""
+load_open_loop = OPEN_LOOP_FILE.load
 
 
 def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = (0, 1, 2),
@@ -74,9 +78,8 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
     family = get_body(body)
 
     def result(final: bool) -> dict:
-        out = {"format": OPEN_LOOP_FORMAT, "version": OPEN_LOOP_VERSION, "command": command,
-               "config": config, "versions": library_versions(),
-               "wall_time_s": round(wall + time.perf_counter() - t0, 1)}
+        out = OPEN_LOOP_FILE.new(command, config,
+                                 wall_time_s=round(wall + time.perf_counter() - t0, 1))
         if final:
             out["curves"] = {m: [done[f"{s}:{m}"] for s in cfg.seeds] for m in cfg.methods}
         else:
@@ -97,13 +100,10 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
                                   seed=2000 + seed)
             done[f"{seed}:{method}"] = [float(v) for v in err]
             if path is not None:
-                write_json(path, result(final=False))
+                OPEN_LOOP_FILE.save(path, result(final=False))
     res = result(final=True)
     if path is not None:
-        write_json(path, res)
+        OPEN_LOOP_FILE.save(path, res)
     return res
 
 
-def load_open_loop(path) -> dict:
-    """A file written by ``python -m iida_lite openloop`` (format and version checked)."""
-    return read_json_file(path, OPEN_LOOP_FORMAT, OPEN_LOOP_VERSION, "open-loop study")

@@ -31,6 +31,7 @@ from iida_lite.experiments.claims import CLAIMS_BEGIN, CLAIMS_END, claims_block
 from iida_lite.experiments.coverage import POLICIES, coverage_lines, coverage_summary
 from iida_lite.experiments.floors_study import shipped_floors
 from iida_lite.experiments.k_sweep import k_lines, shipped_k_sweep
+from iida_lite.experiments.open_loop_study import load_open_loop
 from iida_lite.experiments.results import (
     best_reduction,
     block_key,
@@ -46,16 +47,11 @@ from iida_lite.experiments.results import (
     summarize,
     variant_label,
 )
+from iida_lite.experiments.results_file import ResultsKind
+from iida_lite.experiments.stops_study import load_stops
 from iida_lite.experiments.table1 import robot_errors
-from iida_lite.experiments.table2 import (
-    REFERENCE_ROWS,
-    best_iida,
-    best_val,
-    load_table2,
-    shipped_table2,
-    summarize_table2,
-)
-from iida_lite.io import read_json_file
+from iida_lite.experiments.table2 import REFERENCE_ROWS, load_table2, shipped_table2
+from iida_lite.experiments.table2_stats import best_iida, best_val, summarize_table2
 from iida_lite.paths import DATA_DIR, REPO_DIR, require_checkout
 from iida_lite.style import TASK_LABELS, count
 
@@ -72,6 +68,9 @@ METHOD_LABELS = {"dr": "DR", "imaml": "iMAML", "explicit": "explicit ID",
                  "iida-mean": "IIDA average", "iida-lstm": "IIDA LSTM",
                  "iida-transformer": "IIDA transformer"}
 ORDER = ("slide_puck", "push_box", "hopper", "swimmer", "humanoid", "robot_slide")
+
+DIAGNOSIS_FILE = ResultsKind("iida-lite-diagnosis", 1, "diagnosis")
+"""Outlier-seed diagnoses (``scripts/diagnose_outlier_seed.py``)."""
 
 
 def _label(task: str) -> str:
@@ -273,7 +272,7 @@ def status_facts() -> list[str]:
     path = DATA_DIR / "results" / "stops-slide_puck.json"
     if not path.exists():
         return out
-    res = read_json_file(path, "iida-lite-stops", 1, "stops study")
+    res = load_stops(path)
     for seed, per in res["seeds"].items():
         parts = []
         for split, facts in per.items():
@@ -312,7 +311,7 @@ def open_loop_facts() -> list[str]:
     out = []
     for path in sorted(shipped_files("openloop-*-cpu*.json"),  # a body's SAC curves last
                        key=lambda p: (p.name.replace("-sac-policy", ""), "sac-policy" in p.name)):
-        res = read_json_file(path, "iida-lite-open-loop", 1, "open-loop study")
+        res = load_open_loop(path)
         curves = {m: np.mean(np.asarray(c), axis=0) for m, c in res["curves"].items()}
         k = len(next(iter(curves.values())))
         ranked = sorted(curves, key=lambda m: curves[m][-1])
@@ -561,7 +560,7 @@ def diagnosis_facts() -> list[str]:
     DR's validation error its worst 1% of transitions hold and where they sit."""
     out = []
     for path in shipped_files("diagnosis-*.json"):
-        res = read_json_file(path, "iida-lite-diagnosis", 1, "diagnosis")
+        res = DIAGNOSIS_FILE.load(path)
         body, scale_name = res["config"]["task"], res["config"]["scale"]
         for seed, per in res["seeds"].items():
             v = per["val"]

@@ -38,7 +38,8 @@ from iida_lite.envs.registry import BODIES, SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.readme import table_rows
 from iida_lite.experiments.results import load_results
-from iida_lite.experiments.table2 import load_table2, render_table2
+from iida_lite.experiments.table2 import load_table2
+from iida_lite.experiments.table2_render import render_table2
 from iida_lite.io import file_header, read_json, write_json
 from iida_lite.modes import run_tag
 from iida_lite.train.cached import trained_under

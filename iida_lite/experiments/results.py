@@ -33,8 +33,8 @@ import numpy as np
 from iida_lite.checks import is_int, is_num
 from iida_lite.data.policies import policy_data_label, policy_variant
 from iida_lite.experiments import paper
+from iida_lite.experiments.results_file import ResultsFileError, ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig, scale_label
-from iida_lite.io import file_header, read_json, update_json
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import count, method_color, method_label, readable_log_axis
 
@@ -46,9 +46,6 @@ RESULTS_VERSION = 2
 EXTENSIBLE: tuple[str, ...] = ("methods", "seeds")
 
 
-class ResultsFileError(ValueError):
-    """A results file (or results dict) that does not follow the format: the message names the
-    file, the run (index, method and seed) and the field, what it holds and what is allowed."""
 
 
 #: ``config`` fields every results file has: ``{field: (check, what is allowed)}``.
@@ -176,15 +173,15 @@ def migrate(res: Any, where: str = "results") -> dict[str, Any]:
     return out
 
 
-def load_results(path: str | Path) -> dict[str, Any]:
-    """Read a results file (version 1 or 2) as version 2; refuses damaged or foreign files."""
-    return migrate(read_json(path, "results"), str(path))
+RESULTS = ResultsKind(RESULTS_FORMAT, RESULTS_VERSION, "results", accepts=(1,),
+                      migrate=migrate)
+"""Table I's results files (``results_file``): version 1 files migrate on read."""
+load_results = RESULTS.load
 
 
 def new_results(config: dict[str, Any], command: str) -> dict[str, Any]:
     """An empty version-2 results dict for ``config`` (``ExperimentConfig.to_json()``)."""
-    return {**file_header(RESULTS_FORMAT, RESULTS_VERSION, command, config), "runs": [],
-            "data": {}}
+    return RESULTS.new(command, config, runs=[], data={})
 
 
 def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
@@ -200,7 +197,7 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
     check_run(run, 0, f"{path} (the run to record)")  # before the file is touched
 
     def change(old: Any) -> dict[str, Any]:
-        res = new_results(config, command) if old is None else migrate(old, str(path))
+        res = new_results(config, command) if old is None else old  # migrated on read
         if not same_settings(res["config"], config):
             raise ValueError(f"{path} holds results of another configuration "
                              f"({res['config']}); use another path")
@@ -216,7 +213,7 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
         res["updated"] = time.strftime("%Y-%m-%d %H:%M:%S")
         return res
 
-    return update_json(path, change)
+    return RESULTS.update(path, change)
 
 
 def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:

@@ -33,15 +33,19 @@ from iida_lite.analysis.latent import (
     self_consistency,
 )
 from iida_lite.experiments import paper
+from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.io import check_writable
 from iida_lite.robot.catalogue import task_spec
 from iida_lite.style import method_color, method_label
 from iida_lite.train.cached import train_method
 
 ROBOT_LATENT_FORMAT = "iida-lite-robot-latent"
 ROBOT_LATENT_VERSION = 1
+ROBOT_LATENT_FILE = ResultsKind(ROBOT_LATENT_FORMAT, ROBOT_LATENT_VERSION, "robot latent study")
+"""The robot latent study file kind (``results_file``): header, blocks, locked writes."""
+load_robot_latent = ROBOT_LATENT_FILE.load
 
 
 @dataclass(frozen=True)
@@ -121,19 +125,13 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
                     tsne[split] = {"xy": embed(z, "tsne", seed=seed).tolist(),
                                    "object": [names[i] for i in labels],
                                    "surface": [surfaces[i] for i in labels]}
-    res = {**file_header(ROBOT_LATENT_FORMAT, ROBOT_LATENT_VERSION, command,
-                         config.to_json()),
+    res = {**ROBOT_LATENT_FILE.new(command, config.to_json()),
            "sizes": list(config.sizes), "sc": sc, "sc_floor": floor, "chance": chance,
            "tsne": tsne,
            "wall_time_s": round(time.perf_counter() - t0, 1)}
     if path is not None:
-        write_json(path, res)
+        ROBOT_LATENT_FILE.save(path, res)
     return res
-
-
-def load_robot_latent(path: str | Path) -> dict[str, Any]:
-    """A file of ``run_robot_latent`` (format and version checked)."""
-    return read_json_file(path, ROBOT_LATENT_FORMAT, ROBOT_LATENT_VERSION, "robot latent study")
 
 
 def plot_robot_latent(res: dict[str, Any], axes: Any = None) -> Any:

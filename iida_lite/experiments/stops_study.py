@@ -17,10 +17,14 @@ from typing import Any
 from iida_lite.analysis.stops import force_ratio_census, stop_causes
 from iida_lite.checks import is_int
 from iida_lite.data.single_step import DatasetConfig, build_datasets
-from iida_lite.io import check_writable, file_header, read_json_file, write_json
+from iida_lite.experiments.results_file import ResultsKind
+from iida_lite.io import check_writable
 
 STOPS_FORMAT = "iida-lite-stops"
 STOPS_VERSION = 1
+STOPS_FILE = ResultsKind(STOPS_FORMAT, STOPS_VERSION, "stops study")
+"""The stops study file kind (``results_file``): header, blocks, locked writes."""
+load_stops = STOPS_FILE.load
 
 
 def run_stops_study(seeds: tuple[int, ...] = (0, 1, 2), census_n: int = 1000,
@@ -42,7 +46,7 @@ def run_stops_study(seeds: tuple[int, ...] = (0, 1, 2), census_n: int = 1000,
     start = time.perf_counter()
     config = {"task": "slide_puck", "seeds": [int(s) for s in seeds], "sizes": "paper",
               "census_n": int(census_n)}
-    out: dict[str, Any] = {**file_header(STOPS_FORMAT, STOPS_VERSION, command, config),
+    out: dict[str, Any] = {**STOPS_FILE.new(command, config),
                            "seeds": {}}
     for seed in seeds:
         data = build_datasets(DatasetConfig.paper("slide_puck", int(seed)), progress=progress)
@@ -56,10 +60,7 @@ def run_stops_study(seeds: tuple[int, ...] = (0, 1, 2), census_n: int = 1000,
     out["census"] = force_ratio_census(int(census_n))
     out["wall_time_s"] = round(time.perf_counter() - start, 1)
     if path is not None:
-        write_json(path, out)
+        STOPS_FILE.save(path, out)
     return out
 
 
-def load_stops(path: str | Path) -> dict[str, Any]:
-    """Read a stops-study file; refuses other formats and versions."""
-    return read_json_file(path, STOPS_FORMAT, STOPS_VERSION, "stops study")
