@@ -256,3 +256,51 @@ def test_arms_are_built_through_make_robot_outside_the_robot_room():
                 if name in backends:
                     offenders.append(f"{module_name(path)}:{node.lineno}")
     assert not offenders, f"arm constructed directly instead of make_robot: {offenders}"
+
+
+#: The scale tables of ``experiments/scales.py``: only the experiments room resolves a scale.
+SCALE_TABLES = ("PAPER_TRAINING", "PAPER_N_CONTEXT", "SMOKE_N_CONTEXT", "SMOKE_TRAINING",
+                "CPU_TRAINING", "CPU_N_CONTEXT", "CPU_METHOD", "SMOKE_METHOD", "PAPER_METHOD",
+                "METHOD_LR")
+
+
+def below_experiments() -> list[Path]:
+    return [p for p in SOURCES if RANK.get(room(module_name(p)), -1) < RANK["experiments"]]
+
+
+def experiment_config_uses(source: str) -> list[str]:
+    """Where ``source`` receives or names an ``ExperimentConfig`` or a scale table: a
+    parameter annotated with it, or any name or attribute spelled like it."""
+    tree = ast.parse(source)
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            for arg in [*node.args.args, *node.args.kwonlyargs, *node.args.posonlyargs]:
+                if arg.annotation is not None and "ExperimentConfig" in ast.unparse(
+                        arg.annotation):
+                    out.append(f"{node.name}({arg.arg}: {ast.unparse(arg.annotation)})")
+        name = (node.id if isinstance(node, ast.Name) else
+                node.attr if isinstance(node, ast.Attribute) else None)
+        if name in ("ExperimentConfig", *SCALE_TABLES):
+            out.append(f"line {node.lineno}: {name}")
+    return out
+
+
+def test_a_config_reaches_the_rooms_below_experiments_resolved():
+    """A Table I config reaches training as one resolved object (``TrainConfig``, model
+    fields, a ``DatasetConfig``): no module below ``experiments/`` receives an
+    ``ExperimentConfig`` or reads a scale table (with the import rules above, not even
+    through a local import)."""
+    offenders = {module_name(p): experiment_config_uses(p.read_text())
+                 for p in below_experiments()}
+    offenders = {k: v for k, v in offenders.items() if v}
+    assert not offenders, f"modules below experiments/ that see its settings: {offenders}"
+    assert len(below_experiments()) > 50  # the rooms were found
+
+
+def test_the_settings_check_sees_a_parameter_and_a_table():
+    src = ("def f(x: ExperimentConfig, y: int):\n    return CPU_TRAINING[y]\n"
+           "def g(cfg: 'ExperimentConfig | None'):\n    return cfg\n")
+    found = experiment_config_uses(src)
+    assert any(s.startswith("f(x: ExperimentConfig)") for s in found)
+    assert any("CPU_TRAINING" in s for s in found) and any(s.startswith("g(cfg") for s in found)
