@@ -86,7 +86,7 @@ def _table1(args: argparse.Namespace) -> int:
 
         reuse_identical_runs(cfg, out, args.reuse, command)
     if settings is None:
-        res = run_experiment(cfg, out, resume=not args.restart, command=command)
+        res = run_experiment(cfg, out, resume=not args.restart, command=command, run=args.run)
     else:
         from iida_lite.experiments.launch import launch, table1_jobs
         from iida_lite.experiments.results import load_results
@@ -94,7 +94,7 @@ def _table1(args: argparse.Namespace) -> int:
         if args.restart and out.exists():
             raise FileExistsError(f"{out} exists; --restart with a launcher would mix two "
                                   "runs in one file: choose another --out")
-        report = launch(table1_jobs(cfg, out, command), settings)
+        report = launch(table1_jobs(cfg, out, command, args.run), settings)
         print(report.summary())
         if not out.exists():
             return 1
@@ -197,16 +197,16 @@ def _latent(args: argparse.Namespace) -> int:
     command = args.command_line
     settings = launch_settings(args)
     if settings is None:
-        res = run_study(cfg, out, resume=not args.restart, command=command)
+        res = run_study(cfg, out, resume=not args.restart, command=command, run=args.run)
     else:  # train every model as a job, then the study on cache hits
         from iida_lite.experiments.launch import finish_remotely, latent_jobs, launch
         from iida_lite.experiments.launch import latent_study_step as step
 
-        report = launch(latent_jobs(cfg), settings)
+        report = launch(latent_jobs(cfg, args.run), settings)
         print(report.summary())
         if report.failed:
             return 1
-        res = finish_remotely(step, settings, cfg, out, not args.restart, command)
+        res = finish_remotely(step, settings, cfg, out, not args.restart, command, args.run)
     print(render_study(res))
     fig = plot_study(res)
     save_figure(fig, out.with_suffix(".png"))
@@ -232,7 +232,8 @@ def _openloop(args: argparse.Namespace) -> int:
     study = {"body": args.task, "scale": args.scale, "seeds": tuple(args.seeds),
              "methods": tuple(args.methods), "horizon": args.horizon,
              "n_starts": args.n_starts, "steps": args.steps, "device": args.device,
-             "command": args.command_line, "path": out, "policy": args.policy}
+             "command": args.command_line, "path": out, "policy": args.policy,
+             "run": args.run}
     settings = launch_settings(args)
     if settings is None:
         res = run_open_loop_study(**study)
@@ -244,7 +245,7 @@ def _openloop(args: argparse.Namespace) -> int:
         exp = ExperimentConfig(task=args.task, methods=tuple(args.methods),
                                seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
                                device=args.device, policy=args.policy)
-        report = launch(model_jobs(exp), settings)
+        report = launch(model_jobs(exp, run=args.run), settings)
         print(report.summary())
         if report.failed:
             return 1
@@ -276,7 +277,7 @@ def _table2(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out else results_dir() / f"table2-robot_slide-{args.scale}.json"
     res = run_table2(cfg, out, command=args.command_line,
                      only_seeds=tuple(args.only_seeds) if args.only_seeds else None,
-                     launch_settings=settings)
+                     launch_settings=settings, run=args.run)
     print(render_table2(res))
     print(f"results: {out}")
     return 0
@@ -321,7 +322,7 @@ def _ceiling(args: argparse.Namespace) -> int:
         sources = [p for p in sources if p.name.split("-")[1] in args.tasks]
     out = Path(args.out) if args.out else results_dir() / "ceiling.json"
     run_ceiling_study(sources, command=args.command_line, path=out,
-                      max_train_envs=args.max_train_envs)
+                      max_train_envs=args.max_train_envs, run=args.run)
     print(f"results: {out}")
     return 0
 
@@ -332,7 +333,7 @@ def _ksweep(args: argparse.Namespace) -> int:
 
     out = Path(args.out) if args.out else results_dir() / "ksweep-cpu.json"
     run_k_sweep(tuple(args.bodies), tuple(args.ks), tuple(args.seeds), tuple(args.methods),
-                command=args.command_line, path=out)
+                command=args.command_line, path=out, run=args.run)
     print(f"results: {out}")
     return 0
 
@@ -366,7 +367,7 @@ def _robot_latent(args: argparse.Namespace) -> int:
     cfg = RobotLatentConfig(seeds=tuple(args.seeds), scale=args.scale, steps=args.steps,
                             device=args.device)
     out = Path(args.out) if args.out else results_dir() / f"robot-latent-{args.scale}.json"
-    res = run_robot_latent(cfg, out, command=args.command_line)
+    res = run_robot_latent(cfg, out, command=args.command_line, run=args.run)
     apply_style()
     save_figure(plot_robot_latent(res)[0].figure, out.with_suffix(".png"))
     for enc, rows in res["sc"].items():
@@ -780,6 +781,10 @@ def main(argv: list[str] | None = None) -> int:
         # the command line trains what it is asked at the scale it names; load mode (shipped
         # checkpoints instead of training) is the notebooks' default, not the experiments'
         default_to_full()
+        # the run mode and checkpoint options, decided once here and passed to every study
+        from iida_lite.modes import RunSettings, decide
+
+        args.run = decide(RunSettings.from_environment())
         return args.func(args)
     # bad input: a message, not a traceback. The package's own errors are ValueErrors (an
     # unknown name is checks.UnknownNameError, a KeyError too); a bare KeyError is a bug and

@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import os
 from collections.abc import Iterator
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from iida_lite.paths import DATA_DIR
@@ -99,6 +100,71 @@ def building_checkpoints() -> bool:
     if raw not in _SMOKE_VALUES:
         raise ValueError(f"IIDA_CHECKPOINTS_BUILD={raw!r} is not understood; use 1 or 0")
     return _SMOKE_VALUES[raw]
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """How a process obtains its models, decided once (``from_environment``, by
+    ``course.notebook_setup`` or the command line) and passed down to ``train_method``.
+
+    Attributes:
+        mode: ``"smoke"``, ``"load"`` or ``"full"`` (``run_mode``).
+        checkpoints: the shipped-checkpoint folder (``checkpoint_dir``).
+        strict: load mode: a model without a valid shipped checkpoint is an error
+            (``strict_checkpoints``), not a warning.
+        build: load mode: ship every model trained (``building_checkpoints``).
+        command: the command a checkpoint manifest records for what ``build`` ships.
+    """
+
+    mode: str = "full"
+    checkpoints: Path = field(default_factory=lambda: DATA_DIR / "checkpoints")
+    strict: bool = False
+    build: bool = False
+    command: str = "IIDA_CHECKPOINTS_BUILD=1 (by hand)"
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {list(MODES)}; got {self.mode!r}")
+        object.__setattr__(self, "checkpoints", Path(self.checkpoints))
+
+    @classmethod
+    def from_environment(cls) -> RunSettings:
+        """The settings of ``IIDA_MODE``/``IIDA_SMOKE``, ``IIDA_CHECKPOINTS``,
+        ``IIDA_CHECKPOINTS_STRICT``, ``IIDA_CHECKPOINTS_BUILD`` and
+        ``IIDA_CHECKPOINTS_COMMAND`` (clear errors for values they do not understand)."""
+        return cls(mode=run_mode(), checkpoints=checkpoint_dir(), strict=strict_checkpoints(),
+                   build=building_checkpoints(), command=checkpoints_command())
+
+    @property
+    def load(self) -> bool:
+        """Whether shipped checkpoints come first (load mode)."""
+        return self.mode == "load"
+
+
+_DECIDED: list[RunSettings] = []
+
+
+def decide(run: RunSettings) -> RunSettings:
+    """Record ``run`` as this process's run settings (``notebook_setup`` and the command line
+    call it once): ``current_run_settings`` returns it from then on, and a ``train_method``
+    called without ``run`` (a notebook's cell) uses it instead of reading the environment
+    again. Returns ``run``."""
+    if not isinstance(run, RunSettings):
+        raise TypeError(f"decide() takes a RunSettings; got {run!r}")
+    _DECIDED[:] = [run]
+    return run
+
+
+def forget_decision() -> None:
+    """Undo ``decide``: the environment's settings apply again (tests call it between
+    tests, so one test's ``notebook_setup`` never decides another's mode)."""
+    _DECIDED.clear()
+
+
+def current_run_settings() -> RunSettings:
+    """The run settings ``decide`` recorded, or, in a process that never decided (a Python
+    prompt, a test), ``RunSettings.from_environment()``."""
+    return _DECIDED[0] if _DECIDED else RunSettings.from_environment()
 
 
 RUN_TAG_ENV = "IIDA_RUN_TAG"

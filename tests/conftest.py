@@ -15,6 +15,17 @@ def one_torch_thread():
     torch.set_num_threads(before)
 
 
+@pytest.fixture(autouse=True)
+def undecided_run_settings():
+    """Each test starts and ends with no decided run settings (``modes.decide``): a test's
+    ``notebook_setup`` or command line never fixes the mode of the next test in the worker."""
+    from iida_lite.modes import forget_decision
+
+    forget_decision()
+    yield
+    forget_decision()
+
+
 @pytest.fixture
 def toy_data(monkeypatch):
     """Replace ``build_datasets`` by toy splits (``s' = s + k a``); returns the list of

@@ -259,9 +259,9 @@ def test_arms_are_built_through_make_robot_outside_the_robot_room():
 
 
 #: The scale tables of ``experiments/scales.py``: only the experiments room resolves a scale.
-SCALE_TABLES = ("PAPER_TRAINING", "PAPER_N_CONTEXT", "SMOKE_N_CONTEXT", "SMOKE_TRAINING",
-                "CPU_TRAINING", "CPU_N_CONTEXT", "CPU_METHOD", "SMOKE_METHOD", "PAPER_METHOD",
-                "METHOD_LR")
+SCALE_TABLES = ("SCALE_TABLE", "scale_of", "METHOD_LR", "MethodScale",
+                # the tables before #33 made them one, should they come back
+                "PAPER_TRAINING", "CPU_TRAINING", "SMOKE_TRAINING", "CPU_METHOD")
 
 
 def below_experiments() -> list[Path]:
@@ -299,8 +299,8 @@ def test_a_config_reaches_the_rooms_below_experiments_resolved():
 
 
 def test_the_settings_check_sees_a_parameter_and_a_table():
-    src = ("def f(x: ExperimentConfig, y: int):\n    return CPU_TRAINING[y]\n"
+    src = ("def f(x: ExperimentConfig, y: int):\n    return SCALE_TABLE[y]\n"
            "def g(cfg: 'ExperimentConfig | None'):\n    return cfg\n")
     found = experiment_config_uses(src)
     assert any(s.startswith("f(x: ExperimentConfig)") for s in found)
-    assert any("CPU_TRAINING" in s for s in found) and any(s.startswith("g(cfg") for s in found)
+    assert any("SCALE_TABLE" in s for s in found) and any(s.startswith("g(cfg") for s in found)

@@ -34,14 +34,13 @@ def settings() -> set[str]:
     lengths, context sizes, iMAML's reduced budget, network widths, the wind range, and small
     counts (seeds, "k of n")."""
     out = {str(n) for n in range(11)}
-    for table in (scales.PAPER_TRAINING, scales.CPU_TRAINING):
-        for t in table.values():
-            out |= {str(t["steps"]), str(t["lr_decay_step"])}
-    out |= {str(n) for n in scales.PAPER_N_CONTEXT.values()}
-    out |= {str(n) for n in scales.CPU_N_CONTEXT.values()}
-    imaml = scales.CPU_METHOD["imaml"]
-    out |= {str(imaml["train"]["steps"]), str(imaml["train_bodies"]["steps"]),
-            str(imaml["train"]["batch_size"]), *map(str, imaml["overrides"]["hidden"])}
+    for (scale, _), spec in scales.SCALE_TABLE.items():
+        if scale == "smoke":
+            continue
+        out |= {str(spec.train["steps"]), str(spec.train["lr_decay_step"]), str(spec.n_context)}
+        for m in spec.methods.values():
+            out |= {str(v) for k, v in m.train.items() if k in ("steps", "batch_size")}
+            out |= {str(w) for w in m.model.get("hidden", ())}
     out |= {"256", "512", "5000"}  # DR's and the paper's iMAML widths; the iMAML run to do
     out |= {f"{SLIDE_PUCK_SPACE.high[SLIDE_PUCK_SPACE.names.index('wind_x')]:g}"}
     out |= {"64000", "40000", "20000", "10000", "2000", "1000"}  # also written with spaces

@@ -21,7 +21,13 @@ import numpy as np
 from iida_lite import __version__
 from iida_lite.checks import is_int
 from iida_lite.gl import configure_rendering
-from iida_lite.modes import MODES, run_mode, smoke_mode  # noqa: F401 - smoke_mode re-exported
+from iida_lite.modes import (  # noqa: F401 - run_mode and smoke_mode re-exported
+    MODES,
+    RunSettings,
+    decide,
+    run_mode,
+    smoke_mode,
+)
 from iida_lite.style import apply_style
 
 T = TypeVar("T")
@@ -98,7 +104,10 @@ def notebook_setup(seed: int = 0, verbose: bool = True) -> NotebookConfig:
     if not is_int(seed):
         raise ValueError(f"notebook_setup(seed=...) needs an int seed, e.g. seed=0; got "
                          f"{seed!r} ({type(seed).__name__})")
-    mode = run_mode()  # fail on a bad IIDA_MODE / IIDA_SMOKE before doing anything else
+    # the run mode and checkpoint options, decided once for this kernel (``modes.decide``);
+    # a bad IIDA_MODE / IIDA_SMOKE fails here, before anything else is done
+    run = decide(RunSettings.from_environment())
+    mode = run.mode
     backend = configure_rendering()
     missing = []
     for name in ("torch", "mujoco", "matplotlib"):

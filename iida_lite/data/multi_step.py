@@ -59,8 +59,9 @@ SMOKE_PATHS: dict[str, tuple[int, int, int]] = {
     "hopper": (4, 2, 2), "swimmer": (4, 2, 2), "humanoid": (3, 1, 1)}
 SMOKE_ENVS: dict[str, int] = {"hopper": 4, "swimmer": 4, "humanoid": 4}
 SMOKE_MAX_STEPS: dict[str, int] = {"hopper": 60, "swimmer": 60, "humanoid": 40}
-#: CPU scale (``runner.CPU_TRAINING``): a quarter of the paper's paths (Humanoid 10/3/3), capped
-#: at 200 control steps, 10 environments per split -- built in well under a minute per body.
+#: CPU scale (``experiments.scales.SCALE_TABLE``): a quarter of the paper's paths (Humanoid
+#: 10/3/3), capped at 200 control steps, 10 environments per split -- built in well under a
+#: minute per body.
 CPU_PATHS: dict[str, tuple[int, int, int]] = {
     "hopper": (20, 5, 5), "swimmer": (20, 5, 5), "humanoid": (10, 3, 3)}
 CPU_ENVS: dict[str, int] = {"hopper": 10, "swimmer": 10, "humanoid": 10}

@@ -26,6 +26,7 @@ from iida_lite.experiments.results import block_key, load_results, shipped_files
 from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.table1 import _experiment_of, task_datasets
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, count, method_color
 from iida_lite.train.cached import train_method
@@ -85,9 +86,10 @@ def entry_label(key: str, labels: dict[str, str] | None = None, sep: str = ", ")
 
 def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
                       path: str | Path | None = None, max_train_envs: int = MAX_TRAIN_ENVS,
-                      progress: bool = True) -> dict[str, Any]:
+                      progress: bool = True, run: RunSettings | None = None) -> dict[str, Any]:
     """Measure the ceiling of every (task, scale, seed) of ``sources`` (default
-    ``ceiling_sources()``), writing ``path`` after each seed and resuming from it.
+    ``ceiling_sources()``), writing ``path`` after each seed and resuming from it (``run``: the
+    run settings of DR's models, ``train_method``).
 
     Every entry records the command that measured it; the file's ``reproduce`` names the one
     command that remakes the whole file.
@@ -138,7 +140,7 @@ def run_ceiling_study(sources: list[Path] | None = None, command: str = "",
                                  policy=exp.policy)
             cfg = exp.train_config("dr", seed, data["val"]).replace(progress=progress)
             trained = train_method("dr", data["train"], data["val"], cfg, seed,
-                                   exp.method_overrides("dr"), cache=True)
+                                   exp.method_overrides("dr"), cache=True, run=run)
             ev_seed = evaluation_seed(seed)
             dr = evaluate_subsets(trained.model, data["test"], exp.context_size,
                                   seed=ev_seed)["mse"]

@@ -31,6 +31,7 @@ from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import selected_step
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, method_color, readable_log_axis
 from iida_lite.train.cached import train_method
@@ -53,11 +54,13 @@ def k_datasets(body: str, k: int, seed: int, progress: bool = False) -> dict[str
 def run_k_sweep(bodies: tuple[str, ...] = ("swimmer", "humanoid"),
                 ks: tuple[int, ...] = (10, 30, 100), seeds: tuple[int, ...] = (0, 1, 2),
                 methods: tuple[str, ...] = KSWEEP_METHODS, command: str = "",
-                path: str | Path | None = None, progress: bool = True) -> dict[str, Any]:
+                path: str | Path | None = None, progress: bool = True,
+                run: RunSettings | None = None) -> dict[str, Any]:
     """Train and test every (body, K, seed, method), writing ``path`` after each run and
-    resuming from it. Returns ``{"format", "version", "command", "config", "versions",
-    "created", "runs": [{"body", "k", "seed", "method", "test_mse", "best_val_mse",
-    "best_step", "wall_time_s"}]}`` (test MSE in squared original units, Table I's average)."""
+    resuming from it (``run``: the run settings of its models, ``train_method``). Returns
+    ``{"format", "version", "command", "config", "versions", "created", "runs": [{"body", "k",
+    "seed", "method", "test_mse", "best_val_mse", "best_step", "wall_time_s"}]}`` (test MSE in
+    squared original units, Table I's average)."""
     bodies = names("bodies", bodies, BODIES)
     methods = names("methods", methods, KSWEEP_METHODS)
     seeds = check_seeds("seeds", seeds)
@@ -88,7 +91,8 @@ def run_k_sweep(bodies: tuple[str, ...] = ("swimmer", "humanoid"),
                     t0 = time.perf_counter()
                     cfg = exp.train_config(method, seed, data["val"]).replace(progress=progress)
                     trained = train_method(method, data["train"], data["val"], cfg, seed,
-                                           exp.method_overrides(method), cache=True)
+                                           exp.method_overrides(method), cache=True,
+                                           run=run)
                     test = evaluate_subsets(trained.model, data["test"], exp.context_size,
                                             seed=evaluation_seed(seed))
                     out["runs"].append({"body": body, "k": k, "seed": seed, "method": method,

@@ -53,6 +53,7 @@ from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.style import method_label, panel_grid, short_label, variant_color
 from iida_lite.train.cached import train_method
 
@@ -60,7 +61,8 @@ from iida_lite.train.cached import train_method
 def train_test_grid(method: str, datasets: Mapping[str, ContextDataset], config: TrainConfig,
                     train_sizes: Sequence[int | tuple[int, int]] = (1, 2, 4, 8),
                     test_sizes: Sequence[int] = DEFAULT_SIZES, seed: int = 0,
-                    test: ContextDataset | None = None) -> np.ndarray:
+                    test: ContextDataset | None = None, run: RunSettings | None = None
+                    ) -> np.ndarray:
     """Train ``method`` once per training context size, test each model at every test size.
 
     Args:
@@ -72,6 +74,7 @@ def train_test_grid(method: str, datasets: Mapping[str, ContextDataset], config:
         test_sizes: testing ``N`` per column.
         seed: training seed (models come from ``experiment.train_method``, so they are cached).
         test: dataset to test on (default ``datasets["test"]``; a wider one allows larger N).
+        run: the run settings (``train.cached.train_method``).
 
     Returns:
         ``(len(train_sizes), len(test_sizes))`` test MSE; NaN where the test set cannot provide
@@ -84,7 +87,8 @@ def train_test_grid(method: str, datasets: Mapping[str, ContextDataset], config:
             cfg = config.replace(variable_n=True, n_context_range=tuple(n_train))
         else:
             cfg = config.replace(n_context=int(n_train), variable_n=False, n_context_range=None)
-        model = train_method(method, datasets["train"], datasets["val"], cfg, seed).model
+        model = train_method(method, datasets["train"], datasets["val"], cfg, seed,
+                             run=run).model
         with warnings.catch_warnings():
             warnings.simplefilter("ignore" if i else "default")  # warn once, not per row
             sweep = context_size_sweep({method: model}, test, test_sizes, seed)
@@ -206,30 +210,31 @@ def wide_test_set(config: LatentStudyConfig, seed: int, test: ContextDataset,
     return build_datasets(wide, progress=progress)["test"]
 
 
-def _models(config: LatentStudyConfig, data: dict[str, ContextDataset], seed: int
-            ) -> dict[str, Any]:
+def _models(config: LatentStudyConfig, data: dict[str, ContextDataset], seed: int,
+            run: RunSettings | None = None) -> dict[str, Any]:
     """The fixed-N Table I models and the variable-N ones, ``{name: model}``."""
     exp = config.experiment()
     n = exp.context_size
     models = {}
     for method in config.encoders:
         cfg = exp.train_config(method, seed, data["val"])
-        models[method] = train_method(method, data["train"], data["val"], cfg, seed).model
+        models[method] = train_method(method, data["train"], data["val"], cfg, seed,
+                                      run=run).model
     for method in config.variable_n:
         cfg = exp.train_config(method, seed, data["val"]).replace(variable_n=True,
                                                                   n_context_range=(0, n + 1))
         models[variable_name(method)] = train_method(method, data["train"], data["val"], cfg,
-                                                     seed).model
+                                                     seed, run=run).model
     return models
 
 
-def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False
-                 ) -> dict[str, Any]:
+def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False,
+                 run: RunSettings | None = None) -> dict[str, Any]:
     """Every per-seed analysis of the module docstring; a JSON-ready dict."""
     t0 = time.perf_counter()
     data = task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
-    models = _models(config, data, seed)
+    models = _models(config, data, seed, run)
     sweep = latent.context_size_sweep(models, test, config.sizes, seed=seed)
     envs = range(min(config.sc_envs, test.n_envs))
     floor_model = latent.random_init_like(models[config.encoders[0]], data["train"])
@@ -257,14 +262,15 @@ def analyse_seed(config: LatentStudyConfig, seed: int, progress: bool = False
             "wall_time_s": round(time.perf_counter() - t0, 1)}
 
 
-def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[str, Any]:
+def grid(config: LatentStudyConfig, seed: int, progress: bool = False,
+         run: RunSettings | None = None) -> dict[str, Any]:
     """The train-N x test-N grid of ``config.grid_method`` on one seed."""
     t0 = time.perf_counter()
     data = task_datasets(config.task, config.scale, seed, progress)
     test = wide_test_set(config, seed, data["test"], progress)
     base = config.experiment().train_config(config.grid_method, seed, data["val"])
     mse = train_test_grid(config.grid_method, data, base, config.grid_train_sizes,
-                                 config.sizes, seed=seed, test=test)
+                                 config.sizes, seed=seed, test=test, run=run)
     return {"method": config.grid_method, "seed": seed,
             "train_sizes": [list(n) if isinstance(n, tuple) else n
                             for n in config.grid_train_sizes],
@@ -274,8 +280,10 @@ def grid(config: LatentStudyConfig, seed: int, progress: bool = False) -> dict[s
 
 
 def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
-              progress: bool = True, command: str | None = None) -> dict[str, Any]:
-    """Run (or resume) the study, writing ``path`` after every seed and after the grid."""
+              progress: bool = True, command: str | None = None,
+              run: RunSettings | None = None) -> dict[str, Any]:
+    """Run (or resume) the study, writing ``path`` after every seed and after the grid;
+    ``run``: the run settings its models are obtained with (``train_method``)."""
     path = Path(path)
     if path.is_dir():
         raise IsADirectoryError(f"{path} is a folder; the study file needs a file name")
@@ -291,13 +299,13 @@ def run_study(config: LatentStudyConfig, path: str | Path, resume: bool = True,
     grid_seed = config.seeds[0]  # the grid is always the first seed's, resumed or not
     for seed in config.seeds:
         if str(seed) not in res["seeds"]:
-            res["seeds"][str(seed)] = analyse_seed(config, seed, progress)
+            res["seeds"][str(seed)] = analyse_seed(config, seed, progress, run)
             STUDY_FILE.save(path, res)
             if progress:
                 print(f"latent study {config.task} seed {seed}: "
                       f"{res['seeds'][str(seed)]['wall_time_s']:.0f} s")
         if config.grid_method and res["grid"] is None and seed == grid_seed:
-            res["grid"] = grid(config, seed, progress)
+            res["grid"] = grid(config, seed, progress, run)
             STUDY_FILE.save(path, res)
     return res
 

@@ -64,7 +64,7 @@ from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import run_experiment, task_datasets
 from iida_lite.io import locked, update_json, write_json
-from iida_lite.modes import current_run_tag, run_tag
+from iida_lite.modes import RunSettings, current_run_settings, current_run_tag, run_tag
 from iida_lite.paths import cache_dir
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import resolve_device
@@ -87,6 +87,8 @@ class Job:
         tag: the ``IIDA_RUN_TAG`` of the process that made the job (``reproduce`` counts the
             models trained under it); the job sets it wherever it runs, so a node whose
             environment is not exported (``SBATCH_EXPORT=NONE``) still logs under it.
+        run: the run settings (mode, checkpoint options) decided by the process that made the
+            job, carried to wherever it runs (never re-read from a worker's environment).
     """
 
     key: str
@@ -95,6 +97,7 @@ class Job:
     train: tuple[tuple[str, Any], ...] = ()
     command: str = ""
     tag: str = field(default_factory=current_run_tag)
+    run: RunSettings = field(default_factory=current_run_settings)
 
     @property
     def method(self) -> str:
@@ -177,33 +180,44 @@ def _single(config: ExperimentConfig, method: str, seed: int) -> ExperimentConfi
     return config.single(method, seed)  # keeps the other methods' overrides (see single)
 
 
-def table1_jobs(config: ExperimentConfig, results: str | Path, command: str = "") -> list[Job]:
-    """One job per (seed, method) of ``config`` (seed-major, as the serial runner)."""
+def _run(run: RunSettings | None) -> RunSettings:
+    """The jobs' run settings: ``run``, or this process's (``modes.current_run_settings``)."""
+    return current_run_settings() if run is None else run
+
+
+def table1_jobs(config: ExperimentConfig, results: str | Path, command: str = "",
+                run: RunSettings | None = None) -> list[Job]:
+    """One job per (seed, method) of ``config`` (seed-major, as the serial runner), each with
+    the run settings ``run``."""
+    run = _run(run)
     return [Job(f"table1/{config.task}/{m}/{s}", _single(config, m, s), str(results),
-                command=command)
+                command=command, run=run)
             for s in config.seeds for m in config.methods]
 
 
 def model_jobs(config: ExperimentConfig, changes: Sequence[tuple[str, dict[str, Any]]] = (
-        ("", {}),)) -> list[Job]:
+        ("", {}),), run: RunSettings | None = None) -> list[Job]:
     """One model job per (seed, method, change) of ``config``; ``changes`` are
-    ``(label, TrainConfig fields)`` pairs ("" / {} the experiment's own training)."""
+    ``(label, TrainConfig fields)`` pairs ("" / {} the experiment's own training); ``run``:
+    the jobs' run settings."""
+    run = _run(run)
     return [Job(f"model/{config.task}/{m}/{s}" + (f"/{label}" if label else ""),
-                _single(config, m, s), train=tuple(sorted(ch.items())))
+                _single(config, m, s), train=tuple(sorted(ch.items())), run=run)
             for s in config.seeds for m in config.methods for label, ch in changes]
 
 
-def latent_jobs(study: Any) -> list[Job]:
+def latent_jobs(study: Any, run: RunSettings | None = None) -> list[Job]:
     """The models a latent study (``LatentStudyConfig``) trains: every encoder at the fixed N
     and, for ``variable_n``, with a variable N, on every seed; and the train-N grid's models on
     the first seed. Exactly ``latent_study._models`` and ``grid``'s ``train_method`` calls."""
     exp = study.experiment()
     n = exp.context_size
-    out = model_jobs(exp)
+    run = _run(run)
+    out = model_jobs(exp, run=run)
     if study.variable_n:
         var = dataclasses.replace(exp, methods=tuple(study.variable_n))
         out += model_jobs(var, (("variable-n", {"variable_n": True,
-                                                "n_context_range": (0, n + 1)}),))
+                                                "n_context_range": (0, n + 1)}),), run)
     if study.grid_method:
         grid_exp = dataclasses.replace(exp, methods=(study.grid_method,),
                                        seeds=(study.seeds[0],))
@@ -215,7 +229,7 @@ def latent_jobs(study: Any) -> list[Job]:
             else:
                 rows.append((f"grid-{size}", {"n_context": int(size), "variable_n": False,
                                               "n_context_range": None}))
-        out += model_jobs(grid_exp, rows)
+        out += model_jobs(grid_exp, rows, run)
     seen, unique = set(), []
     for job in out:  # a grid row equal to the fixed-N model is one job
         ident = (job.method, job.seed, job.train)
@@ -272,13 +286,14 @@ def run_job(job: Job) -> dict[str, Any]:
     with run_tag(job.tag or None):
         data = _datasets(job.config, job.seed)
         if job.results:
-            run_experiment(job.config, job.results, progress=False, command=job.command)
+            run_experiment(job.config, job.results, progress=False, command=job.command,
+                           run=job.run)
         else:
             cfg = job.config.train_config(job.method, job.seed, data["val"])
             if job.train:
                 cfg = cfg.replace(**dict(job.train))
             train_method(job.method, data["train"], data["val"], cfg, job.seed,
-                         job.config.method_overrides(job.method))
+                         job.config.method_overrides(job.method), run=job.run)
     return {"key": job.key, "wall_s": round(time.perf_counter() - t0, 2),
             "device": str(resolve_device(job.config.device))}
 
@@ -480,9 +495,10 @@ def finish_remotely(fn: Callable[..., Any], settings: LaunchSettings, *args: Any
     return job.result()
 
 
-def latent_study_step(study: Any, path: str | Path, resume: bool, command: str) -> dict:
+def latent_study_step(study: Any, path: str | Path, resume: bool, command: str,
+                      run: RunSettings | None = None) -> dict:
     """The latent study once its models are trained (``latent_jobs``): cache hits only."""
-    return run_study(study, path, resume=resume, progress=False, command=command)
+    return run_study(study, path, resume=resume, progress=False, command=command, run=run)
 
 
 def open_loop_step(kwargs: dict[str, Any]) -> dict:

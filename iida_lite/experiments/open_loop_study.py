@@ -15,6 +15,7 @@ from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.train.cached import train_method
 
 OPEN_LOOP_FORMAT = "iida-lite-open-loop"
@@ -28,8 +29,10 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
                         methods: tuple[str, ...] | None = None, horizon: int = 20,
                         n_starts: int = 64, steps: int | None = None, device: str = "auto",
                         progress: bool = True, command: str = "",
-                        path: str | Path | None = None, policy: str = "linear") -> dict:
-    """Open-loop error curves of every Table I method on one body's test environments.
+                        path: str | Path | None = None, policy: str = "linear",
+                        run: RunSettings | None = None) -> dict:
+    """Open-loop error curves of every Table I method on one body's test environments
+    (``run``: the run settings of its models, ``train_method``).
 
     The models are those of ``python -m iida_lite table1 --task body --scale scale`` (same
     settings -> the same cache entries, so nothing is retrained after a Table I run; missing
@@ -94,7 +97,7 @@ def run_open_loop_study(body: str, scale: str = "cpu", seeds: tuple[int, ...] = 
         for method in todo:
             train_cfg = cfg.train_config(method, seed, data["val"]).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
-                               cfg.method_overrides(method))
+                               cfg.method_overrides(method), run=run)
             err = open_loop_error(out.model, family, data["test"], horizon=horizon,
                                   n_starts=n_starts, n_context=cfg.context_size,
                                   seed=2000 + seed)

@@ -34,7 +34,7 @@ from iida_lite.checks import is_int, is_num
 from iida_lite.data.policies import policy_data_label, policy_variant
 from iida_lite.experiments import paper
 from iida_lite.experiments.results_file import ResultsFileError, ResultsKind
-from iida_lite.experiments.scales import ExperimentConfig, scale_label
+from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.paths import DATA_DIR
 from iida_lite.style import count, method_color, method_label, readable_log_axis
 
@@ -67,7 +67,11 @@ _CONFIG_OPTIONAL: dict[str, tuple[Any, str]] = {
     "select_on": (lambda v: v is None or isinstance(v, str), "a subset name (str) or null"),
     "variant": (lambda v: isinstance(v, str), "a label (str)"),
     "policy": (lambda v: isinstance(v, str), "a behaviour-policy name (str)"),
+    "label": (lambda v: isinstance(v, str) and bool(v), "a scale label (str)"),
 }
+#: Config fields that say how a file is shown, not how its runs were made: a run that extends a
+#: file never needs them (``same_settings``).
+_DISPLAY: tuple[str, ...] = ("label",)
 
 
 def _mse(v: Any) -> bool:
@@ -225,7 +229,7 @@ def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
                               ExperimentConfig(task=c["task"], scale=c["scale"]).selection)
         if c.get("n_context") is None:  # the default, as the file or the command spells it
             c["n_context"] = ExperimentConfig(task=c["task"], scale=c["scale"]).context_size
-        return {k: v for k, v in c.items() if k not in EXTENSIBLE}
+        return {k: v for k, v in c.items() if k not in EXTENSIBLE + _DISPLAY}
     return strip(old) == strip(new)
 
 
@@ -657,14 +661,18 @@ def selection_rule(res: dict[str, Any]) -> str:
 
 def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     """(task, scale label, edits, selection rule, variant): files that share it form one
-    table block. Data from another behaviour policy than the standing one (``config["policy"]``)
-    is a variant of its own: ``"<variant>-<policy>-policy"`` (``"sac-policy"`` alone)."""
+    table block. The scale label is the config's ``scale``, or its ``label`` where a file
+    records one (the four single-step files made with ``--scale paper --steps 10000``, iMAML's
+    with ``--steps 1000``: the CPU scale's data and training, labelled ``"cpu"`` once by
+    ``scripts/migrate_scale_labels.py``). Data from another behaviour policy than the standing
+    one (``config["policy"]``) is a variant of its own: ``"<variant>-<policy>-policy"``
+    (``"sac-policy"`` alone)."""
     if "block" in res:  # a merged block keeps the key of its files
         return tuple(res["block"])
     config = res["config"]
     variant = "-".join(filter(None, (str(config.get("variant", "")),
                                      policy_variant(config.get("policy", "linear")))))
-    return (config["task"], scale_label(config), config.get("edits", "mjspec"),
+    return (config["task"], config.get("label", config["scale"]), config.get("edits", "mjspec"),
             selection_rule(res), variant)
 
 

@@ -37,6 +37,7 @@ from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.robot.catalogue import task_spec
 from iida_lite.style import method_color, method_label
 from iida_lite.train.cached import train_method
@@ -83,8 +84,10 @@ class RobotLatentConfig:
 
 
 def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
-                     progress: bool = True, command: str | None = None) -> dict[str, Any]:
-    """Self-consistency of every encoder and seed at every size, and the t-SNE maps.
+                     progress: bool = True, command: str | None = None,
+                     run: RunSettings | None = None) -> dict[str, Any]:
+    """Self-consistency of every encoder and seed at every size, and the t-SNE maps (``run``:
+    the run settings of its models, ``train_method``).
 
     Returns ``{"sc": {encoder: [[score per size] per seed]}, "sc_floor": {encoder: [[score per
     size] per seed]} (a random-init copy of the first encoder), "chance", "sizes", "tsne":
@@ -104,7 +107,7 @@ def run_robot_latent(config: RobotLatentConfig, path: str | Path | None = None,
         for seed in config.seeds:
             cfg = exp.train_config(enc, seed).replace(progress=progress)
             model = train_method(enc, train, data["val"], cfg, seed,
-                                 exp.method_overrides(enc)).model
+                                 exp.method_overrides(enc), run=run).model
             row = []
             for n in config.sizes:
                 z, labels = collect_latents(model, test, n, config.n_sets, seed=seed)

@@ -6,6 +6,7 @@ import copy
 import dataclasses
 import json
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -32,63 +33,107 @@ SCALES = ("smoke", "cpu", "paper")
 #: table): their runs select checkpoints on the at-rest validation MSE by default.
 AT_REST_TASKS = ("slide_puck", "push_box")
 
-#: Gradient steps and LR schedule per task at paper scale (the original: Slide Puck 4000 epochs
-#: of ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at
-#: 15000 epochs).
-PAPER_TRAINING: dict[str, dict[str, Any]] = {
-    "slide_puck": {"steps": 64000, "lr_decay_step": 32000, "eval_every": 1000},
-    "push_box": {"steps": 40000, "lr_decay_step": 30000, "eval_every": 1000},
-    # multi-step bodies: the original trained 30 / 4 / 4 "epochs" of one step per transition
-    # (millions of steps); we use a fixed budget with the same x0.1 decay near the end
-    "hopper": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
-    "swimmer": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
-    "humanoid": {"steps": 20000, "lr_decay_step": 15000, "eval_every": 1000},
-    # robot sliding (appendix): 10 000 steps, best validation checkpoint; x0.1 LR at half, as
-    # the single-step tasks' CPU scale
-    "robot_slide": {"steps": 10000, "lr_decay_step": 5000, "eval_every": 250},
-}
-#: Context points at train and test time (paper: 8 single-step, 128 multi-step); smoke-mode
-#: multi-step data has as few as 40 transitions per environment, so smoke uses 32 there.
-PAPER_N_CONTEXT: dict[str, int] = {"slide_puck": 8, "push_box": 8, "hopper": 128,
-                                   "swimmer": 128, "humanoid": 128, "robot_slide": 4}
-SMOKE_N_CONTEXT: dict[str, int] = {**PAPER_N_CONTEXT, "hopper": 32, "swimmer": 32,
-                                   "humanoid": 32}
-SMOKE_TRAINING: dict[str, Any] = {"steps": 1500, "eval_every": 250}
-#: The CPU scale: the largest runs that finish on 2 CPU cores in about an hour per table block.
-#: Single-step tasks: the paper's data, 10 000 steps (x0.1 LR at 5 000). Multi-step bodies: the
-#: ``MultiStepConfig.cpu`` data (20/5/5 paths of <= 200 steps, Humanoid 10/3/3; 10 environments
-#: per split), N = 32 context points, 2 000 steps (x0.1 LR at 1 500). Paper scale stays one flag
-#: away (``--scale paper``) and runs unchanged on a GPU.
-CPU_TRAINING: dict[str, dict[str, Any]] = {
-    **{t: {"steps": 10000, "lr_decay_step": 5000, "eval_every": 1000}
-       for t in ("slide_puck", "push_box")},
-    **{b: {"steps": 2000, "lr_decay_step": 1500, "eval_every": 250}
-       for b in ("hopper", "swimmer", "humanoid")},
-    # 840 slides: the paper's 10 000 steps fit a CPU
-    "robot_slide": PAPER_TRAINING["robot_slide"],
-}
-CPU_N_CONTEXT: dict[str, int] = SMOKE_N_CONTEXT
-#: CPU-scale iMAML: the 128-wide network and 16-task meta-batches of the smoke scale, 1 000
-#: meta-steps on single-step tasks, 300 on the bodies (whose inner loops see 32 points).
-CPU_METHOD: dict[str, dict[str, Any]] = {
-    "imaml": {"overrides": {"hidden": (128, 128)},
-              "train": {"steps": 1000, "lr_decay_step": 500, "eval_every": 500,
-                        "batch_size": 16},
-              "train_bodies": {"steps": 300, "lr_decay_step": 225, "eval_every": 100,
-                               "batch_size": 16}},
-}
-#: Smoke-mode model and training changes. iMAML adapts a weight copy per task, ~100x the cost of
-#: an IIDA step at the paper's sizes on a CPU: smoke mode uses 16 tasks per meta-batch, a 128-wide
-#: network and 100 steps (stated wherever its numbers are shown); ``steps`` does not override it.
-SMOKE_METHOD: dict[str, dict[str, Any]] = {
-    "imaml": {"overrides": {"hidden": (128, 128)},
-              "train": {"steps": 100, "batch_size": 16, "eval_every": 50}},
-}
-#: Paper-scale training changes per method: iMAML meta-batches of 16 tasks (the paper does not
-#: state its meta-batch; 16 is the iMAML authors' script default).
-PAPER_METHOD: dict[str, dict[str, Any]] = {"imaml": {"train": {"batch_size": 16}}}
+@dataclass(frozen=True)
+class MethodScale:
+    """What a scale changes for one method: model fields (``model``, e.g. iMAML's narrower
+    network) and training fields (``train``; a ``steps`` here is the method's own budget, which
+    an experiment's ``steps`` does not override)."""
+
+    model: Mapping[str, Any] = field(default_factory=dict)
+    train: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Scale:
+    """One scale of one task: its training fields (``TrainConfig`` fields, with
+    ``lr_decay_step``, the step of a x0.1 LR decay), its context size ``n_context`` (points at
+    training and test time) and each method's changes (``methods``)."""
+
+    train: Mapping[str, Any]
+    n_context: int
+    methods: Mapping[str, MethodScale] = field(default_factory=dict)
+
+
 #: Method-specific learning rates (paper: iMAML's outer LR 2.5e-3; everything else 1e-3).
 METHOD_LR: dict[str, float] = {"imaml": 2.5e-3}
+_SINGLE = ("slide_puck", "push_box")
+_BODIES = ("hopper", "swimmer", "humanoid")
+#: iMAML adapts a weight copy per task, ~100x the cost of an IIDA step at the paper's sizes on a
+#: CPU: the smoke and CPU scales use 16 tasks per meta-batch and a 128-wide network (stated
+#: wherever its numbers are shown).
+_IMAML_SMALL = {"hidden": (128, 128)}
+
+#: Every scale x task, the one table of the experiments' settings (``resolve`` merges it with an
+#: experiment's own choices).
+#:
+#: * ``paper``: the paper's data and training lengths. Slide Puck: the original's 4000 epochs of
+#:   ~16 iterations with a x0.1 step at half; Push Box 20000 epochs of 2 iterations, step at 15000
+#:   epochs. The bodies: the original trained 30 / 4 / 4 "epochs" of one step per transition
+#:   (millions of steps); we use a fixed budget with the same x0.1 decay near the end. Robot
+#:   sliding (appendix): 10 000 steps, best validation checkpoint, x0.1 LR at half. Context: 8
+#:   single-step, 128 multi-step, 4 on the robot. iMAML: meta-batches of 16 tasks (the paper
+#:   does not state its meta-batch; 16 is the iMAML authors' script default).
+#: * ``cpu``: the largest runs that finish on 2 CPU cores in about an hour per table block.
+#:   Single-step tasks: the paper's data, 10 000 steps (x0.1 LR at 5 000). Multi-step bodies: the
+#:   ``MultiStepConfig.cpu`` data (20/5/5 paths of <= 200 steps, Humanoid 10/3/3; 10
+#:   environments per split), N = 32 context points, 2 000 steps (x0.1 LR at 1 500). The robot:
+#:   840 slides, the paper's 10 000 steps fit a CPU. iMAML: 1 000 meta-steps on single-step
+#:   tasks, 300 on the bodies (whose inner loops see 32 points).
+#: * ``smoke``: small data, 1 500 steps; smoke-mode multi-step data has as few as 40 transitions
+#:   per environment, so N = 32 there. iMAML: 100 steps.
+SCALE_TABLE: dict[tuple[str, str], Scale] = {
+    **{("paper", t): Scale({"steps": steps, "lr_decay_step": decay, "eval_every": 1000}, n,
+                           {"imaml": MethodScale(train={"batch_size": 16})})
+       for t, steps, decay, n in (("slide_puck", 64000, 32000, 8), ("push_box", 40000, 30000, 8),
+                                  *((b, 20000, 15000, 128) for b in _BODIES))},
+    ("paper", "robot_slide"): Scale({"steps": 10000, "lr_decay_step": 5000, "eval_every": 250},
+                                    4, {"imaml": MethodScale(train={"batch_size": 16})}),
+    **{("cpu", t): Scale({"steps": 10000, "lr_decay_step": 5000, "eval_every": 1000}, 8,
+                         {"imaml": MethodScale(_IMAML_SMALL, {
+                             "steps": 1000, "lr_decay_step": 500, "eval_every": 500,
+                             "batch_size": 16})})
+       for t in _SINGLE},
+    **{("cpu", b): Scale({"steps": 2000, "lr_decay_step": 1500, "eval_every": 250}, 32,
+                         {"imaml": MethodScale(_IMAML_SMALL, {
+                             "steps": 300, "lr_decay_step": 225, "eval_every": 100,
+                             "batch_size": 16})})
+       for b in _BODIES},
+    ("cpu", "robot_slide"): Scale({"steps": 10000, "lr_decay_step": 5000, "eval_every": 250}, 4,
+                                  {"imaml": MethodScale(_IMAML_SMALL, {
+                                      "steps": 1000, "lr_decay_step": 500, "eval_every": 500,
+                                      "batch_size": 16})}),
+    **{("smoke", t): Scale({"steps": 1500, "eval_every": 250}, n,
+                           {"imaml": MethodScale(_IMAML_SMALL, {"steps": 100, "batch_size": 16,
+                                                                "eval_every": 50})})
+       for t, n in (("slide_puck", 8), ("push_box", 8), *((b, 32) for b in _BODIES),
+                    ("robot_slide", 4))},
+}
+
+
+def scale_of(scale: str, task: str) -> Scale:
+    """The ``SCALE_TABLE`` entry of ``scale`` and ``task`` (clear errors for unknown names)."""
+    choice("scale", scale, SCALES)
+    choice("task", task, ALL_TASKS)
+    return SCALE_TABLE[(scale, task)]
+
+
+def resolve(scale: str, task: str, method: str, steps: int | None = None
+            ) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The one merge of the settings of a (scale, task, method): ``(training fields, model
+    fields)``. Training: the scale's, then the method's (``MethodScale.train``), then
+    ``steps`` unless the method fixes its own; the x0.1 LR decay moves to half of a ``steps``
+    that ends before it. Model: the method's ``MethodScale.model``. Also the learning rate
+    (``METHOD_LR``)."""
+    spec = scale_of(scale, task)
+    own = spec.methods.get(method, MethodScale())
+    t = {**spec.train, **own.train}
+    decay = ({"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
+             if "lr_decay_step" in t else {})
+    if steps is not None and "steps" not in own.train:
+        t["steps"] = steps
+        if decay and decay["lr_decay_step"] >= steps:
+            decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, steps // 2)}
+    return {"lr": METHOD_LR.get(method, 1e-3), **t, **decay}, dict(own.model)
 
 
 @dataclass(frozen=True)
@@ -200,25 +245,15 @@ class ExperimentConfig:
         return "at_rest" if self.task in AT_REST_TASKS else "all"
 
     @property
-    def scale_label(self) -> str:
-        """The scale a reader should see: ``"cpu"`` also for ``scale="paper"`` runs of a
-        single-step task shortened with ``steps`` to exactly the CPU scale's training (the
-        shipped single-step files were made that way), else ``scale``."""
-        return scale_label(self.to_json())
-
-    @property
     def context_size(self) -> int:
         """``n_context``, or the task's default at this scale."""
         if self.n_context is not None:
             return self.n_context
-        table = {"smoke": SMOKE_N_CONTEXT, "cpu": CPU_N_CONTEXT}.get(self.scale,
-                                                                      PAPER_N_CONTEXT)
-        return table[self.task]
+        return scale_of(self.scale, self.task).n_context
 
     def method_overrides(self, method: str) -> dict[str, Any]:
         """Model fields of ``method``: the scale's defaults, then ``overrides``."""
-        table = {"smoke": SMOKE_METHOD, "cpu": CPU_METHOD}.get(self.scale, {})
-        out = dict(table.get(method, {}).get("overrides", {}))
+        _, out = resolve(self.scale, self.task, method)
         out.update(dict(dict(self.overrides).get(method, ())))
         return out
 
@@ -230,30 +265,12 @@ class ExperimentConfig:
         default ``select_on`` (None), data that records no end statuses is selected on all
         transitions (there is nothing to leave out); an explicit ``select_on="at_rest"`` on such
         data fails in ``fit``."""
-        if self.scale == "paper":
-            t = dict(PAPER_TRAINING[self.task])
-            t.update(PAPER_METHOD.get(method, {}).get("train", {}))
-            own = {}
-        elif self.scale == "cpu":
-            t = dict(CPU_TRAINING[self.task])
-            own = CPU_METHOD.get(method, {}).get(
-                "train_bodies" if self.task in BODIES else "train", {})
-            t.update(own)
-        else:
-            t = dict(SMOKE_TRAINING)
-            own = SMOKE_METHOD.get(method, {}).get("train", {})
-            t.update(own)
-        decay = ({"lr_decay_gamma": 0.1, "lr_decay_step": t.pop("lr_decay_step")}
-                 if "lr_decay_step" in t else {})
-        if self.steps is not None and "steps" not in own:
-            t["steps"] = self.steps
-            if decay and decay["lr_decay_step"] >= self.steps:
-                decay = {"lr_decay_gamma": 0.1, "lr_decay_step": max(1, self.steps // 2)}
+        train, _ = resolve(self.scale, self.task, method, self.steps)
         select = self.selection
         if self.select_on is None and val is not None and val.status is None:
             select = "all"
-        return TrainConfig(lr=METHOD_LR.get(method, 1e-3), n_context=self.context_size,
-                           seed=seed, device=self.device, select_on=select, **t, **decay)
+        return TrainConfig(n_context=self.context_size, seed=seed, device=self.device,
+                           select_on=select, **train)
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
@@ -315,19 +332,3 @@ def _check_override_value(name: str, value: Any, default: Any) -> None:
     if not ok:
         raise ArgumentError(f"override {name} must be {kind}, like its default {default!r}; "
                             f"got {value!r}")
-
-
-def scale_label(config: dict[str, Any]) -> str:
-    """The scale label of a results file's ``config``: its ``scale``, except that a single-step
-    ``scale="paper"`` run with ``steps`` equal to the CPU scale's (10 000; an iMAML-only file:
-    1 000) is the CPU scale (same data, same steps and LR decay; the iMAML files validated every
-    1 000 steps where ``--scale cpu`` validates every 500) and is labelled ``"cpu"``: the
-    results page and the tables say "cpu" for both."""
-    task, scale, steps = config.get("task"), config.get("scale"), config.get("steps")
-    if scale != "paper" or task not in CPU_TRAINING or task in BODIES:
-        return str(scale)
-    imaml_only = list(config.get("methods", ())) == ["imaml"]
-    if steps == CPU_TRAINING[task]["steps"] or (
-            imaml_only and steps == CPU_METHOD["imaml"]["train"]["steps"]):
-        return "cpu"
-    return str(scale)

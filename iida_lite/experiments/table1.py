@@ -40,6 +40,7 @@ from iida_lite.experiments.results import (
 )
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable, this_command
+from iida_lite.modes import RunSettings
 from iida_lite.robot.dataset import ROBOT_LOG, log_to_dataset
 from iida_lite.style import count
 from iida_lite.train.cached import train_method
@@ -48,8 +49,9 @@ from iida_lite.train.loop import evaluate_subsets, evaluation_seed, per_transiti
 
 def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = True,
                    progress: bool = True, command: str | None = None,
-                   cache: bool = True) -> dict[str, Any]:
-    """Run (or resume) every (method, seed) of ``config``, writing ``path`` after each run.
+                   cache: bool = True, run: RunSettings | None = None) -> dict[str, Any]:
+    """Run (or resume) every (method, seed) of ``config``, writing ``path`` after each run;
+    ``run``: the run settings its models are obtained with (``train_method``).
 
     Trained models go through ``experiment.train_method``: with ``cache=True`` a model already
     trained with the same method, overrides, configuration, seed and data (by a notebook, say)
@@ -90,7 +92,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                 continue
             train_cfg = config.train_config(method, seed, data["val"]).replace(progress=progress)
             out = train_method(method, data["train"], data["val"], train_cfg, seed,
-                               config.method_overrides(method), cache=cache)
+                               config.method_overrides(method), cache=cache, run=run)
             test = evaluate_subsets(out.model, data["test"], config.context_size,
                                     seed=evaluation_seed(seed))
             test_mse = test["mse"]

@@ -57,6 +57,7 @@ from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
+from iida_lite.modes import RunSettings
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, action_prior
 from iida_lite.planning.trial import (
     Chooser,
@@ -340,14 +341,15 @@ the JSON (version 1 files, the trials inline, still read)."""
 def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
                command: str | None = None, cache: bool = True,
                only_seeds: tuple[int, ...] | None = None,
-               launch_settings: Any = None) -> dict[str, Any]:
+               launch_settings: Any = None, run: RunSettings | None = None) -> dict[str, Any]:
     """Run (or resume) Table II, writing ``path`` after every (row, seed, N) block.
 
     ``only_seeds`` runs only the blocks of those seeds (several processes may fill one file:
     every block is added under the file's lock, and a block another process finished is
     skipped). ``launch_settings`` (``launch.LaunchSettings``): train the table's models first as
     one model job per (method, seed) through the launcher (local worker processes or a Slurm
-    array), then run the trials here on cache hits.
+    array), then run the trials here on cache hits. ``run``: the run settings of the models
+    (``train_method``; the launcher's jobs get the same).
 
     Returns ``{"format", "version", "config", "command", "versions", "created", "blocks":
     {"row/seed/N": {"trials": [...], "val_mse", "wall_time_s"}}, "wall_time_s"}``; every trial
@@ -370,7 +372,7 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     exp = config.experiment()
     if launch_settings is not None:
         seeds = only_seeds or config.seeds
-        jobs = model_jobs(dataclasses.replace(exp, seeds=tuple(seeds)))
+        jobs = model_jobs(dataclasses.replace(exp, seeds=tuple(seeds)), run=run)
         report = launch(jobs, launch_settings, print if progress else None)
         if report.failed:
             raise RuntimeError(f"Table II's models did not all train:\n{report.summary()}")
@@ -393,7 +395,7 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
             if (row, seed) not in models:
                 cfg = exp.train_config(row, seed).replace(progress=progress)
                 trained = train_method(row, data["train"], data["val"], cfg, seed,
-                                       exp.method_overrides(row), cache=cache)
+                                       exp.method_overrides(row), cache=cache, run=run)
                 models[(row, seed)] = trained.model
                 val_mse[(row, seed)] = float(trained.best_val_mse)
             model = models[(row, seed)]

@@ -28,12 +28,11 @@ from iida_lite.io import file_header, library_versions, locked, read_json, sha25
 from iida_lite.models.dynamics import DynamicsModel
 from iida_lite.models.registry import make_model
 from iida_lite.modes import (
-    building_checkpoints,
+    RunSettings,
     checkpoint_dir,
     checkpoints_command,
+    current_run_settings,
     current_run_tag,
-    run_mode,
-    strict_checkpoints,
 )
 from iida_lite.paths import cache_dir
 from iida_lite.train.checkpoints import load_model, save_model
@@ -258,12 +257,13 @@ def shipped_recipe(method: str, train: ContextDataset | Mapping[str, Any],
 
 def shipped_model_path(method: str, train: ContextDataset, val: ContextDataset,
                        config: TrainConfig, seed: int = 0,
-                       overrides: Mapping[str, Any] | None = None) -> Path:
-    """Where a model of this recipe (``shipped_recipe``) is shipped when it is built
-    (``iida_lite.modes.checkpoint_dir()``); load mode finds shipped files by the recipe
-    recorded in the manifest (``find_shipped``), whatever their names."""
+                       overrides: Mapping[str, Any] | None = None,
+                       folder: Path | None = None) -> Path:
+    """Where a model of this recipe (``shipped_recipe``) is shipped when it is built (in
+    ``folder``, default ``iida_lite.modes.checkpoint_dir()``); load mode finds shipped files by
+    the recipe recorded in the manifest (``find_shipped``), whatever their names."""
     recipe = shipped_recipe(method, train, val, config, seed, overrides)
-    return checkpoint_dir() / f"{method}-{recipe_key(recipe)}.pt"
+    return (folder or checkpoint_dir()) / f"{method}-{recipe_key(recipe)}.pt"
 
 
 def find_shipped(recipe: Mapping[str, Any], folder: Path | None = None
@@ -422,16 +422,20 @@ def _load_trained(path: Path, method: str, seed: int, device: str) -> Trained:
 
 def train_method(method: str, train: ContextDataset, val: ContextDataset, config: TrainConfig,
                  seed: int = 0, overrides: Mapping[str, Any] | None = None,
-                 cache: bool = True) -> Trained:
+                 cache: bool = True, run: RunSettings | None = None) -> Trained:
     """Train ``method`` (weights and batches seeded by ``seed``), or load it.
 
-    In load mode (``iida_lite.modes.run_mode()``) a shipped checkpoint comes first, found by
+    ``run`` (``modes.RunSettings``): the run mode and checkpoint options the caller decided
+    (the command line and ``notebook_setup`` decide them once, ``modes.decide``; every study
+    passes them down); None, for a notebook cell or a prompt: ``modes.current_run_settings()``
+    (what was decided, else the environment's). In load mode a
+    shipped checkpoint (in ``run.checkpoints``) comes first, found by
     the recipe of the model and its data (``shipped_recipe``) and checked on load
     (``load_verified``: its file and its recorded evaluation MSE; ``check_data``: the reader's
     data against the ones it was trained beside); then the model cache; then training (load
     mode warns that it is training a model nobody shipped, or one that failed a check, which
-    ``IIDA_CHECKPOINTS_STRICT=1`` makes an error; with ``IIDA_CHECKPOINTS_BUILD=1`` it ships
-    what it trained). A cache entry that cannot be read
+    ``run.strict`` (``IIDA_CHECKPOINTS_STRICT=1``) makes an error; with ``run.build``
+    (``IIDA_CHECKPOINTS_BUILD=1``) it ships what it trained). A cache entry that cannot be read
     (damaged, or from another version) is trained again. A cache that cannot be written warns
     and returns the trained model anyway: training is never lost to a full disk or a read-only
     folder.
@@ -441,16 +445,19 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
     model = make_model(method, train.state_dim, train.action_dim,
                        None if train.params is None else train.params.shape[1], seed=seed,
                        **overrides)  # bad names or fields fail here, before any work
+    run = current_run_settings() if run is None else run
     path = cached_model_path(method, train, val, config, seed, overrides)
-    load_mode = cache and run_mode() == "load"
-    strict = load_mode and not building_checkpoints() and strict_checkpoints()
-    shipped = shipped_model_path(method, train, val, config, seed, overrides)
+    load_mode = cache and run.load
+    building = load_mode and run.build
+    strict = load_mode and not run.build and run.strict
+    shipped = shipped_model_path(method, train, val, config, seed, overrides, run.checkpoints)
     found, rejected = None, False
     if load_mode:
         try:
-            found = find_shipped(shipped_recipe(method, train, val, config, seed, overrides))
+            found = find_shipped(shipped_recipe(method, train, val, config, seed, overrides),
+                                 run.checkpoints)
             if found is not None:
-                trained = load_verified(*found, device=config.device)
+                trained = load_verified(*found, folder=run.checkpoints, device=config.device)
                 check_data(trained, found[1], train, val, config.n_context)
                 return trained
         except ShippedCheckpointError as err:
@@ -476,10 +483,10 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
             warnings.warn(f"cached model {path.name} is unreadable ({err}); training again",
                           stacklevel=2)
         else:
-            if load_mode and building_checkpoints():
-                ship_model(trained, shipped, train, val, config, overrides)
+            if building:
+                ship_model(trained, shipped, train, val, config, overrides, run.command)
             return trained
-    if load_mode and not building_checkpoints() and found is None and not rejected:
+    if load_mode and not run.build and found is None and not rejected:
         warnings.warn(f"load mode: no shipped checkpoint for {method} (seed {seed}, "
                       f"{config.steps} steps) in {shipped.parent}; training it now. "
                       "`python -m iida_lite checkpoints build <notebook>` ships it.", stacklevel=2)
@@ -495,13 +502,14 @@ def train_method(method: str, train: ContextDataset, val: ContextDataset, config
         except OSError as err:
             warnings.warn(f"could not write the model cache ({path}: {err}); the trained model "
                           "is returned but will be trained again next time", stacklevel=2)
-    if load_mode and building_checkpoints():
-        ship_model(trained, shipped, train, val, config, overrides)
+    if building:
+        ship_model(trained, shipped, train, val, config, overrides, run.command)
     return trained
 
 
 def ship_model(trained: Trained, path: Path, train: ContextDataset, val: ContextDataset,
-               config: TrainConfig, overrides: Mapping[str, Any]) -> Path:
+               config: TrainConfig, overrides: Mapping[str, Any],
+               command: str | None = None) -> Path:
     """Write ``trained`` as a shipped checkpoint and record it in the folder's manifest.
 
     float16 parameters when that moves the validation MSE (N = ``config.n_context``, the
@@ -544,7 +552,7 @@ def ship_model(trained: Trained, path: Path, train: ContextDataset, val: Context
                       "transitions": eval_set.n_transitions,
                       "mse": eval_mse(shipped_weights, ContextDataset.load(eval_file), n)},
              "versions": library_versions()}
-    command = checkpoints_command()
+    command = checkpoints_command() if command is None else command
     replaced: list[str] = []
 
     def change(old: Any) -> dict[str, Any]:
@@ -633,7 +641,8 @@ def _describe(recipe: Mapping[str, Any]) -> str:
 def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
             datasets: Mapping[str, ContextDataset], config: TrainConfig,
             seeds: Sequence[int] = (0,), n_context: int | None = None,
-            cache: bool = True) -> tuple[dict[str, np.ndarray], dict[str, list[Trained]]]:
+            cache: bool = True, run: RunSettings | None = None
+            ) -> tuple[dict[str, np.ndarray], dict[str, list[Trained]]]:
     """Train every method on every seed and evaluate on ``datasets["test"]``.
 
     Args:
@@ -642,6 +651,7 @@ def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
         config: training configuration (its seed is replaced by each seed).
         seeds: training seeds (the paper reports 3).
         n_context: context size at test time (default: ``config.n_context``).
+        run: the run settings (``train_method``).
 
     Returns:
         ``(test_mse, trained)``: ``{label: array (len(seeds),)}`` test MSE in original units,
@@ -658,8 +668,8 @@ def compare(methods: Sequence[str] | Mapping[str, Mapping[str, Any]],
     for label, spec in methods.items():
         spec = dict(spec)
         method = spec.pop("method", label)
-        runs = [train_method(method, datasets["train"], datasets["val"], config, s, spec, cache)
-                for s in seeds]
+        runs = [train_method(method, datasets["train"], datasets["val"], config, s, spec, cache,
+                             run) for s in seeds]
         trained[label] = runs
         mse[label] = np.array([evaluate(r.model, datasets["test"], n_test,
                                         seed=evaluation_seed(r.seed)) for r in runs])
