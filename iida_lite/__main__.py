@@ -60,14 +60,78 @@ def _datasets(args: argparse.Namespace) -> int:
 
 
 def table1_config(args: argparse.Namespace):
-    """The ``ExperimentConfig`` of parsed ``table1`` arguments."""
+    """The ``ExperimentConfig`` of parsed ``table1`` arguments: its flags, then every
+    ``--set KEY=VALUE`` (``parse_settings``)."""
     from iida_lite.experiments.scales import ExperimentConfig
 
-    return ExperimentConfig(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
-                            scale=args.scale, n_context=args.n_context, steps=args.steps,
-                            device=args.device, overrides=_parse_overrides(args.override),
-                            edits=args.edits, select_on=args.select, variant=args.variant,
-                            policy=args.policy)
+    fields, train, models = parse_settings(getattr(args, "set", []) or [])
+    overrides = {m: dict(f) for m, f in _parse_overrides(args.override)}
+    for m, f in models:
+        overrides.setdefault(m, {}).update(dict(f))
+    flags = dict(task=args.task, methods=tuple(args.methods), seeds=tuple(args.seeds),
+                 scale=args.scale, n_context=args.n_context, steps=args.steps,
+                 device=args.device, edits=args.edits, select_on=args.select,
+                 variant=args.variant, policy=args.policy)
+    return ExperimentConfig(**{**flags, **fields}, train=train,
+                            overrides=tuple((m, tuple(sorted(f.items())))
+                                            for m, f in sorted(overrides.items())))
+
+
+def _literal(text: str):
+    """A ``--set``/``--override`` value: a Python literal (``8``, ``2e-3``, ``(128, 128)``,
+    ``True``, ``None``), else the text itself."""
+    import ast
+
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        return text
+
+
+def parse_settings(items: list[str]) -> tuple[dict, tuple, tuple]:
+    """``--set KEY=VALUE`` items as ``(ExperimentConfig fields, train pairs, model
+    overrides)``, one dotted syntax for every setting of a Table I config:
+
+    * ``FIELD=VALUE``: an ``ExperimentConfig`` field (``n_context=8``, ``seeds=0,1``,
+      ``methods=dr,iida-mean``: comma lists for tuple fields);
+    * ``train.FIELD=VALUE``: a ``TrainConfig`` field of every run (``train.lr=2e-3``,
+      ``train.batch_size=128``; ``ExperimentConfig.train``);
+    * ``model.METHOD.FIELD=VALUE``: a model field of one method (``model.imaml.hidden=128,128``,
+      as ``--override imaml.hidden=128,128``).
+
+    The allowed keys are read from the dataclasses themselves, so a new field is settable as
+    soon as it exists; the values are checked where the config is built. A malformed item or an
+    unknown key raises ``ValueError`` naming the allowed ones."""
+    import dataclasses
+
+    from iida_lite.experiments.scales import ExperimentConfig
+
+    own = {f.name: f.default for f in dataclasses.fields(ExperimentConfig)}
+    fields: dict = {}
+    train: dict = {}
+    models: dict = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        if not sep or not key:
+            raise ValueError(f"--set takes KEY=VALUE (e.g. train.lr=2e-3); got {item!r}")
+        value = _literal(text)
+        head, _, rest = key.partition(".")
+        if head == "train" and rest and "." not in rest:
+            train[rest] = value
+        elif head == "model" and rest.count(".") == 1:
+            method, fld = rest.split(".")
+            models.setdefault(method, {})[fld] = value
+        elif not rest and head in own and head not in ("train", "overrides"):
+            if isinstance(own[head], tuple) and isinstance(value, str | int):
+                value = tuple(_literal(v) for v in str(value).split(","))
+            fields[head] = value
+        else:
+            allowed = sorted(k for k in own if k not in ("train", "overrides"))
+            raise ValueError(f"--set key {key!r} is not a setting; allowed: an ExperimentConfig "
+                             f"field ({', '.join(allowed)}), train.FIELD (a TrainConfig "
+                             "field) or model.METHOD.FIELD (a model field)")
+    return (fields, tuple(sorted(train.items())),
+            tuple((m, tuple(sorted(f.items()))) for m, f in sorted(models.items())))
 
 
 def _table1(args: argparse.Namespace) -> int:
@@ -163,8 +227,6 @@ def launch_settings(args: argparse.Namespace):
 
 def _parse_overrides(items: list[str]) -> tuple:
     """``["imaml.hidden=128,128", "iida-lstm.num_layers=1"]`` -> ExperimentConfig.overrides."""
-    import ast
-
     per: dict[str, dict[str, object]] = {}
     for item in items:
         try:
@@ -172,11 +234,7 @@ def _parse_overrides(items: list[str]) -> tuple:
             method, fld = key.split(".", 1)
         except ValueError:
             raise ValueError(f"--override takes METHOD.FIELD=VALUE, got {item!r}") from None
-        try:
-            parsed = ast.literal_eval(value)
-        except (ValueError, SyntaxError):
-            parsed = value
-        per.setdefault(method, {})[fld] = parsed
+        per.setdefault(method, {})[fld] = _literal(value)
     return tuple((m, tuple(sorted(f.items()))) for m, f in sorted(per.items()))
 
 
@@ -618,6 +676,10 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
                             "single-step tasks, all for the bodies; 'all' is the old rule)")
         p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
                        help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
+        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                       help="any setting, one dotted syntax (repeatable): an experiment field "
+                            "(n_context=8), train.FIELD (train.lr=2e-3) or model.METHOD.FIELD "
+                            "(model.imaml.hidden=128,128); applied after the flags")
         add_launch_flags(p)
         p.set_defaults(func=_table1)
 

@@ -91,3 +91,39 @@ def test_notebook_setup_decides_the_kernels_settings(monkeypatch):
     cfg = notebook_setup(verbose=False)
     monkeypatch.setenv("IIDA_MODE", "load")
     assert cfg.mode == "smoke" and current_run_settings().mode == "smoke"
+
+
+# ---------------------------------------------------------------------- one dotted syntax
+def test_one_dotted_syntax_reaches_every_kind_of_setting():
+    from iida_lite.__main__ import build_parser, table1_config
+
+    args = build_parser(["table1"]).parse_args([
+        "table1", "--task", "slide_puck", "--scale", "smoke", "--methods", "dr", "imaml",
+        "--override", "imaml.hidden=64,64", "--set", "n_context=4", "--set", "seeds=0,1",
+        "--set", "train.lr=0.002", "--set", "train.batch_size=32",
+        "--set", "model.imaml.inner_steps=3", "--set", "device=cpu"])
+    cfg = table1_config(args)
+    assert cfg.n_context == 4 and cfg.seeds == (0, 1) and cfg.device == "cpu"
+    assert dict(cfg.train) == {"lr": 0.002, "batch_size": 32}
+    assert cfg.method_overrides("imaml") == {"hidden": (64, 64), "inner_steps": 3}
+    t = cfg.train_config("dr", 0)
+    assert (t.lr, t.batch_size, t.n_context) == (0.002, 32, 4)
+    plain = ExperimentConfig(task="slide_puck", scale="smoke", methods=("dr",), device="cpu")
+    assert plain.train_config("dr", 0).batch_size == 64  # nothing set: the scale's
+
+
+@pytest.mark.parametrize("item,match", [
+    ("lr", "takes KEY=VALUE"),
+    ("train.nope=1", "TrainConfig has no field 'nope'"),
+    ("train.steps=10", "is the experiment's own; set it as steps"),
+    ("train.lr=fast", "must be a finite number"),
+    ("model.dr.nope=1", "dr has no field"),
+    ("colour=red", "is not a setting; allowed: an ExperimentConfig field"),
+])
+def test_a_bad_setting_is_refused_with_what_is_allowed(item, match):
+    from iida_lite.__main__ import build_parser, table1_config
+
+    args = build_parser(["table1"]).parse_args(["table1", "--scale", "smoke", "--methods",
+                                                "dr", "--set", item])
+    with pytest.raises((ValueError, KeyError), match=match):
+        table1_config(args)

@@ -68,6 +68,7 @@ _CONFIG_OPTIONAL: dict[str, tuple[Any, str]] = {
     "variant": (lambda v: isinstance(v, str), "a label (str)"),
     "policy": (lambda v: isinstance(v, str), "a behaviour-policy name (str)"),
     "label": (lambda v: isinstance(v, str) and bool(v), "a scale label (str)"),
+    "train": (lambda v: isinstance(v, list), "a list of [field, value] training settings"),
 }
 #: Config fields that say how a file is shown, not how its runs were made: a run that extends a
 #: file never needs them (``same_settings``).
@@ -223,7 +224,8 @@ def record_run(path: str | Path, config: dict[str, Any], run: dict[str, Any],
 def same_settings(old: dict[str, Any], new: dict[str, Any]) -> bool:
     """True when two experiment configs differ at most in their methods and seeds."""
     def strip(c: dict[str, Any]) -> dict[str, Any]:
-        c = {"edits": "mjspec", "variant": "", "policy": "linear", **c}  # older files lack them
+        c = {"edits": "mjspec", "variant": "", "policy": "linear", "train": [],
+             **c}  # older files lack them
         if c.get("select_on") is None:  # files before the field: the old rule, "all"
             c["select_on"] = ("all" if "select_on" not in c else
                               ExperimentConfig(task=c["task"], scale=c["scale"]).selection)

@@ -161,6 +161,10 @@ class ExperimentConfig:
             the rule of the files made before the change.
         variant: a label for a control experiment (e.g. ``"dr-imaml-budget"``: DR with
             iMAML's network and step count); a non-empty variant is its own table block.
+        train: ``((field, value), ...)``: ``TrainConfig`` fields set on every run after the
+            scale's (``--set train.lr=2e-3`` on the command line); the experiment's own fields
+            (``n_context``, ``steps``, ``device``, ``select_on``) and a run's ``seed`` are set
+            by their own names, not here.
         policy: multi-step bodies only: the behaviour policy of the data
             (``MultiStepConfig.policy``): ``"linear"`` (the standing policy of the shipped
             rows) or ``"sac"`` (the Soft Actor-Critic actor); a non-default policy is its own
@@ -179,6 +183,7 @@ class ExperimentConfig:
     select_on: str | None = None
     variant: str = ""
     policy: str = "linear"
+    train: tuple[tuple[str, Any], ...] = ()
 
     def __post_init__(self) -> None:
         choice("scale", self.scale, SCALES)
@@ -218,6 +223,7 @@ class ExperimentConfig:
         if self.steps is not None:
             object.__setattr__(self, "steps", int(self.steps))
         _check_overrides(self.overrides, self.methods)
+        object.__setattr__(self, "train", _check_train(self.train))
 
     def single(self, method: str, seed: int) -> ExperimentConfig:
         """The one run ``(method, seed)`` of this experiment, as a configuration of its own
@@ -270,10 +276,38 @@ class ExperimentConfig:
         if self.select_on is None and val is not None and val.status is None:
             select = "all"
         return TrainConfig(n_context=self.context_size, seed=seed, device=self.device,
-                           select_on=select, **train)
+                           select_on=select, **{**train, **dict(self.train)})
 
     def to_json(self) -> dict[str, Any]:
         return json.loads(json.dumps(dataclasses.asdict(self)))
+
+
+#: ``TrainConfig`` fields an experiment sets by their own names (``ExperimentConfig.train``
+#: refuses them): the context size, the steps, the device, the selection rule, the seed.
+OWN_TRAIN_FIELDS = ("n_context", "steps", "device", "select_on", "seed", "progress")
+
+
+def _check_train(pairs: Any) -> tuple[tuple[str, Any], ...]:
+    """``ExperimentConfig.train`` as sorted ``((field, value), ...)``: every field a
+    ``TrainConfig`` field not in ``OWN_TRAIN_FIELDS``, every value of its default's kind
+    (``_check_override_value``); ``ArgumentError`` naming what is wrong otherwise."""
+    if isinstance(pairs, str | bytes) or not isinstance(pairs, tuple | list) or not all(
+            isinstance(p, tuple | list) and len(p) == 2 and isinstance(p[0], str)
+            for p in pairs):
+        raise ArgumentError(f"train must be a tuple of (field, value) pairs; got {pairs!r}")
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    out = {}
+    for name, value in pairs:
+        if name in OWN_TRAIN_FIELDS:
+            raise ArgumentError(f"train field {name!r} is the experiment's own; set it as "
+                                f"{name} (--{name.replace('_', '-')} or --set {name}=...)")
+        if name not in defaults:
+            raise ArgumentError(f"TrainConfig has no field {name!r}; its fields are "
+                                f"{sorted(set(defaults) - set(OWN_TRAIN_FIELDS))}")
+        value = tuple(value) if isinstance(value, list) else value
+        _check_override_value(f"train.{name}", value, defaults[name])
+        out[name] = value
+    return tuple(sorted(out.items()))
 
 
 def _check_overrides(overrides: Any, methods: tuple[str, ...]) -> None:

@@ -96,7 +96,7 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
             test = evaluate_subsets(out.model, data["test"], config.context_size,
                                     seed=evaluation_seed(seed))
             test_mse = test["mse"]
-            run = {"method": method, "seed": seed, "test_mse": test_mse,
+            record = {"method": method, "seed": seed, "test_mse": test_mse,
                    "best_val_mse": out.best_val_mse,
                    "best_step": selected_step(out.history, train_cfg.select_on),
                    "steps_done": out.history["step"][-1],
@@ -105,11 +105,11 @@ def run_experiment(config: ExperimentConfig, path: str | Path, resume: bool = Tr
                    **({"torch_threads": out.torch_threads} if out.torch_threads else {}),
                    "metrics": {**run_metrics(out.history, train_cfg.select_on, test),
                                **extra_metrics(config, out.model, data["test"], seed)}}
-            res = record_run(path, config.to_json(), run, command,
+            res = record_run(path, config.to_json(), record, command,
                              data={seed: facts} if facts else None)
             if progress:
                 print(f"{config.task} {method} seed {seed}: test MSE {test_mse:.3e} "
-                      f"(best val {out.best_val_mse:.3e} at step {run['best_step']}, "
+                      f"(best val {out.best_val_mse:.3e} at step {record['best_step']}, "
                       f"{out.wall_time_s:.0f} s)")
     res.setdefault("session_seconds", round(time.perf_counter() - start, 1))
     return res
@@ -174,6 +174,8 @@ def _experiment_of(config: dict[str, Any]) -> ExperimentConfig:
     fields["overrides"] = tuple((m, tuple((f, tuple(v) if isinstance(v, list) else v)
                                           for f, v in fv))
                                 for m, fv in fields.get("overrides", ()))
+    fields["train"] = tuple((f, tuple(v) if isinstance(v, list) else v)
+                            for f, v in fields.get("train", ()))
     return ExperimentConfig(**fields)
 
 
