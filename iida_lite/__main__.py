@@ -487,15 +487,6 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 1 if any(e["status"] == "failed" for e in manifest["products"].values()) else 0
 
 
-def _readme(args: argparse.Namespace) -> int:
-    from iida_lite.experiments.readme import README, RESULTS_PAGE, write_readme
-
-    changed = write_readme(RESULTS_PAGE, README)
-    print(f"{RESULTS_PAGE} and {README}: generated blocks "
-          f"{'rewritten' if changed else 'already up to date'}")
-    return 0
-
-
 def _show(args: argparse.Namespace) -> int:
     import json
 
@@ -606,12 +597,6 @@ def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentPa
                             "results/reproduce-SCALE)")
         add_launch_flags(p)
         p.set_defaults(func=_reproduce)
-
-    p = sub.add_parser("readme", help="rewrite the generated results (docs/results.md), the "
-                                      "claims ledger (docs/claims.md) and the README's "
-                                      "headline from data/results/")
-    if want("readme"):
-        p.set_defaults(func=_readme)
 
     p = sub.add_parser("ceiling", help="every Table I task: the oracle ceiling (DR plus the "
                                        "exact environment shift) for every shipped seed")

@@ -82,7 +82,8 @@ def test_a_wheel_install_runs_chapter_00_and_verifies_its_checkpoints(tmp_path):
     shutil.copy(REPO_DIR / "notebooks" / "00_welcome.ipynb", elsewhere)
     run("-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts=", "--nbmake",
         "00_welcome.ipynb")
-    refused = subprocess.run([str(python), "-m", "iida_lite", "readme"], cwd=elsewhere,
+    refused = subprocess.run([str(python), "-m", "iida_lite", "course", "export", "--chapter",
+                              "03", "--out", str(elsewhere / "course")], cwd=elsewhere,
                              env=env, text=True, capture_output=True)
     assert refused.returncode != 0
     assert "needs the course's repository" in refused.stdout + refused.stderr

@@ -304,3 +304,17 @@ def test_the_settings_check_sees_a_parameter_and_a_table():
     found = experiment_config_uses(src)
     assert any(s.startswith("f(x: ExperimentConfig)") for s in found)
     assert any("SCALE_TABLE" in s for s in found) and any(s.startswith("g(cfg") for s in found)
+
+
+def test_the_package_never_imports_the_docs_writer():
+    """The repository's pages are written by ``scripts/make_docs.py``, outside the package:
+    no module of ``iida_lite`` imports ``scripts`` (an installed wheel has no pages)."""
+    offenders = []
+    for path in SOURCES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            offenders += [f"{module_name(path)}:{node.lineno}" for n in names
+                          if n == "scripts" or n.startswith("scripts.")]
+    assert not offenders, offenders
+    assert (PKG.parent / "scripts" / "make_docs.py").is_file()

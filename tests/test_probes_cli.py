@@ -115,12 +115,12 @@ def test_a_bug_is_not_printed_as_an_input_error(monkeypatch, capsys):
         return {}["missing"]
 
     for func, raises in ((unknown, False), (bug, True)):
-        monkeypatch.setattr(cli, "_readme", func)
+        monkeypatch.setattr(cli, "_ceiling", func)
         if raises:
             with pytest.raises(KeyError, match="missing"):
-                cli.main(["readme"])
+                cli.main(["ceiling"])
         else:
-            assert cli.main(["readme"]) == 2
+            assert cli.main(["ceiling"]) == 2
             assert capsys.readouterr().err == (
                 "error: unknown task 'nosuch'; allowed: ['slide_puck']\n")
 

@@ -7,26 +7,29 @@ import shutil
 
 import pytest
 
-import iida_lite.experiments.readme as readme
+import iida_lite.experiments.report as readme
 import iida_lite.experiments.results as results_mod
 from iida_lite.envs.slide_puck import SLIDE_PUCK_SPACE
 from iida_lite.experiments import scales
-from iida_lite.experiments.readme import (
+from iida_lite.experiments.report import (
     BEGIN,
     END,
     HEADLINE_BEGIN,
     HEADLINE_END,
-    README,
-    RESULTS_PAGE,
     headline_block,
-    numbers_in,
-    replace_block,
     results_block,
-    results_section,
-    unbacked_numbers,
 )
 from iida_lite.experiments.results import load_results
 from iida_lite.paths import DATA_DIR
+from scripts.make_docs import (
+    CLAIMS_PAGE,
+    README,
+    RESULTS_PAGE,
+    numbers_in,
+    replace_block,
+    results_section,
+    unbacked_numbers,
+)
 
 
 def settings() -> set[str]:
@@ -52,7 +55,7 @@ def test_the_results_page_holds_exactly_the_block_generated_from_the_shipped_fil
     i, j = text.find(BEGIN), text.find(END)
     assert 0 <= i < j, "docs/results.md lacks the generated results block"
     assert text[i:j + len(END)] == results_block(), (
-        "docs/results.md's block differs from data/results/: run `python -m iida_lite readme`")
+        "docs/results.md's block differs from data/results/: run `python scripts/make_docs.py`")
 
 
 def test_the_claims_ledger_holds_exactly_the_generated_table():
@@ -63,13 +66,12 @@ def test_the_claims_ledger_holds_exactly_the_generated_table():
         claims,
         claims_block,
     )
-    from iida_lite.experiments.readme import CLAIMS_PAGE
 
     text = CLAIMS_PAGE.read_text()
     i, j = text.find(CLAIMS_BEGIN), text.find(CLAIMS_END)
     assert 0 <= i < j, "docs/claims.md lacks the generated claims table"
     assert text[i:j + len(CLAIMS_END)] == claims_block(), (
-        "docs/claims.md differs from data/results/: run `python -m iida_lite readme`")
+        "docs/claims.md differs from data/results/: run `python scripts/make_docs.py`")
     rows = claims()
     assert {r.verdict for r in rows} <= set(VERDICTS)
     for needed in ("63%", "explicit ID", "Hopper", "Table II", "self-consistent", "t-SNE",
@@ -94,7 +96,7 @@ def test_the_readme_holds_exactly_the_generated_headline():
     i, j = text.find(HEADLINE_BEGIN), text.find(HEADLINE_END)
     assert 0 <= i < j, "the README lacks the generated headline"
     assert text[i:j + len(HEADLINE_END)] == headline_block(), (
-        "the README's headline differs from data/results/: run `python -m iida_lite readme`")
+        "the README's headline differs from data/results/: run `python scripts/make_docs.py`")
     head = headline_block()
     assert any("." in n for n in numbers_in(head)), "the headline shows no measured number"
     assert len(head.strip().splitlines()) == 2 + 2 + 3  # markers, blank lines, three lines

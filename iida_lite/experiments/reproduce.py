@@ -36,7 +36,7 @@ from typing import Any
 
 from iida_lite.envs.registry import BODIES, SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
-from iida_lite.experiments.readme import table_rows
+from iida_lite.experiments.report import table_rows
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.table2 import load_table2
 from iida_lite.experiments.table2_render import render_table2
