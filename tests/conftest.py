@@ -31,7 +31,7 @@ def toy_data(monkeypatch):
     """Replace ``build_datasets`` by toy splits (``s' = s + k a``); returns the list of
     seeds whose datasets were built."""
     import iida_lite.experiments.latent_study as latent_study_mod
-    import iida_lite.experiments.table1 as table1_mod
+    import iida_lite.robot.dataset as task_data_mod
     from tests.test_experiment import toy_split
 
     calls = []
@@ -42,6 +42,7 @@ def toy_data(monkeypatch):
                 "val": toy_split(6, 12, cfg.seed + 10, "val"),
                 "test": toy_split(6, 12, cfg.seed + 20, "test")}
 
-    for module in (table1_mod, latent_study_mod):  # where the runners look the builder up
+    for module in (task_data_mod, latent_study_mod):  # where task_datasets and the latent
+        # study's wide test set look the builder up
         monkeypatch.setattr(module, "build_datasets", fake_build)
     return calls

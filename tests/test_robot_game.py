@@ -10,7 +10,7 @@ import pytest
 
 from iida_lite.course.robot_game import SlideGame
 from iida_lite.experiments import ExperimentConfig
-from iida_lite.experiments.table1 import task_datasets
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.train import train_method
 
 matplotlib.use("Agg")

@@ -62,7 +62,7 @@ def test_every_block_has_one_trial_per_goal_with_the_same_goals_for_every_row(ta
 
 
 def test_fresh_starts_are_not_the_goal_slides_own(table):
-    from iida_lite.experiments.table1 import task_datasets
+    from iida_lite.robot.dataset import task_datasets
 
     cfg, path, res, _ = table
     test = task_datasets("robot_slide", "smoke", 0, False)["test"]
@@ -161,7 +161,7 @@ def test_rms_euclidean_error_is_the_root_of_the_mean_squared_distance(table):
     import torch
 
     from iida_lite.experiments import ExperimentConfig, rms_euclidean_m, run_experiment
-    from iida_lite.experiments.table1 import task_datasets
+    from iida_lite.robot.dataset import task_datasets
     from iida_lite.train import train_method
     from iida_lite.train.loop import evaluation_seed
 

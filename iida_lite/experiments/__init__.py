@@ -66,7 +66,6 @@ from iida_lite.experiments.table1 import (
     rms_euclidean_m,
     robot_errors,
     run_experiment,
-    task_datasets,
 )
 from iida_lite.experiments.table2 import (
     TableIIConfig,
@@ -78,6 +77,7 @@ from iida_lite.experiments.table2 import (
 from iida_lite.experiments.table2_render import render_table2
 from iida_lite.experiments.table2_stats import context_sweep, per_object_table, summarize_table2
 from iida_lite.paths import results_dir
+from iida_lite.robot.dataset import task_datasets
 
 __all__ = [
     "load_any",

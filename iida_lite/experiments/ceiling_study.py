@@ -24,10 +24,11 @@ from iida_lite.data.policies import POLICY_VARIANTS, policy_data_label, policy_v
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import block_key, load_results, shipped_files, shipped_results
 from iida_lite.experiments.results_file import ResultsKind
-from iida_lite.experiments.table1 import _experiment_of, task_datasets
+from iida_lite.experiments.table1 import _experiment_of
 from iida_lite.io import check_writable
 from iida_lite.modes import RunSettings
 from iida_lite.paths import DATA_DIR
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.style import METHOD_LABELS, TASK_LABELS, count, method_color
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed

@@ -21,9 +21,9 @@ from iida_lite.data.policies import policy_path
 from iida_lite.envs.bodies import get_body
 from iida_lite.envs.registry import BODIES
 from iida_lite.experiments.results_file import ResultsKind
-from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
 from iida_lite.paths import DATA_DIR
+from iida_lite.robot.dataset import task_datasets
 
 FLOORS_FORMAT = "iida-lite-floors"
 FLOORS_VERSION = 1

@@ -51,9 +51,9 @@ from iida_lite.data.single_step import DatasetConfig, build_datasets
 from iida_lite.envs.registry import SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.scales import SCALES, ExperimentConfig
-from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
 from iida_lite.modes import RunSettings
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.style import method_label, panel_grid, short_label, variant_color
 from iida_lite.train.cached import train_method
 

@@ -62,10 +62,11 @@ from iida_lite.experiments.latent_study import run_study
 from iida_lite.experiments.open_loop_study import run_open_loop_study
 from iida_lite.experiments.results import load_results
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.experiments.table1 import run_experiment, task_datasets
+from iida_lite.experiments.table1 import run_experiment
 from iida_lite.io import locked, update_json, write_json
 from iida_lite.modes import RunSettings, current_run_settings, current_run_tag, run_tag
 from iida_lite.paths import cache_dir
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import resolve_device
 

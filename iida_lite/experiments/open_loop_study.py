@@ -13,9 +13,9 @@ from iida_lite.envs.registry import BODIES
 from iida_lite.experiments import paper
 from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
 from iida_lite.modes import RunSettings
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.train.cached import train_method
 
 OPEN_LOOP_FORMAT = "iida-lite-open-loop"

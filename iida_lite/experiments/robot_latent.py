@@ -35,10 +35,10 @@ from iida_lite.analysis.latent import (
 from iida_lite.experiments import paper
 from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
 from iida_lite.modes import RunSettings
 from iida_lite.robot.catalogue import task_spec
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.style import method_color, method_label
 from iida_lite.train.cached import train_method
 

@@ -19,17 +19,14 @@ the test MSE over all transitions (``test_mse``) and over those at rest
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from iida_lite.data.multi_step import MultiStepConfig, build_multistep
-from iida_lite.data.ribbons import SPLITS
-from iida_lite.data.single_step import DatasetConfig, build_datasets
-from iida_lite.envs.registry import BODIES, ROBOT_TASKS
+from iida_lite.data.single_step import DatasetConfig
+from iida_lite.envs.registry import ROBOT_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.results import (
     load_results,
@@ -41,7 +38,7 @@ from iida_lite.experiments.results import (
 from iida_lite.experiments.scales import ExperimentConfig
 from iida_lite.io import check_writable, this_command
 from iida_lite.modes import RunSettings
-from iida_lite.robot.dataset import ROBOT_LOG, log_to_dataset
+from iida_lite.robot.dataset import task_datasets
 from iida_lite.style import count
 from iida_lite.train.cached import train_method
 from iida_lite.train.loop import evaluate_subsets, evaluation_seed, per_transition_mse
@@ -271,32 +268,3 @@ def dataset_facts(data: dict[str, Any], policy: str = "linear") -> dict[str, Any
     if policy != "linear":
         facts["policy_sha256"] = data["train"].recipe["policy_sha256"]
     return facts
-
-
-def task_datasets(task: str, scale: str, seed: int, progress: bool,
-                  edits: str = "mjspec", splits: tuple[str, ...] | None = None,
-                  policy: str = "linear") -> dict[str, Any]:
-    """``{split: ContextDataset}`` of a single-step task or a relabelled multi-step body at
-    ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` and
-    ``policy`` (bodies only) as in ``ExperimentConfig``. ``splits`` (single-step tasks only):
-    build just these, with the same content as in the whole set (each split draws from its
-    own seed), e.g. ``("test",)`` to evaluate a shipped model without simulating its training
-    set."""
-    if splits is not None and (task in ROBOT_TASKS or task in BODIES):
-        raise ValueError(f"splits= applies to the single-step tasks; {task!r} builds all splits")
-    if task in ROBOT_TASKS:  # one shipped collection; the seed is the training seed only
-        return {split: log_to_dataset(ROBOT_LOG, splits=[split]) for split in SPLITS}
-    if task in BODIES:
-        cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits).with_policy(policy)
-        return build_multistep(cfg, progress=progress)
-    if policy != "linear":
-        raise ValueError(f"policy={policy!r} applies to the multi-step bodies, not {task!r}")
-
-    cfg = DatasetConfig.for_mode(task, scale == "smoke", seed)
-    if splits is not None:
-        unknown = sorted(set(splits) - {name for name, _, _ in cfg.sizes})
-        if unknown:
-            raise ValueError(f"unknown split(s) {unknown}; {task} has "
-                             f"{[name for name, _, _ in cfg.sizes]}")
-        cfg = dataclasses.replace(cfg, sizes=tuple(x for x in cfg.sizes if x[0] in splits))
-    return build_datasets(cfg, progress=progress)

@@ -55,7 +55,6 @@ from iida_lite.experiments.launch import LaunchSettings, launch, model_jobs
 from iida_lite.experiments.results import shipped_files
 from iida_lite.experiments.results_file import ResultsKind
 from iida_lite.experiments.scales import ExperimentConfig
-from iida_lite.experiments.table1 import task_datasets
 from iida_lite.io import check_writable
 from iida_lite.modes import RunSettings
 from iida_lite.planning import CEMConfig, PlannerConfig, VelocityBox, action_prior
@@ -70,7 +69,7 @@ from iida_lite.planning.trial import (
 from iida_lite.progress import progress_bar
 from iida_lite.robot.catalogue import NOISE_PRESETS, default_limits, task_spec
 from iida_lite.robot.collect import limits_from_bounds
-from iida_lite.robot.dataset import ROBOT_LOG
+from iida_lite.robot.dataset import ROBOT_LOG, task_datasets
 from iida_lite.robot.factory import make_robot
 from iida_lite.robot.log import read_log
 from iida_lite.robot.sim import SimSliderRobot

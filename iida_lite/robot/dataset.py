@@ -12,12 +12,18 @@ This is the one module of ``iida_lite.robot`` that imports ``ContextDataset``.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from iida_lite.data.context import ContextDataset
+from iida_lite.data.multi_step import MultiStepConfig, build_multistep
+from iida_lite.data.ribbons import SPLITS
+from iida_lite.data.single_step import DatasetConfig, build_datasets
+from iida_lite.envs.registry import BODIES, ROBOT_TASKS
 from iida_lite.io import sha256_file
 from iida_lite.paths import DATA_DIR
 from iida_lite.robot.catalogue import PARAM_NAMES, TASK_VERSION
@@ -86,3 +92,36 @@ def log_to_dataset(path: str | Path, splits: Sequence[str] | None = None,
         command=contents.header.get("command", ""), log=str(path), recipe=recipe,
         state_names=["object_x [m]", "object_y [m]"],
         action_names=["angle [rad]", "velocity [m/s]"])
+
+
+# ---------------------------------------------------------------------- every task's data
+# The one room below the experiments that sees both the simulators' data (``data``) and the
+# robot's log (this module): every study gets its datasets here, by task name.
+def task_datasets(task: str, scale: str, seed: int, progress: bool,
+                  edits: str = "mjspec", splits: tuple[str, ...] | None = None,
+                  policy: str = "linear") -> dict[str, Any]:
+    """``{split: ContextDataset}`` of any task of the course: the robot's shipped collection
+    (``ROBOT_LOG``), a single-step task or a relabelled multi-step body at
+    ``scale`` (single-step tasks use the paper's data at the CPU scale); ``edits`` and
+    ``policy`` (bodies only) as in ``ExperimentConfig``. ``splits`` (single-step tasks only):
+    build just these, with the same content as in the whole set (each split draws from its
+    own seed), e.g. ``("test",)`` to evaluate a shipped model without simulating its training
+    set."""
+    if splits is not None and (task in ROBOT_TASKS or task in BODIES):
+        raise ValueError(f"splits= applies to the single-step tasks; {task!r} builds all splits")
+    if task in ROBOT_TASKS:  # one shipped collection; the seed is the training seed only
+        return {split: log_to_dataset(ROBOT_LOG, splits=[split]) for split in SPLITS}
+    if task in BODIES:
+        cfg = MultiStepConfig.for_scale(task, scale, seed).with_edits(edits).with_policy(policy)
+        return build_multistep(cfg, progress=progress)
+    if policy != "linear":
+        raise ValueError(f"policy={policy!r} applies to the multi-step bodies, not {task!r}")
+
+    cfg = DatasetConfig.for_mode(task, scale == "smoke", seed)
+    if splits is not None:
+        unknown = sorted(set(splits) - {name for name, _, _ in cfg.sizes})
+        if unknown:
+            raise ValueError(f"unknown split(s) {unknown}; {task} has "
+                             f"{[name for name, _, _ in cfg.sizes]}")
+        cfg = dataclasses.replace(cfg, sizes=tuple(x for x in cfg.sizes if x[0] in splits))
+    return build_datasets(cfg, progress=progress)
