@@ -20,7 +20,7 @@ import os
 import shlex
 import sys
 import time
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from pathlib import Path
 
 # Each command imports the MuJoCo- and model-heavy rooms it needs inside its function, and the
@@ -549,264 +549,310 @@ def _checkpoints(args: argparse.Namespace) -> int:
     return 1 if problems else 0
 
 
+def _args_datasets(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``datasets``'s arguments."""
+    p.add_argument("--task", choices=names.single_step, default="slide_puck")
+    p.add_argument("--scale", choices=names.scales, default="paper")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
+    p.set_defaults(func=_datasets)
+
+
+def _args_stops(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``stops``'s arguments."""
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--census-n", type=int, default=1000,
+                   help="parameter draws of the rest-force census")
+    p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
+    p.set_defaults(func=_stops)
+
+
+def _args_reproduce(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``reproduce``'s arguments."""
+    p.add_argument("--scale", choices=names.scales, default="smoke")
+    p.add_argument("--only", nargs="+", default=None, metavar="PRODUCT",
+                   help="products (e.g. table1-hopper, or a prefix: table1, latent, openloop)")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--methods", nargs="+", default=None,
+                   help="Table I methods (default: all six)")
+    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None,
+                   help="folder of every output and manifest.json (default: "
+                        "results/reproduce-SCALE)")
+    add_launch_flags(p)
+    p.set_defaults(func=_reproduce)
+
+
+def _args_ceiling(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``ceiling``'s arguments."""
+    p.add_argument("--tasks", nargs="+", choices=names.tasks, default=None,
+                   help="only these tasks (default: every shipped Table I file with DR)")
+    p.add_argument("--max-train-envs", type=int, default=100,
+                   help="training environments averaged for the shift (default 100)")
+    p.add_argument("--out", default=None, help="JSON (default: results/ceiling.json)")
+    p.set_defaults(func=_ceiling)
+
+
+def _args_ksweep(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``ksweep``'s arguments."""
+    p.add_argument("--bodies", nargs="+", choices=names.bodies,
+                   default=["swimmer", "humanoid"])
+    p.add_argument("--ks", nargs="+", type=int, default=[10, 30, 100],
+                   help="training-environment counts")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--methods", nargs="+", default=["dr", "explicit", "iida-mean"])
+    p.add_argument("--out", default=None, help="JSON (default: results/ksweep-cpu.json)")
+    p.set_defaults(func=_ksweep)
+
+
+def _args_floors(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``floors``'s arguments."""
+    p.add_argument("--bodies", nargs="+", choices=names.bodies, default=names.bodies)
+    p.add_argument("--scale", choices=names.scales, default="cpu")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--out", default=None,
+                   help="JSON (default: results/floors-SCALE.json, or "
+                        "floors-SCALE-sac-policy.json with --policy sac)")
+    add_policy_flag(p)
+    p.set_defaults(func=_floors)
+
+
+def _args_table1(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``table1``'s arguments."""
+    p.add_argument("--task", choices=names.tasks, default="slide_puck")
+    p.add_argument("--methods", nargs="+", default=names.methods)
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=names.scales, default="paper")
+    p.add_argument("--n-context", type=int, default=None,
+                   help="context points (default: 8 single-step, 128 multi-step)")
+    p.add_argument("--steps", type=int, default=None, help="override gradient steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="results JSON (default: results/...)")
+    p.add_argument("--restart", action="store_true", help="ignore an existing results file")
+    p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
+                   help="bodies: 'original' compiles Hopper/Swimmer environments with the "
+                        "original code's runtime edits (stale inertia), to measure their "
+                        "effect")
+    p.add_argument("--variant", default="",
+                   help="label of a control experiment (its own table block), e.g. "
+                        "dr-imaml-budget")
+    add_policy_flag(p)
+    p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
+                   help="copy the runs of an older all-slides-selected file that the at-rest "
+                        "rule cannot change (every val and test slide at rest) instead of "
+                        "training them again")
+    p.add_argument("--select", choices=["all", "at_rest"], default=None,
+                   help="validation MSE that keeps a checkpoint (default: at_rest for "
+                        "single-step tasks, all for the bodies; 'all' is the old rule)")
+    p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
+                   help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="any setting, one dotted syntax (repeatable): an experiment field "
+                        "(n_context=8), train.FIELD (train.lr=2e-3) or model.METHOD.FIELD "
+                        "(model.imaml.hidden=128,128); applied after the flags")
+    add_launch_flags(p)
+    p.set_defaults(func=_table1)
+
+
+def _args_latent(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``latent``'s arguments."""
+    p.add_argument("--task", choices=names.single_step, default="slide_puck")
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=names.scales, default="paper")
+    p.add_argument("--steps", type=int, default=None,
+                   help="training steps, as given to table1 (its models are reused)")
+    p.add_argument("--variable-n", nargs="*", default=names.iida, metavar="ENCODER",
+                   help="encoders also trained with a variable context size")
+    p.add_argument("--grid", default="iida-mean", help="encoder of the train x test N grid "
+                   "('' to skip)")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="study JSON (default: results/...)")
+    p.add_argument("--restart", action="store_true", help="ignore an existing study file")
+    add_launch_flags(p)
+    p.set_defaults(func=_latent)
+
+
+def _args_openloop(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``openloop``'s arguments."""
+    p.add_argument("--task", choices=names.bodies, default="hopper")
+    p.add_argument("--methods", nargs="+", default=names.methods)
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=names.scales, default="cpu")
+    p.add_argument("--horizon", type=int, default=20)
+    p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
+    add_policy_flag(p)
+    add_launch_flags(p)
+    p.set_defaults(func=_openloop)
+
+
+def _args_table2(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``table2``'s arguments."""
+    p.add_argument("--methods", nargs="+", default=names.methods)
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=names.scales, default="cpu")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
+    p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
+    p.add_argument("--sweep", nargs="+", default=names.iida, metavar="METHOD",
+                   help="methods also run with other context sizes on the first seed "
+                        "(default: every IIDA encoder; --no-sweep for none); a file without "
+                        "a sweep, or with a smaller one, gains it")
+    p.add_argument("--no-sweep", dest="sweep", action="store_const", const=[],
+                   help="no context sweep")
+    p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
+                   help="the other context sizes of --sweep")
+    p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
+    p.add_argument("--only-seeds", nargs="*", type=int, default=None,
+                   help="run only these seeds' blocks (several processes may share one file)")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
+    add_launch_flags(p)  # trains the models first as launcher jobs, then runs the trials
+    p.set_defaults(func=_table2)
+
+
+def _args_noise_facts(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``noise-facts``'s arguments."""
+    p.add_argument("--preset", choices=["clean", "realistic", "paper"], default="paper")
+    p.add_argument("--task-version", type=int, choices=[1, 2], default=2)
+    p.add_argument("--seed", type=int, default=0, help="the arm's seed")
+    p.add_argument("--repeats", type=int, default=30, help="repeats of each identical slide")
+    p.add_argument("--oracle-goals", type=int, default=100)
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--out", default=None,
+                   help="JSON (default: results/noise-facts-v<version>-<preset>.json)")
+    p.set_defaults(func=_noise_facts)
+
+
+def _args_robot_latent(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``robot-latent``'s arguments."""
+    p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    p.add_argument("--scale", choices=names.scales, default="cpu")
+    p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
+    p.add_argument("--device", default="auto")
+    p.add_argument("--out", default=None, help="JSON (default: results/robot-latent-...)")
+    p.set_defaults(func=_robot_latent)
+
+
+def _args_course(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``course``'s arguments."""
+    course = p.add_subparsers(dest="course_command", required=True)
+    q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
+                                         "DIR/student for one chapter or all")
+    q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
+    q.add_argument("--out", required=True, help="folder to write, outside the repository")
+    q.add_argument("--secret", default=None,
+                   help="any text you keep: draws this term's hidden-test seeds (default: "
+                        "a fresh random one per export); give the same to course grade")
+    q.set_defaults(func=_course_export)
+    q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
+                                        "write one CSV row per student and exercise")
+    q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
+    q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
+    q.add_argument("--time-limit", type=float, default=600.0,
+                   help="seconds per notebook (default: 600)")
+    q.add_argument("--cell-limit", type=float, default=None,
+                   help="seconds per cell before it is interrupted (default: "
+                        "export.CELL_LIMIT)")
+    q.add_argument("--student", action="append", metavar="NAME",
+                   help="grade only this student folder (repeatable)")
+    q.add_argument("--jobs", type=int, default=1,
+                   help="submissions graded at once, each in its own kernel (default: 1)")
+    q.add_argument("--secret", default=None,
+                   help="the --secret given to course export (hidden seeds of that term)")
+    q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
+    q.set_defaults(func=_course_grade)
+
+
+def _args_show(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``show``'s arguments."""
+    p.add_argument("paths", nargs="+")
+    p.set_defaults(func=_show)
+
+
+def _args_checkpoints(p: argparse.ArgumentParser, names: _Choices) -> None:
+    """``checkpoints``'s arguments."""
+    p.add_argument("action", choices=["build", "list", "verify"])
+    p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
+    p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
+    p.add_argument("--simulate", action="store_true",
+                   help="verify: also simulate every evaluation set again with the installed "
+                        "MuJoCo and check the checkpoints' error on it")
+    p.add_argument("--table1", choices=names.tasks, default=None,
+                   help="build: the seed-0 cpu-scale Table I models of this task")
+    p.add_argument("--methods", nargs="+", choices=names.methods, default=None,
+                   help="build --table1: which methods (default: all six)")
+    p.set_defaults(func=_checkpoints)
+
+
+#: Every command but ``policy`` (its own parser) and ``robot`` (``robot.cli``): its help
+#: line and the function that adds its arguments (called only for the command being run).
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser, _Choices], None]]] = {
+    "datasets": ("simulate (and cache) a single-step task's datasets",
+        _args_datasets),
+    "stops": (("Slide Puck: how slides end per seed and split, and why some never stop"
+               " (wind off / tilt off re-simulation)"),
+        _args_stops),
+    "reproduce": (("every table and figure we have (Table I, latent, open loop, Table II, "
+                   "robot latents), with a manifest"),
+        _args_reproduce),
+    "ceiling": (("every Table I task: the oracle ceiling (DR plus the exact environment "
+                 "shift) for every shipped seed"),
+        _args_ceiling),
+    "ksweep": (("bodies: DR, explicit ID and IIDA average against the number of "
+                "training environments (CPU scale)"),
+        _args_ksweep),
+    "floors": (("bodies: the context-free floors of the test splits (test spread and "
+                "train-mean bound)"),
+        _args_floors),
+    "table1": ("train and evaluate methods: one task of Table I",
+        _args_table1),
+    "latent": (("context-size sweep, self-consistency, probe, N grid (notebook 09 in "
+                "full)"),
+        _args_latent),
+    "openloop": (("open-loop k-step error of every method on a body (reuses the table1 "
+                  "models)"),
+        _args_openloop),
+    "table2": (("Table II on the simulated arm: CEM slides to the goals of the unseen "
+                "test objects (reuses the table1 models)"),
+        _args_table2),
+    "noise-facts": (("what a noise preset does on the simulated arm: repeat spread and the "
+                     "oracle, against the paper's facts (exit 1 if one fails)"),
+        _args_noise_facts),
+    "robot-latent": (("self-consistency and t-SNE of the robot models' latents (reuses the "
+                      "table1 models)"),
+        _args_robot_latent),
+    "course": (("course assignments: export student and instructor versions, grade a "
+                "class (see docs/teaching.md)"),
+        _args_course),
+    "show": (("print results files (Table I or Table II) beside the paper's (files of"
+              " one task are joined)"),
+        _args_show),
+    "checkpoints": (("the shipped checkpoints of load mode: build (run notebooks in load "
+                     "mode, ship what they train), list, verify"),
+        _args_checkpoints),
+}
+
+
 def build_parser(commands: Collection[str] | None = None) -> argparse.ArgumentParser:
     """The command line's parser. ``commands``: build the arguments of only these subcommands
     (None: all of them); every subcommand is listed either way. ``main`` passes the one it runs,
     so that ``--help`` imports neither torch nor MuJoCo and each command imports what it uses
-    (the choice lists below come from the rooms that define them, imported on first use)."""
-
-    def want(name: str) -> bool:
-        return commands is None or name in commands
-
+    (the choice lists come from the rooms that define them, imported on first use)."""
     parser = argparse.ArgumentParser(prog="python -m iida_lite", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     names = _Choices()
-
-
-    p = sub.add_parser("datasets", help="simulate (and cache) a single-step task's datasets")
-    if want("datasets"):
-        p.add_argument("--task", choices=names.single_step, default="slide_puck")
-        p.add_argument("--scale", choices=names.scales, default="paper")
-        p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--no-cache", action="store_true", help="simulate even if cached")
-        p.set_defaults(func=_datasets)
-
-    p = sub.add_parser("stops", help="Slide Puck: how slides end per seed and split, and why "
-                                     "some never stop (wind off / tilt off re-simulation)")
-    if want("stops"):
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--census-n", type=int, default=1000,
-                       help="parameter draws of the rest-force census")
-        p.add_argument("--out", default=None, help="JSON (default: results/stops-slide_puck.json)")
-        p.set_defaults(func=_stops)
-
-    p = sub.add_parser("reproduce", help="every table and figure we have (Table I, latent, "
-                                         "open loop, Table II, robot latents), with a manifest")
-    if want("reproduce"):
-        p.add_argument("--scale", choices=names.scales, default="smoke")
-        p.add_argument("--only", nargs="+", default=None, metavar="PRODUCT",
-                       help="products (e.g. table1-hopper, or a prefix: table1, latent, openloop)")
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--methods", nargs="+", default=None,
-                       help="Table I methods (default: all six)")
-        p.add_argument("--steps", type=int, default=None, help="override gradient steps")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None,
-                       help="folder of every output and manifest.json (default: "
-                            "results/reproduce-SCALE)")
-        add_launch_flags(p)
-        p.set_defaults(func=_reproduce)
-
-    p = sub.add_parser("ceiling", help="every Table I task: the oracle ceiling (DR plus the "
-                                       "exact environment shift) for every shipped seed")
-    if want("ceiling"):
-        p.add_argument("--tasks", nargs="+", choices=names.tasks, default=None,
-                       help="only these tasks (default: every shipped Table I file with DR)")
-        p.add_argument("--max-train-envs", type=int, default=100,
-                       help="training environments averaged for the shift (default 100)")
-        p.add_argument("--out", default=None, help="JSON (default: results/ceiling.json)")
-        p.set_defaults(func=_ceiling)
-
-    p = sub.add_parser("ksweep", help="bodies: DR, explicit ID and IIDA average against the "
-                                      "number of training environments (CPU scale)")
-    if want("ksweep"):
-        p.add_argument("--bodies", nargs="+", choices=names.bodies,
-                       default=["swimmer", "humanoid"])
-        p.add_argument("--ks", nargs="+", type=int, default=[10, 30, 100],
-                       help="training-environment counts")
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--methods", nargs="+", default=["dr", "explicit", "iida-mean"])
-        p.add_argument("--out", default=None, help="JSON (default: results/ksweep-cpu.json)")
-        p.set_defaults(func=_ksweep)
-
-    p = sub.add_parser("floors", help="bodies: the context-free floors of the test splits "
-                                      "(test spread and train-mean bound)")
-    if want("floors"):
-        p.add_argument("--bodies", nargs="+", choices=names.bodies, default=names.bodies)
-        p.add_argument("--scale", choices=names.scales, default="cpu")
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--out", default=None,
-                       help="JSON (default: results/floors-SCALE.json, or "
-                            "floors-SCALE-sac-policy.json with --policy sac)")
-        add_policy_flag(p)
-        p.set_defaults(func=_floors)
-
-    p = sub.add_parser("table1", help="train and evaluate methods: one task of Table I")
-    if want("table1"):
-        p.add_argument("--task", choices=names.tasks, default="slide_puck")
-        p.add_argument("--methods", nargs="+", default=names.methods)
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--scale", choices=names.scales, default="paper")
-        p.add_argument("--n-context", type=int, default=None,
-                       help="context points (default: 8 single-step, 128 multi-step)")
-        p.add_argument("--steps", type=int, default=None, help="override gradient steps")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None, help="results JSON (default: results/...)")
-        p.add_argument("--restart", action="store_true", help="ignore an existing results file")
-        p.add_argument("--edits", choices=["mjspec", "original"], default="mjspec",
-                       help="bodies: 'original' compiles Hopper/Swimmer environments with the "
-                            "original code's runtime edits (stale inertia), to measure their "
-                            "effect")
-        p.add_argument("--variant", default="",
-                       help="label of a control experiment (its own table block), e.g. "
-                            "dr-imaml-budget")
-        add_policy_flag(p)
-        p.add_argument("--reuse", default=None, metavar="OLD_RESULTS",
-                       help="copy the runs of an older all-slides-selected file that the at-rest "
-                            "rule cannot change (every val and test slide at rest) instead of "
-                            "training them again")
-        p.add_argument("--select", choices=["all", "at_rest"], default=None,
-                       help="validation MSE that keeps a checkpoint (default: at_rest for "
-                            "single-step tasks, all for the bodies; 'all' is the old rule)")
-        p.add_argument("--override", action="append", default=[], metavar="METHOD.FIELD=VALUE",
-                       help="model field override, e.g. imaml.hidden=128,128 (repeatable)")
-        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                       help="any setting, one dotted syntax (repeatable): an experiment field "
-                            "(n_context=8), train.FIELD (train.lr=2e-3) or model.METHOD.FIELD "
-                            "(model.imaml.hidden=128,128); applied after the flags")
-        add_launch_flags(p)
-        p.set_defaults(func=_table1)
-
-    p = sub.add_parser("latent", help="context-size sweep, self-consistency, probe, N grid "
-                                      "(notebook 09 in full)")
-    if want("latent"):
-        p.add_argument("--task", choices=names.single_step, default="slide_puck")
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--scale", choices=names.scales, default="paper")
-        p.add_argument("--steps", type=int, default=None,
-                       help="training steps, as given to table1 (its models are reused)")
-        p.add_argument("--variable-n", nargs="*", default=names.iida, metavar="ENCODER",
-                       help="encoders also trained with a variable context size")
-        p.add_argument("--grid", default="iida-mean", help="encoder of the train x test N grid "
-                       "('' to skip)")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None, help="study JSON (default: results/...)")
-        p.add_argument("--restart", action="store_true", help="ignore an existing study file")
-        add_launch_flags(p)
-        p.set_defaults(func=_latent)
-
-    p = sub.add_parser("openloop", help="open-loop k-step error of every method on a body "
-                                        "(reuses the table1 models)")
-    if want("openloop"):
-        p.add_argument("--task", choices=names.bodies, default="hopper")
-        p.add_argument("--methods", nargs="+", default=names.methods)
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--scale", choices=names.scales, default="cpu")
-        p.add_argument("--horizon", type=int, default=20)
-        p.add_argument("--n-starts", type=int, default=64, help="start states per test environment")
-        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None, help="JSON (default: results/openloop-...)")
-        add_policy_flag(p)
-        add_launch_flags(p)
-        p.set_defaults(func=_openloop)
-
-    p = sub.add_parser("table2", help="Table II on the simulated arm: CEM slides to the goals "
-                                      "of the unseen test objects (reuses the table1 models)")
-    if want("table2"):
-        p.add_argument("--methods", nargs="+", default=names.methods)
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--scale", choices=names.scales, default="cpu")
-        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-        p.add_argument("--goals-per-object", type=int, default=None, help="default: all 20")
-        p.add_argument("--objects", nargs="*", default=None, help="default: the ten test objects")
-        p.add_argument("--sweep", nargs="+", default=names.iida, metavar="METHOD",
-                       help="methods also run with other context sizes on the first seed "
-                            "(default: every IIDA encoder; --no-sweep for none); a file without "
-                            "a sweep, or with a smaller one, gains it")
-        p.add_argument("--no-sweep", dest="sweep", action="store_const", const=[],
-                       help="no context sweep")
-        p.add_argument("--sweep-sizes", nargs="*", type=int, default=[0, 2, 8],
-                       help="the other context sizes of --sweep")
-        p.add_argument("--no-camera", action="store_true", help="read positions from the simulator")
-        p.add_argument("--only-seeds", nargs="*", type=int, default=None,
-                       help="run only these seeds' blocks (several processes may share one file)")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None, help="JSON (default: results/table2-...)")
-        add_launch_flags(p)  # trains the models first as launcher jobs, then runs the trials
-        p.set_defaults(func=_table2)
-
-    p = sub.add_parser("noise-facts", help="what a noise preset does on the simulated arm: "
-                                           "repeat spread and the oracle, against the paper's "
-                                           "facts (exit 1 if one fails)")
-    if want("noise-facts"):
-        p.add_argument("--preset", choices=["clean", "realistic", "paper"], default="paper")
-        p.add_argument("--task-version", type=int, choices=[1, 2], default=2)
-        p.add_argument("--seed", type=int, default=0, help="the arm's seed")
-        p.add_argument("--repeats", type=int, default=30, help="repeats of each identical slide")
-        p.add_argument("--oracle-goals", type=int, default=100)
-        p.add_argument("--quiet", action="store_true")
-        p.add_argument("--out", default=None,
-                       help="JSON (default: results/noise-facts-v<version>-<preset>.json)")
-        p.set_defaults(func=_noise_facts)
-
-    p = sub.add_parser("robot-latent", help="self-consistency and t-SNE of the robot models' "
-                                            "latents (reuses the table1 models)")
-    if want("robot-latent"):
-        p.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
-        p.add_argument("--scale", choices=names.scales, default="cpu")
-        p.add_argument("--steps", type=int, default=None, help="as table1's --steps")
-        p.add_argument("--device", default="auto")
-        p.add_argument("--out", default=None, help="JSON (default: results/robot-latent-...)")
-        p.set_defaults(func=_robot_latent)
-
+    for name, (help_text, add_arguments) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text)
+        if commands is None or name in commands:
+            add_arguments(p, names)
     sub.add_parser("policy", add_help=False,
                    help="train a behaviour policy: --algo ars (linear, default) or sac "
                         "(python -m iida_lite policy --help)")
-
-    p = sub.add_parser("course", help="course assignments: export student and instructor "
-                                      "versions, grade a class (see docs/teaching.md)")
-    if want("course"):
-        course = p.add_subparsers(dest="course_command", required=True)
-        q = course.add_parser("export", help="write DIR/instructor (nbgrader source) and "
-                                             "DIR/student for one chapter or all")
-        q.add_argument("--chapter", required=True, help="two digits (00..10) or 'all'")
-        q.add_argument("--out", required=True, help="folder to write, outside the repository")
-        q.add_argument("--secret", default=None,
-                       help="any text you keep: draws this term's hidden-test seeds (default: "
-                            "a fresh random one per export); give the same to course grade")
-        q.set_defaults(func=_course_export)
-        q = course.add_parser("grade", help="execute every submitted notebook in grading mode and "
-                                            "write one CSV row per student and exercise")
-        q.add_argument("submissions", help="folder of SUBMISSIONS/<student>/<notebook>.ipynb")
-        q.add_argument("--out", default="grades.csv", help="CSV to write (default: grades.csv)")
-        q.add_argument("--time-limit", type=float, default=600.0,
-                       help="seconds per notebook (default: 600)")
-        q.add_argument("--cell-limit", type=float, default=None,
-                       help="seconds per cell before it is interrupted (default: "
-                            "export.CELL_LIMIT)")
-        q.add_argument("--student", action="append", metavar="NAME",
-                       help="grade only this student folder (repeatable)")
-        q.add_argument("--jobs", type=int, default=1,
-                       help="submissions graded at once, each in its own kernel (default: 1)")
-        q.add_argument("--secret", default=None,
-                       help="the --secret given to course export (hidden seeds of that term)")
-        q.add_argument("--full", action="store_true", help="full mode instead of smoke mode")
-        q.set_defaults(func=_course_grade)
-
-    p = sub.add_parser("show", help="print results files (Table I or Table II) beside the paper's "
-                                    "(files of one task are joined)")
-    if want("show"):
-        p.add_argument("paths", nargs="+")
-        p.set_defaults(func=_show)
-
-    p = sub.add_parser("checkpoints", help="the shipped checkpoints of load mode: build (run "
-                                           "notebooks in load mode, ship what they train), "
-                                           "list, verify")
-    if want("checkpoints"):
-        p.add_argument("action", choices=["build", "list", "verify"])
-        p.add_argument("notebooks", nargs="*", help="build: the notebooks to run")
-        p.add_argument("--timeout", type=int, default=7200, help="build: seconds per notebook")
-        p.add_argument("--simulate", action="store_true",
-                       help="verify: also simulate every evaluation set again with the installed "
-                            "MuJoCo and check the checkpoints' error on it")
-        p.add_argument("--table1", choices=names.tasks, default=None,
-                       help="build: the seed-0 cpu-scale Table I models of this task")
-        p.add_argument("--methods", nargs="+", choices=names.methods, default=None,
-                       help="build --table1: which methods (default: all six)")
-        p.set_defaults(func=_checkpoints)
-
     from iida_lite.robot.cli import add_parser as add_robot_parser
     add_robot_parser(sub)
     return parser
