@@ -77,6 +77,16 @@ def table1_config(args: argparse.Namespace):
                                             for m, f in sorted(overrides.items())))
 
 
+def table1_file_name(cfg) -> str:
+    """The default results file of a Table I config, named after the config itself (its
+    ``--set`` changes included: ``--set task=push_box`` writes a push_box file)."""
+    from iida_lite.data.policies import policy_suffix
+
+    stem = (f"table1-{cfg.task}-{cfg.scale}" if cfg.edits == "mjspec"
+            else f"edits-{cfg.edits}-{cfg.task}-{cfg.scale}")
+    return f"{stem}{policy_suffix(cfg.policy)}.json"
+
+
 def _literal(text: str):
     """A ``--set``/``--override`` value: a Python literal (``8``, ``2e-3``, ``(128, 128)``,
     ``True``, ``None``), else the text itself."""
@@ -114,8 +124,9 @@ def parse_settings(items: list[str]) -> tuple[dict, tuple, tuple]:
         key, sep, text = item.partition("=")
         if not sep or not key:
             raise ValueError(f"--set takes KEY=VALUE (e.g. train.lr=2e-3); got {item!r}")
-        value = _literal(text)
         head, _, rest = key.partition(".")
+        # a string field keeps its text (--set variant=123 is the label "123")
+        value = text if isinstance(own.get(head), str) and not rest else _literal(text)
         if head == "train" and rest and "." not in rest:
             train[rest] = value
         elif head == "model" and rest.count(".") == 1:
@@ -140,9 +151,7 @@ def _table1(args: argparse.Namespace) -> int:
     from iida_lite.paths import results_dir
 
     cfg = table1_config(args)
-    stem = (f"table1-{args.task}-{args.scale}" if args.edits == "mjspec"
-            else f"edits-{args.edits}-{args.task}-{args.scale}")
-    out = Path(args.out) if args.out else results_dir() / f"{stem}{_policy_suffix(args)}.json"
+    out = Path(args.out) if args.out else results_dir() / table1_file_name(cfg)
     command = args.command_line
     settings = launch_settings(args)  # bad launcher flags fail here, before any work
     if args.reuse:

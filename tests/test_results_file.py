@@ -127,3 +127,52 @@ def test_every_study_registers_one_kind_and_table2_files_are_small():
         res = load_table2(path)
         assert res["version"] == TABLE2.version
         assert sum(len(b["trials"]) for b in res["blocks"].values()) > 1000
+
+
+def test_nan_and_signed_zero_come_back_as_they_were(tmp_path):
+    path = tmp_path / "r.json"
+    doc = _doc(3)
+    trial = doc["blocks"]["a/0/4"]["trials"][0]
+    trial["x"] = -0.0
+    trial["double"] = -0.0  # 2 x -0.0 is -0.0: derived, and its sign kept
+    doc["blocks"]["a/0/4"]["trials"][1]["x"] = math.nan
+    doc["blocks"]["a/0/4"]["trials"][1]["double"] = math.nan
+    KIND.save(path, doc)
+    one, two = KIND.load(path), KIND.load(path)
+    assert one == two  # NaNs are the json module's own, derived ones too
+    back = one["blocks"]["a/0/4"]["trials"]
+    assert math.copysign(1.0, back[0]["x"]) == -1.0
+    assert math.copysign(1.0, back[0]["double"]) == -1.0 and math.isnan(back[1]["double"])
+
+
+FACTOR = [2.0]
+
+
+def _scaled(rec, config):
+    return {"double": FACTOR[0] * rec["x"]}
+
+
+SCALED = ResultsKind("iida-lite-test-scaled", 1, "scaled study", records="trials",
+                     derive=_scaled)
+
+
+def test_a_change_of_what_derives_a_field_fails_the_read(tmp_path):
+    path = tmp_path / "r.json"
+    SCALED.save(path, SCALED.new("t", {}, blocks=_doc(3)["blocks"]))
+    assert "double" not in json.loads(path.read_text())["blocks"]["a/0/4"]["stored_fields"]
+    FACTOR[0] = 3.0  # as if the success radius or the miss code changed
+    try:
+        with pytest.raises(ResultsFileError, match=r"recomputed fields \['double'\] .* changed"):
+            SCALED.load(path)
+    finally:
+        FACTOR[0] = 2.0
+    assert SCALED.load(path)["blocks"]["a/0/4"]["trials"][0]["double"] == 2.0 * _doc(3)[
+        "blocks"]["a/0/4"]["trials"][0]["x"]
+
+
+def test_a_block_whose_every_field_is_derived_keeps_its_records(tmp_path):
+    only = ResultsKind("iida-lite-test-only-derived", 1, "derived study", records="trials",
+                       derive=lambda rec, config: {"x": 1.0})
+    path = tmp_path / "r.json"
+    only.save(path, only.new("t", {}, blocks={"b": {"trials": [{"x": 1.0}, {"x": 1.0}]}}))
+    assert only.load(path)["blocks"]["b"]["trials"] == [{"x": 1.0}, {"x": 1.0}]

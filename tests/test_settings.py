@@ -115,7 +115,8 @@ def test_one_dotted_syntax_reaches_every_kind_of_setting():
 @pytest.mark.parametrize("item,match", [
     ("lr", "takes KEY=VALUE"),
     ("train.nope=1", "TrainConfig has no field 'nope'"),
-    ("train.steps=10", "is the experiment's own; set it as steps"),
+    ("train.steps=10", "is the experiment's own; set it with --steps"),
+    ("train.lr=-1.0", "lr must be a positive number"),
     ("train.lr=fast", "must be a finite number"),
     ("model.dr.nope=1", "dr has no field"),
     ("colour=red", "is not a setting; allowed: an ExperimentConfig field"),
@@ -127,3 +128,45 @@ def test_a_bad_setting_is_refused_with_what_is_allowed(item, match):
                                                 "dr", "--set", item])
     with pytest.raises((ValueError, KeyError), match=match):
         table1_config(args)
+
+
+def test_the_default_results_file_is_named_after_the_config_set_included():
+    from iida_lite.__main__ import build_parser, table1_config, table1_file_name
+
+    args = build_parser(["table1"]).parse_args(["table1", "--set", "task=push_box", "--set",
+                                                "scale=cpu", "--set", "variant=123"])
+    cfg = table1_config(args)
+    assert table1_file_name(cfg) == "table1-push_box-cpu.json" and cfg.variant == "123"
+    body = ExperimentConfig(task="hopper", scale="cpu", policy="sac", methods=("dr",),
+                            device="cpu")
+    assert table1_file_name(body) == "table1-hopper-cpu-sac-policy.json"
+
+
+def test_checkpoints_build_table1_ships_whatever_the_command_line_decided(monkeypatch):
+    """The command line decides full mode; building the Table I checkpoints must still pass
+    load mode with building on down to its runs."""
+    import iida_lite.experiments.table1 as table1_mod
+    from iida_lite.course import checkpoints as ck
+    from iida_lite.modes import RunSettings, decide
+
+    decide(RunSettings(mode="full"))
+    seen = []
+
+    def fake_run(exp, path, command=None, run=None, **kwargs):
+        seen.append(run)
+        return {"runs": []}
+
+    monkeypatch.setattr(table1_mod, "run_experiment", fake_run)
+    assert ck.build_table1("slide_puck", ["dr"]) == []
+    assert len(seen) == 1 and seen[0].mode == "load" and seen[0].build
+    assert "checkpoints build --table1 slide_puck" in seen[0].command
+
+
+def test_a_file_with_other_training_settings_is_a_block_of_its_own():
+    from iida_lite.experiments.results import block_key
+
+    base = ExperimentConfig(task="slide_puck", scale="cpu", methods=("dr",), device="cpu")
+    lr = ExperimentConfig(task="slide_puck", scale="cpu", methods=("dr",), device="cpu",
+                          train=(("lr", 0.002),))
+    keys = [block_key({"config": c.to_json(), "runs": []}) for c in (base, lr)]
+    assert keys[0] != keys[1] and keys[1][-1] == "train-lr=0.002" and keys[0][-1] == ""

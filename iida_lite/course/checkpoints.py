@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from iida_lite.modes import checkpoint_dir
+from iida_lite.modes import RunSettings, checkpoint_dir
 from iida_lite.train.cached import (
     DATA_RTOL,
     EVAL_FOLDER,
@@ -133,8 +133,11 @@ def build_table1(task: str, methods: list[str] | None = None) -> list[dict[str, 
     shipped_file = DATA_DIR / "results" / f"table1-{task}-cpu.json"
     shipped = ({(r["method"], r["seed"]): r["test_mse"]
                 for r in load_results(shipped_file)["runs"]} if shipped_file.exists() else {})
+    # load mode that ships what it trains, passed down explicitly: a run mode decided earlier
+    # by the command line (full) must not apply here
+    run = RunSettings(mode="load", checkpoints=checkpoint_dir(), build=True, command=command)
     with _BuildEnv(command), tempfile.TemporaryDirectory() as tmp:
-        res = run_experiment(exp, Path(tmp) / "runs.json", command=command)
+        res = run_experiment(exp, Path(tmp) / "runs.json", command=command, run=run)
     runs = []
     for r in res["runs"]:
         runs.append({**r, "shipped_test_mse": shipped.get((r["method"], r["seed"]))})

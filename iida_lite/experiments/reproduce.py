@@ -38,7 +38,7 @@ from iida_lite.envs.registry import BODIES, SINGLE_STEP_TASKS
 from iida_lite.experiments import paper
 from iida_lite.experiments.report import table_rows
 from iida_lite.experiments.results import load_results
-from iida_lite.experiments.table2 import load_table2
+from iida_lite.experiments.table2 import TABLE2, load_table2
 from iida_lite.experiments.table2_render import render_table2
 from iida_lite.io import file_header, read_json, write_json
 from iida_lite.modes import run_tag
@@ -152,6 +152,8 @@ def reproduce(scale: str, out: str | Path, only: Sequence[str] | None = None,
     for product in all_products:
         argv = product_argv(product, scale, out, seeds, methods, steps, device, launch_args)
         outputs = [str(out / f"{product.stem}.json")]
+        if product.kind == "table2":  # its trials, without which the JSON does not read
+            outputs.append(str(TABLE2.table_path(out / f"{product.stem}.json")))
         if product.figure:
             outputs.append(str(out / f"{product.stem}.png"))
         entry: dict[str, Any] = {"kind": product.kind,

@@ -668,12 +668,15 @@ def block_key(res: dict[str, Any]) -> tuple[str, ...]:
     with ``--steps 1000``: the CPU scale's data and training, labelled ``"cpu"`` once by
     ``scripts/migrate_scale_labels.py``). Data from another behaviour policy than the standing
     one (``config["policy"]``) is a variant of its own: ``"<variant>-<policy>-policy"``
-    (``"sac-policy"`` alone)."""
+    (``"sac-policy"`` alone); so are changed training settings (``config["train"]``, ``--set
+    train.FIELD=...``): ``"train-lr=0.002"``."""
     if "block" in res:  # a merged block keeps the key of its files
         return tuple(res["block"])
     config = res["config"]
+    train = "+".join(f"{k}={v}" for k, v in config.get("train", []))
     variant = "-".join(filter(None, (str(config.get("variant", "")),
-                                     policy_variant(config.get("policy", "linear")))))
+                                     policy_variant(config.get("policy", "linear")),
+                                     f"train-{train}" if train else "")))
     return (config["task"], config.get("label", config["scale"]), config.get("edits", "mjspec"),
             selection_rule(res), variant)
 

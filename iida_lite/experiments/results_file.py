@@ -1,4 +1,4 @@
-"""One results-file type for every study: header, blocks, schema version, resume under lock.
+"""One results-file type for every study: header, blocks, schema version, locked updates.
 
 Every study of the course (Table I and II, the latent, ceiling, floors, stops, open-loop,
 k-sweep, noise-facts and robot-latent studies) writes one JSON object that starts with the
@@ -10,20 +10,24 @@ format and does all of its file work:
 * ``load(path)``: read, check that the file is of this kind and of a version it reads (older
   versions go through the kind's ``migrate``), and put its per-record tables back;
 * ``save(path, doc)`` and ``update(path, change)``: write under the file's lock (many
-  processes may fill one file; ``update`` re-reads it first, so nobody's block is lost), never
-  half a file;
+  processes may fill one file; ``update`` re-reads it under the lock first, so nobody's block
+  is lost), never half a file;
 * ``resume(path, config, command, **body)``: the document at ``path`` when it holds the same
   configuration (or one ``compatible`` says may be extended), else a new one; another
-  configuration is refused before any work is done.
+  configuration is refused before any work is done (a read: the blocks a run then adds go
+  through ``update``).
 
 **Large per-record tables.** A kind with ``records="trials"`` (Table II: one record per
 trial, ~6 000 of them) keeps each block's ``trials`` list out of the JSON: the records go,
 column by column, into ``<stem>.<records>.npz`` beside it (float64, so every value reads back
 bit for bit), and the JSON block keeps ``n_records`` and the SHA-256 of its columns, checked
 on every read. Fields the kind's ``derive`` recomputes from the others (a trial's misses and
-success from its ends, goal and status) are not stored at all. The table is written before
-the JSON that names it, and a block's records are found by key, so a crash between the two
-writes leaves a readable pair (the JSON's blocks, each with its own checked records).
+success from its ends, goal and status) are not stored where the recomputation gives them
+back bit for bit; the SHA-256 of what it gave at save time is kept, so a later change of the
+code or settings that derive them fails the read instead of changing the file's numbers.
+The table is written before the JSON that names it, and a block's records are found by key:
+for a file whose blocks are only ever added (every study's), a crash between the two writes
+leaves a readable pair (the JSON's blocks, each with its own checked records).
 
 ``load_any(path)`` reads a file of any registered kind (its ``format`` picks the kind).
 """
@@ -31,6 +35,8 @@ writes leaves a readable pair (the JSON's blocks, each with its own checked reco
 from __future__ import annotations
 
 import json
+import struct
+import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -80,7 +86,8 @@ class ResultsKind:
     derive: Callable[[dict[str, Any], dict[str, Any]], dict[str, Any]] | None = None
 
     def __post_init__(self) -> None:
-        if self.format in KINDS and KINDS[self.format] != self:
+        old = KINDS.get(self.format)
+        if old is not None and _identity(old) != _identity(self):  # a module reload is fine
             raise ValueError(f"results format {self.format!r} is registered twice")
         KINDS[self.format] = self
 
@@ -103,11 +110,11 @@ class ResultsKind:
         if doc.get("version") not in allowed:
             raise ResultsFileError(f"{path} has {self.what} version {doc.get('version')!r}; "
                                    f"this iida-lite reads versions {allowed}")
+        if self.records is not None:  # records first: a migration sees the whole document
+            self._restore(path, doc)
         if self.migrate is not None:
             doc = self.migrate(doc, str(path))
         doc["version"] = self.version
-        if self.records is not None:
-            self._restore(path, doc)
         return doc
 
     def save(self, path: str | Path, doc: dict[str, Any]) -> dict[str, Any]:
@@ -170,10 +177,14 @@ class ResultsKind:
                                        f"all have the fields {order} in that order")
             stored = [f for f in order if not self._derived(recs, f, doc["config"])]
             cols = {f: _array([r[f] for r in recs], path, f"{key}: {f}") for f in stored}
+            derived = {f: _array([r[f] for r in recs], path, f"{key}: {f}") for f in order
+                       if f not in stored}
             block.update(record_fields=order, stored_fields=stored, n_records=len(recs),
                          records_sha256=_block_digest(cols))
+            if derived:  # what the recomputation gave at save time: checked on every read
+                block["derived_sha256"] = _block_digest(derived)
             out["blocks"][key] = block
-            tables.append((key, cols))
+            tables.append((key, cols, len(recs)))
         with atomic_path(self.table_path(path)) as tmp, open(tmp, "wb") as fh:
             np.savez_compressed(fh, **_table(tables))
         write_json(path, out)
@@ -202,7 +213,7 @@ class ResultsKind:
             with np.load(table, allow_pickle=False) as z:
                 cols = {k: z[k] for k in z.files}
             keys = cols.pop("_block")
-        except (OSError, ValueError, KeyError) as err:
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile) as err:
             raise ResultsFileError(f"{table} is not a readable {self.what} table: {err}"
                                    ) from err
         for key, block in compact.items():
@@ -220,10 +231,27 @@ class ResultsKind:
                                        "the table was changed or belongs to another file")
             recs = _rows(mine, len(rows))
             if self.derive is not None:
-                recs = [{**self.derive(r, doc["config"]), **r} for r in recs]  # stored wins
+                recs = [{**{k: _plain(v) for k, v in self.derive(r, doc["config"]).items()},
+                         **r} for r in recs]  # stored wins
+            derived = [f for f in block["record_fields"] if f not in block["stored_fields"]]
+            if derived and _block_digest({f: _array([r[f] for r in recs], path, f)
+                                          for f in derived}) != block.get("derived_sha256"):
+                raise ResultsFileError(f"the recomputed fields {derived} of block {key!r} in "
+                                       f"{path} differ from the ones saved: the code that "
+                                       "derives them (or a setting it reads) changed since the "
+                                       "file was written")
             block[self.records] = [{f: r[f] for f in block["record_fields"]} for r in recs]
-            for f in ("record_fields", "stored_fields", "n_records", "records_sha256"):
-                del block[f]
+            for f in ("record_fields", "stored_fields", "n_records", "records_sha256",
+                      "derived_sha256"):
+                block.pop(f, None)
+
+
+def _identity(kind: ResultsKind) -> tuple:
+    """What makes two registrations the same kind (functions by their qualified names)."""
+    def name(f: Any) -> str | None:
+        return None if f is None else f"{f.__module__}.{f.__qualname__}"
+    return (kind.format, kind.version, kind.what, kind.accepts, kind.records,
+            name(kind.migrate), name(kind.derive))
 
 
 def load_any(path: str | Path) -> dict[str, Any]:
@@ -241,10 +269,19 @@ def load_any(path: str | Path) -> dict[str, Any]:
 _JSON_NAN = json.loads("NaN")
 
 
+def _plain(v: Any) -> Any:
+    """A JSON value as ``json.loads`` would give it: every NaN the ``json`` module's own NaN
+    object (so that records read from either form compare equal)."""
+    if isinstance(v, list):
+        return [_plain(x) for x in v]
+    return _JSON_NAN if isinstance(v, float) and v != v else v
+
+
 def _same(a: Any, b: Any) -> bool:
-    """Equal, NaN equal to NaN (a derived field must give back exactly what was stored)."""
+    """The same bits (``-0.0`` is not ``0.0``; NaN is NaN): a derived field must give back
+    exactly what was stored."""
     if isinstance(a, float) and isinstance(b, float):
-        return a == b or (a != a and b != b)
+        return struct.pack("<d", a) == struct.pack("<d", b) or (a != a and b != b)
     if isinstance(a, list) and isinstance(b, list):
         return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
     return type(a) is type(b) and a == b
@@ -281,16 +318,15 @@ def _array(values: list[Any], path: Path, name: str) -> np.ndarray:
     return np.asarray(values, dtype={"b": bool, "i": np.int64, "f": np.float64, "U": str}[k])
 
 
-def _table(blocks: list[tuple[str, dict[str, np.ndarray]]]) -> dict[str, np.ndarray]:
-    """The npz arrays of every block's columns: ``_block`` (each row's block key) and
-    ``c_<field>`` (rows of blocks without the field hold a filler no block reads)."""
-    sizes = [len(next(iter(c.values()), [])) for _, c in blocks]
-    n = sum(sizes)
+def _table(blocks: list[tuple[str, dict[str, np.ndarray], int]]) -> dict[str, np.ndarray]:
+    """The npz arrays of every block's ``(key, columns, number of records)``: ``_block`` (each
+    row's block key) and ``c_<field>`` (rows of blocks without the field hold a filler no
+    block reads)."""
+    n = sum(m for _, _, m in blocks)
     out: dict[str, np.ndarray] = {
-        "_block": np.asarray([k for (k, _), m in zip(blocks, sizes, strict=True)
-                              for _ in range(m)], dtype=str).reshape(n)}
+        "_block": np.asarray([k for k, _, m in blocks for _ in range(m)], dtype=str).reshape(n)}
     shapes: dict[str, tuple[np.dtype, tuple[int, ...]]] = {}
-    for _, cols in blocks:
+    for _, cols, _ in blocks:
         for f, col in cols.items():
             dtype, tail = shapes.get(f, (col.dtype, col.shape[1:]))
             if tail != col.shape[1:] or (dtype.kind != col.dtype.kind):
@@ -300,7 +336,7 @@ def _table(blocks: list[tuple[str, dict[str, np.ndarray]]]) -> dict[str, np.ndar
     for f, (dtype, tail) in shapes.items():
         out[f"c_{f}"] = np.zeros((n, *tail), dtype=dtype)
     at = 0
-    for (_, cols), m in zip(blocks, sizes, strict=True):
+    for _, cols, m in blocks:
         for f, col in cols.items():
             out[f"c_{f}"][at:at + m] = col
         at += m
@@ -321,10 +357,5 @@ def _rows(cols: Mapping[str, np.ndarray], n: int) -> list[dict[str, Any]]:
     """The records of one block back from its columns, as the JSON values they were (a NaN
     is the ``json`` module's own NaN object, as ``json.loads`` gives, so that records read
     from either form compare equal)."""
-    def plain(v: Any) -> Any:
-        if isinstance(v, list):
-            return [plain(x) for x in v]
-        return _JSON_NAN if isinstance(v, float) and v != v else v
-
     lists = {k: col.tolist() for k, col in cols.items()}  # Python floats, ints, bools, strs
-    return [{k: plain(v[i]) for k, v in lists.items()} for i in range(n)]
+    return [{k: _plain(v[i]) for k, v in lists.items()} for i in range(n)]

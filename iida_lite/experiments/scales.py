@@ -224,6 +224,9 @@ class ExperimentConfig:
             object.__setattr__(self, "steps", int(self.steps))
         _check_overrides(self.overrides, self.methods)
         object.__setattr__(self, "train", _check_train(self.train))
+        if self.train:  # every run's TrainConfig checks the values, before any work
+            for method in self.methods:
+                self.train_config(method, self.seeds[0])
 
     def single(self, method: str, seed: int) -> ExperimentConfig:
         """The one run ``(method, seed)`` of this experiment, as a configuration of its own
@@ -283,8 +286,12 @@ class ExperimentConfig:
 
 
 #: ``TrainConfig`` fields an experiment sets by their own names (``ExperimentConfig.train``
-#: refuses them): the context size, the steps, the device, the selection rule, the seed.
-OWN_TRAIN_FIELDS = ("n_context", "steps", "device", "select_on", "seed", "progress")
+#: refuses them), each with where it is set: the context size, the steps, the device, the
+#: selection rule, the seed and the progress bar.
+OWN_TRAIN_FIELDS: dict[str, str] = {
+    "n_context": "--n-context or --set n_context=...", "steps": "--steps or --set steps=...",
+    "device": "--device or --set device=...", "select_on": "--select or --set select_on=...",
+    "seed": "the run's seed, one of --seeds", "progress": "the runner (progress bars)"}
 
 
 def _check_train(pairs: Any) -> tuple[tuple[str, Any], ...]:
@@ -299,8 +306,8 @@ def _check_train(pairs: Any) -> tuple[tuple[str, Any], ...]:
     out = {}
     for name, value in pairs:
         if name in OWN_TRAIN_FIELDS:
-            raise ArgumentError(f"train field {name!r} is the experiment's own; set it as "
-                                f"{name} (--{name.replace('_', '-')} or --set {name}=...)")
+            raise ArgumentError(f"train field {name!r} is the experiment's own; set it with "
+                                f"{OWN_TRAIN_FIELDS[name]}")
         if name not in defaults:
             raise ArgumentError(f"TrainConfig has no field {name!r}; its fields are "
                                 f"{sorted(set(defaults) - set(OWN_TRAIN_FIELDS))}")
