@@ -16,6 +16,7 @@ import torch
 
 from iida_lite import checks
 from iida_lite.__main__ import _parse_overrides
+from iida_lite.experiments.launch import LaunchSettings
 from iida_lite.experiments.scales import ExperimentConfig
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -198,6 +199,7 @@ def test_collect_refuses_a_file_as_frames_dir_before_any_motion(sim_robot, tmp_p
 # ---------------------------------------------------------------------- Table II
 @pytest.mark.parametrize("kw,match", [
     ({"launch_settings": "local"}, r"launch_settings must be a LaunchSettings .*got 'local'"),
+    ({"launch_settings": LaunchSettings(), "cache": False}, r"trained twice"),
     ({"only_seeds": (5,)}, r"only_seeds \[5\] must be among the seeds \[0, 1, 2\]"),
     ({"only_seeds": 0}, r"only_seeds must be a non-empty sequence"),
 ])

@@ -365,6 +365,10 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
     if launch_settings is not None and not isinstance(launch_settings, LaunchSettings):
         raise ArgumentError(f"launch_settings must be a LaunchSettings (experiments.launch) or "
                             f"None; got {launch_settings!r}")
+    if launch_settings is not None and not cache:
+        raise ArgumentError("launch_settings trains the models into the model cache for the "
+                            "trials to load; with cache=False every model would be trained "
+                            "twice: use one or the other")
     check_writable(path.parent, "results")
     header = TABLE2.resume(path, config.to_json(), command, compatible=_extends(config),
                            blocks={}, wall_time_s=0.0)
