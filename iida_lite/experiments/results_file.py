@@ -153,6 +153,17 @@ class ResultsKind:
                              f"({doc['config']}); use another path")
         return doc
 
+    def block_keys(self, path: str | Path) -> set[str]:
+        """The keys of the blocks the file at ``path`` holds (none when there is no file), read
+        from its JSON alone: a runner that only asks whether a block is done reads no records."""
+        path = Path(path)
+        if not path.exists():
+            return set()
+        doc = read_json(path, self.what)
+        if not isinstance(doc, dict) or doc.get("format") != self.format:
+            raise ResultsFileError(f"{path} is not an iida-lite {self.what} file")
+        return set(doc.get("blocks", {}))
+
     # ------------------------------------------------------------------ records
     def table_path(self, path: str | Path) -> Path:
         """The column table of ``path``'s records: ``<stem>.<records>.npz`` beside it."""

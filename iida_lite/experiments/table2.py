@@ -325,12 +325,7 @@ def _outcome_of(trial: dict[str, Any], config: dict[str, Any]) -> dict[str, Any]
                    paper.SUCCESS_RADIUS_M, config.get("judge", "true"))
 
 
-def _v1(doc: dict[str, Any], where: str) -> dict[str, Any]:
-    """Version 1 files hold their trials inline in the JSON; the records are the same."""
-    return doc
-
-
-TABLE2 = ResultsKind(TABLE2_FORMAT, TABLE2_VERSION, "Table II", accepts=(1,), migrate=_v1,
+TABLE2 = ResultsKind(TABLE2_FORMAT, TABLE2_VERSION, "Table II", accepts=(1,),
                      records="trials", derive=_outcome_of)
 """Table II files: ``{header, "task_version", "blocks": {"row/seed/N": {"trials": [...],
 "val_mse", "wall_time_s"}}, "wall_time_s"}``; the trials live in ``<stem>.trials.npz`` beside
@@ -388,9 +383,7 @@ def run_table2(config: TableIIConfig, path: str | Path, progress: bool = True,
         if only_seeds is not None and seed not in only_seeds:
             continue
         key = block_name(row, seed, n)
-        if path.exists():
-            res = TABLE2.load(path)
-        if key in res["blocks"]:
+        if key in TABLE2.block_keys(path):  # done here or by another process: the JSON says
             continue
         t0 = time.perf_counter()
         model = None
