@@ -430,7 +430,6 @@ def _extends(config: TableIIConfig) -> Any:
     return lambda recorded, _mine: config.extends(recorded)
 
 
-def load_table2(path: str | Path) -> dict[str, Any]:
-    """A Table II results file (``TABLE2.load``: format and version checked, trials restored
-    and checked against the JSON's digests)."""
-    return TABLE2.load(path)
+load_table2 = TABLE2.load
+"""A Table II results file (format and version checked, trials restored and checked against
+the JSON's digests)."""
